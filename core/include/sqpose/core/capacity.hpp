@@ -1,0 +1,30 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// Every capacity of core/ in one place. Workspaces are sized from these at set-up; after
+// that no core function allocates. Raising a number raises the memory of the workspace
+// that uses it (see the static_asserts beside each workspace).
+#pragma once
+
+#include <cstddef>
+
+namespace sqpose::capacity {
+
+/// Points of one object cloud a fit accepts (a Kinect v1 frame has 307,200 pixels).
+inline constexpr std::size_t kMaxCloudPoints = 307'200;
+
+/// Occupied voxels one voxelisation can hold. Above this the grid reports
+/// Errc::capacity_exceeded and the fit moves to a coarser voxel size.
+inline constexpr std::size_t kMaxVoxels = 16'384;
+
+/// Hash slots of the voxel grid (a power of two, at least 2x kMaxVoxels for short probes).
+inline constexpr std::size_t kVoxelHashSlots = 32'768;
+
+/// Scales of the multi-scale fit (the paper uses 2 to 4).
+inline constexpr std::size_t kMaxScales = 16;
+
+/// Levenberg-Marquardt iterations per solve (a hard cap: no fit can hang).
+inline constexpr int kMaxLmIterations = 200;
+
+static_assert((kVoxelHashSlots & (kVoxelHashSlots - 1)) == 0, "slots must be a power of two");
+static_assert(kVoxelHashSlots >= 2 * kMaxVoxels, "keep the hash load factor at most 0.5");
+
+}  // namespace sqpose::capacity

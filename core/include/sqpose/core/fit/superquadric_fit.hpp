@@ -1,0 +1,98 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// Superquadric fits of one object's points seen from one view.
+//
+//   fit_classic     the full-cloud fit (Solina & Bajcsy 1990): minimise
+//                   sum_i ( sqrt(a1 a2 a3) (F(p_i)^e1 - 1) )^2 over every finite point,
+//                   from each PCA axis as z, keeping the best: the baseline.
+//   fit_multiscale  Duncan, Sarkar, Alqasemi, Dubey, "Multi-scale Superquadric Fitting for
+//                   Efficient Shape and Pose Recovery of Unknown Objects", ICRA 2013: the
+//                   same cost on the voxel centroids of a coarse-to-fine sequence of voxel
+//                   sizes, each scale warm-started from the previous one, stopping when
+//                   the error of eq. 4 changes by less than tau.
+//
+// Both normalise the cloud (centre and scale) before fitting, so results do not depend
+// on the cloud's units or offset; voxel sizes are given in the cloud's units. Both run
+// over a FitWorkspace created once (it is large: use static storage or one allocation at
+// start-up) and allocate nothing. Non-finite points are skipped and counted.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "sqpose/core/capacity.hpp"
+#include "sqpose/core/lm/levenberg_marquardt.hpp"
+#include "sqpose/core/status.hpp"
+#include "sqpose/core/superquadric/superquadric.hpp"
+#include "sqpose/core/types.hpp"
+#include "sqpose/core/voxel/voxel_grid.hpp"
+
+namespace sqpose {
+
+/// Bounds of the fit (Duncan et al. and the public codes' consensus, see docs/fitting.md).
+struct FitBounds {
+  double e_min = 0.1;               ///< lower bound of e1, e2 (e -> 0 overflows pow)
+  double e_max = 1.0;               ///< upper bound of e1, e2 (1: convex shapes only)
+  double size_min_fraction = 0.01;  ///< a_k >= this * the cloud's largest PCA extent
+  double size_max_fraction = 0.6;   ///< a_k <= this * the diagonal of the cloud's PCA box
+  double translation_margin = 0.25; ///< t within the cloud's box grown by this * diagonal
+};
+
+struct ClassicOptions {
+  FitBounds bounds{};
+  lm::Options lm{};      ///< per start
+};
+
+struct MultiscaleOptions {
+  double s_max = 0.03;   ///< coarsest voxel edge (cloud units; 3 cm for Kinect objects)
+  double s_min = 0.005;  ///< finest voxel edge; also the evaluation set of the error
+  int scales = 4;        ///< N: scale i = 1..N uses s_max - (i - 1) (s_max - s_min) / N
+  double tau = 1e-3;     ///< stop when |e_(i-1) - e_i| < tau (eq. 4 error, per point)
+  FitBounds bounds{};
+  lm::Options lm{};      ///< per scale (and per start at the first scale)
+};
+
+struct FitResult {
+  Superquadric superquadric;
+  /// The eq. 4 error: mean over the evaluation points of (F^e1 - 1)^2. Multi-scale: the
+  /// s_min voxel centroids; classic: every finite point.
+  double error = 0.0;
+  std::size_t points_in = 0;       ///< points given
+  std::size_t points_finite = 0;   ///< of which finite (the others were skipped)
+  std::size_t points_used = 0;     ///< points in the last solve (voxels at the last scale)
+  int scales_used = 0;             ///< scales run (classic: 1)
+  int iterations = 0;              ///< LM iterations over all starts and scales
+  lm::Termination termination = lm::Termination::max_iterations;  ///< of the last solve
+};
+
+/// Scratch memory of the fits: the normalised cloud and the voxel grids. About 10 MB.
+struct FitWorkspace {
+  float x[capacity::kMaxCloudPoints];
+  float y[capacity::kMaxCloudPoints];
+  float z[capacity::kMaxCloudPoints];
+  std::size_t n = 0;
+  VoxelGrid fine;
+  VoxelGrid coarse;
+  float ex[capacity::kMaxVoxels], ey[capacity::kMaxVoxels], ez[capacity::kMaxVoxels];
+  std::size_t ne = 0;
+  float sx[capacity::kMaxVoxels], sy[capacity::kMaxVoxels], sz[capacity::kMaxVoxels];
+  std::size_t ns = 0;
+  Vec3d offset = Vec3d::Zero();  ///< normalised = (p - offset) / scale
+  double scale = 1.0;
+};
+
+/// The full-cloud (Solina) fit: the baseline.
+/// \return Errc::too_few_points when fewer than 11 finite points remain,
+///   Errc::capacity_exceeded above capacity::kMaxCloudPoints, Errc::degenerate for
+///   coincident or collinear points, Errc::numerical_failure if no start could be solved.
+///   A planar cloud gives a valid thin solid. The result never contains NaN.
+Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, FitWorkspace& ws);
+
+/// The multi-scale fit of Duncan et al. Same errors as fit_classic, plus
+/// Errc::invalid_argument for s_min <= 0, s_max < s_min, scales < 1 or > kMaxScales.
+Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& options, FitWorkspace& ws);
+
+/// The eq. 4 error of `sq` over the finite points: mean (F^e1 - 1)^2. Uses the fits'
+/// kernel (float); for tests and reporting. Allocation: none.
+double algebraic_error(const Superquadric& sq, PointSpan cloud);
+
+}  // namespace sqpose

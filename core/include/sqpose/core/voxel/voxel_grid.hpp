@@ -1,0 +1,81 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// A voxel grid that reduces a cloud to the centroid of each occupied voxel (the
+// down-sampling of Duncan et al., ICRA 2013, sec. III-B). Fixed capacity, open-addressing
+// hash with generation stamps (nothing to clear between calls), linear time, and no
+// allocation: the object is large (see sizeof) and meant to live in a workspace created
+// once at start-up.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+
+#include "sqpose/core/capacity.hpp"
+#include "sqpose/core/status.hpp"
+#include "sqpose/core/types.hpp"
+
+namespace sqpose {
+
+class VoxelGrid {
+ public:
+  VoxelGrid() = default;
+  VoxelGrid(const VoxelGrid&) = delete;
+  VoxelGrid& operator=(const VoxelGrid&) = delete;
+
+  /// Voxelises the finite points of `points` with cubic voxels of edge `leaf` whose
+  /// lattice starts at `origin` (use the cloud's minimum corner). Non-finite points are
+  /// skipped. Allocation: none. Linear in points.size().
+  /// \return Errc::invalid_argument if leaf is not finite and > 0,
+  ///         Errc::out_of_range if the cloud spans more than 2^21 voxels along an axis,
+  ///         Errc::capacity_exceeded if more than capacity::kMaxVoxels voxels are occupied
+  ///         (the grid is then empty).
+  Status build(PointSpan points, float leaf, const Vec3f& origin);
+  /// The same over three coordinate arrays of equal length (structure of arrays).
+  Status build(std::span<const float> x, std::span<const float> y, std::span<const float> z,
+               float leaf, const Vec3f& origin);
+
+  /// Voxelises another grid's voxels (each weighted by its point count, assigned by its
+  /// centroid) at a coarser `leaf`: the coarse centroids equal the point centroids except
+  /// for points whose fine voxel straddles a coarse boundary. Linear in fine.size().
+  /// Same errors as build().
+  Status build_from(const VoxelGrid& fine, float leaf, const Vec3f& origin);
+
+  std::size_t size() const noexcept { return count_; }
+  float leaf() const noexcept { return leaf_; }
+  /// Centroid of voxel i (i < size()), in insertion order.
+  Vec3f centroid(std::size_t i) const noexcept {
+    const float inv = 1.0f / static_cast<float>(points_[i]);
+    return Vec3f(static_cast<float>(sum_x_[i] * inv), static_cast<float>(sum_y_[i] * inv),
+                 static_cast<float>(sum_z_[i] * inv));
+  }
+  /// Number of input points in voxel i.
+  std::uint32_t points_in(std::size_t i) const noexcept { return points_[i]; }
+  /// Writes the centroids as three coordinate arrays (structure of arrays, for the
+  /// fit kernels). Each span must hold size() values. Allocation: none.
+  void centroids(std::span<float> x, std::span<float> y, std::span<float> z) const noexcept;
+
+ private:
+  Status begin(float leaf, const Vec3f& origin);
+  template <typename PointAt>
+  Status build_points(std::size_t n, PointAt point_at, float leaf, const Vec3f& origin);
+  // Adds `weight` points with coordinate sums (sx, sy, sz) at centroid c. False when full.
+  bool add(const Vec3f& c, double sx, double sy, double sz, std::uint32_t weight);
+
+  struct Slot {
+    std::uint64_t key;
+    std::uint32_t generation;
+    std::uint32_t index;
+  };
+  Slot slots_[capacity::kVoxelHashSlots] = {};
+  double sum_x_[capacity::kMaxVoxels];
+  double sum_y_[capacity::kMaxVoxels];
+  double sum_z_[capacity::kMaxVoxels];
+  std::uint32_t points_[capacity::kMaxVoxels];
+  std::size_t count_ = 0;
+  std::uint32_t generation_ = 0;
+  float leaf_ = 0.0f;
+  float inv_leaf_ = 0.0f;
+  Vec3f origin_ = Vec3f::Zero();
+};
+
+}  // namespace sqpose

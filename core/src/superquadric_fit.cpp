@@ -1,0 +1,500 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// The superquadric fits: the per-point kernel (residual and analytic Jacobian of the
+// Solina cost), the LM problem over 11 parameters, and the classic and multi-scale
+// drivers. The kernel runs in float over structure-of-arrays blocks so that g++
+// vectorises it (see core/math/fast_math.hpp); sums are accumulated in double.
+#include "sqpose/core/fit/superquadric_fit.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "sqpose/core/fit/pca.hpp"
+#include "sqpose/core/math/fast_math.hpp"
+
+namespace sqpose {
+namespace {
+
+using fastmath::fast_expf;
+using fastmath::fast_logf;
+
+constexpr int kParams = 11;
+using Vector = Eigen::Matrix<double, kParams, 1>;
+using Matrix = Eigen::Matrix<double, kParams, kParams>;
+// Parameter layout: a1 a2 a3 e1 e2 | rotation vector (3) | translation (3).
+constexpr int kA = 0, kE1 = 3, kE2 = 4, kRot = 5, kT = 8;
+
+constexpr int kBlock = 64;          // points per kernel block
+constexpr float kTiny = 1e-12f;     // |x|/a floor: keeps logs finite at the axes
+constexpr float kGmax = 1e8f;       // F^e1 cap: far points stop contributing gradient
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+/// Parameters unpacked for the kernel.
+struct KernelParams {
+  float inv_a[3];
+  float e1, e2;
+  float R[9];   // row-major R
+  float t[3];
+  float vol;    // sqrt(a1 a2 a3), or 1 for the plain algebraic error
+};
+
+Mat3d rotation_of(const Vector& x) {
+  const Vec3d w = x.segment<3>(kRot);
+  const double angle = w.norm();
+  if (angle < 1e-12) return Mat3d::Identity();
+  return Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
+}
+
+Vec3d rotation_vector(const Mat3d& R) {
+  const Eigen::AngleAxisd aa(R);
+  return aa.axis() * aa.angle();
+}
+
+KernelParams unpack(const Vector& x, bool volume_factor) {
+  KernelParams k{};
+  for (int i = 0; i < 3; ++i) k.inv_a[i] = static_cast<float>(1.0 / x[kA + i]);
+  k.e1 = static_cast<float>(x[kE1]);
+  k.e2 = static_cast<float>(x[kE2]);
+  const Mat3d R = rotation_of(x);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) k.R[3 * r + c] = static_cast<float>(R(r, c));
+  for (int i = 0; i < 3; ++i) k.t[i] = static_cast<float>(x[kT + i]);
+  k.vol = volume_factor ? static_cast<float>(std::sqrt(x[kA] * x[kA + 1] * x[kA + 2])) : 1.0f;
+  return k;
+}
+
+/// Residuals of points [0, m) of a block: r = vol * (min(F^e1, Gmax) - 1).
+/// With `jac`, also the 11 partial derivatives in rows 0..10 of `out` (row 11 = r);
+/// the rotation derivative is for R <- R Exp(dw), the translation one for t <- t + dt.
+template <bool kJacobian>
+inline void kernel(const KernelParams& k, const float* __restrict px, const float* __restrict py,
+                   const float* __restrict pz, int m, float (*__restrict out)[kBlock]) {
+  const float e1 = k.e1, e2 = k.e2;
+  const float p1 = 2.0f / e1, p2 = 2.0f / e2, r21 = e2 / e1;
+  const float inv_e1 = 1.0f / e1;
+  const float de2_p = -2.0f / (e2 * e2), de1_p = -2.0f / (e1 * e1), de1_r = -e2 / (e1 * e1);
+  const float ia1 = k.inv_a[0], ia2 = k.inv_a[1], ia3 = k.inv_a[2];
+  const float R00 = k.R[0], R01 = k.R[1], R02 = k.R[2], R10 = k.R[3], R11 = k.R[4], R12 = k.R[5],
+              R20 = k.R[6], R21 = k.R[7], R22 = k.R[8];
+  const float t0 = k.t[0], t1 = k.t[1], t2 = k.t[2], vol = k.vol;
+  for (int i = 0; i < m; ++i) {
+    const float dx = px[i] - t0, dy = py[i] - t1, dz = pz[i] - t2;
+    // q = R^T (p - t)
+    const float qx = R00 * dx + R10 * dy + R20 * dz;
+    const float qy = R01 * dx + R11 * dy + R21 * dz;
+    const float qz = R02 * dx + R12 * dy + R22 * dz;
+    const float X = std::max(std::abs(qx) * ia1, kTiny);
+    const float Y = std::max(std::abs(qy) * ia2, kTiny);
+    const float Z = std::max(std::abs(qz) * ia3, kTiny);
+    const float lX = fast_logf(X), lY = fast_logf(Y), lZ = fast_logf(Z);
+    const float A = fast_expf(p2 * lX), B = fast_expf(p2 * lY);
+    const float u = A + B;
+    const float lu = fast_logf(u);
+    const float f1 = fast_expf(r21 * lu);
+    const float f2 = fast_expf(p1 * lZ);
+    const float F = f1 + f2;
+    const float lF = fast_logf(F);
+    const float Graw = fast_expf(e1 * lF);
+    const bool capped = Graw > kGmax;
+    const float G = capped ? kGmax : Graw;
+    out[11][i] = vol * (G - 1.0f);
+    if constexpr (kJacobian) {
+      const float live = capped ? 0.0f : vol;  // no gradient beyond the cap
+      const float dGdF = e1 * G / F;
+      const float dGdu = dGdF * r21 * f1 / u;
+      const float gX = dGdu * p2 * A / X;  // dG/dX
+      const float gY = dGdu * p2 * B / Y;
+      const float gZ = dGdF * p1 * f2 / Z;
+      // dr/dq (q in the superquadric frame)
+      const float gqx = live * gX * ia1 * (qx < 0.0f ? -1.0f : 1.0f);
+      const float gqy = live * gY * ia2 * (qy < 0.0f ? -1.0f : 1.0f);
+      const float gqz = live * gZ * ia3 * (qz < 0.0f ? -1.0f : 1.0f);
+      // sizes: dX/da1 = -X/a1; the volume factor adds (G - 1) vol / (2 a_k)
+      const float half_r = capped ? 0.0f : 0.5f * vol * (G - 1.0f);
+      out[0][i] = (-live * gX * X + half_r) * ia1;
+      out[1][i] = (-live * gY * Y + half_r) * ia2;
+      out[2][i] = (-live * gZ * Z + half_r) * ia3;
+      // exponents
+      const float du_de2 = de2_p * (A * lX + B * lY);
+      const float df1_de2 = f1 * (lu * inv_e1 + r21 * du_de2 / u);
+      out[4][i] = live * dGdF * df1_de2;
+      const float dF_de1 = f1 * lu * de1_r + f2 * lZ * de1_p;
+      out[3][i] = live * G * (lF + e1 * dF_de1 / F);
+      // rotation: dr/dw = g x q
+      out[5][i] = gqy * qz - gqz * qy;
+      out[6][i] = gqz * qx - gqx * qz;
+      out[7][i] = gqx * qy - gqy * qx;
+      // translation: dr/dt = -R g
+      out[8][i] = -(R00 * gqx + R01 * gqy + R02 * gqz);
+      out[9][i] = -(R10 * gqx + R11 * gqy + R12 * gqz);
+      out[10][i] = -(R20 * gqx + R21 * gqy + R22 * gqz);
+    }
+  }
+}
+
+struct PointSet {
+  const float* x;
+  const float* y;
+  const float* z;
+  std::size_t n;
+};
+
+/// Sum of r^2 over the set (cost-only pass).
+double sum_squares(const KernelParams& k, const PointSet& s) {
+  alignas(64) float out[12][kBlock];
+  double total = 0.0;
+  for (std::size_t b = 0; b < s.n; b += kBlock) {
+    const int m = static_cast<int>(std::min<std::size_t>(kBlock, s.n - b));
+    kernel<false>(k, s.x + b, s.y + b, s.z + b, m, out);
+    float acc = 0.0f;
+    for (int i = 0; i < m; ++i) acc += out[11][i] * out[11][i];
+    total += acc;
+  }
+  return total;
+}
+
+/// The LM problem: Solina's cost over a point set, with box bounds.
+class SolinaProblem {
+ public:
+  static constexpr int kParams = sqpose::kParams;
+  using Vector = sqpose::Vector;
+  using Matrix = sqpose::Matrix;
+
+  SolinaProblem(const PointSet& set, const Vector& lower, const Vector& upper)
+      : set_(set), lower_(lower), upper_(upper) {}
+
+  bool evaluate(const Vector& x, double& cost) const {
+    cost = 0.5 * sum_squares(unpack(x, true), set_);
+    return std::isfinite(cost);
+  }
+
+  bool linearize(const Vector& x, Matrix& jtj, Vector& jtr, double& cost) const {
+    const KernelParams k = unpack(x, true);
+    alignas(64) float out[12][kBlock];
+    Eigen::Matrix<double, 12, 12> acc = Eigen::Matrix<double, 12, 12>::Zero();
+    for (std::size_t b = 0; b < set_.n; b += kBlock) {
+      const int m = static_cast<int>(std::min<std::size_t>(kBlock, set_.n - b));
+      kernel<true>(k, set_.x + b, set_.y + b, set_.z + b, m, out);
+      for (int r = 0; r < 12; ++r)
+        for (int i = m; i < kBlock; ++i) out[r][i] = 0.0f;
+      const Eigen::Map<const Eigen::Matrix<float, 12, kBlock, Eigen::RowMajor>, Eigen::Aligned64> J(&out[0][0]);
+      Eigen::Matrix<float, 12, 12> block;
+      block.noalias() = J * J.transpose();
+      acc += block.cast<double>();
+    }
+    jtj = acc.topLeftCorner<kParams, kParams>();
+    jtr = acc.col(11).head<kParams>();
+    cost = 0.5 * acc(11, 11);
+    return std::isfinite(cost) && jtj.allFinite() && jtr.allFinite();
+  }
+
+  Vector plus(const Vector& x, const Vector& dx) const {
+    Vector y = x + dx;
+    const Mat3d R = rotation_of(x) * Eigen::AngleAxisd(dx.segment<3>(kRot).norm(),
+                                                       dx.segment<3>(kRot).norm() > 0
+                                                           ? Vec3d(dx.segment<3>(kRot).normalized())
+                                                           : Vec3d::UnitX()).toRotationMatrix();
+    y.segment<3>(kRot) = rotation_vector(R);
+    return y.cwiseMax(lower_).cwiseMin(upper_);
+  }
+
+  const Vector& lower() const { return lower_; }
+  const Vector& upper() const { return upper_; }
+
+ private:
+  PointSet set_;
+  Vector lower_, upper_;
+};
+
+// --- set-up shared by the fits ------------------------------------------------------------
+
+/// Copies the finite points into the workspace, normalised: (p - offset) / scale with
+/// offset the box centre and scale the largest half-extent.
+Status load_cloud(PointSpan cloud, FitWorkspace& ws, std::size_t& finite) {
+  if (cloud.size() > capacity::kMaxCloudPoints)
+    return Status(Errc::capacity_exceeded, "cloud has more points than capacity::kMaxCloudPoints");
+  Vec3d lo = Vec3d::Constant(kInf), hi = Vec3d::Constant(-kInf);
+  finite = 0;
+  for (const Vec3f& p : cloud) {
+    if (!is_finite(p)) continue;
+    ++finite;
+    const Vec3d q = p.cast<double>();
+    lo = lo.cwiseMin(q);
+    hi = hi.cwiseMax(q);
+  }
+  if (finite < static_cast<std::size_t>(kParams))
+    return Status(Errc::too_few_points, finite == 0 ? "cloud has no finite point"
+                                                    : "fewer finite points than the 11 parameters");
+  ws.offset = 0.5 * (lo + hi);
+  ws.scale = 0.5 * (hi - lo).maxCoeff();
+  if (!(ws.scale > 0.0) || !std::isfinite(ws.scale))
+    return Status(Errc::degenerate, "all points coincide");
+  const double inv = 1.0 / ws.scale;
+  std::size_t n = 0;
+  for (const Vec3f& p : cloud) {
+    if (!is_finite(p)) continue;
+    ws.x[n] = static_cast<float>((p.x() - ws.offset.x()) * inv);
+    ws.y[n] = static_cast<float>((p.y() - ws.offset.y()) * inv);
+    ws.z[n] = static_cast<float>((p.z() - ws.offset.z()) * inv);
+    ++n;
+  }
+  ws.n = n;
+  return {};
+}
+
+Vector pack(const Superquadric& sq) {
+  Vector x;
+  x.segment<3>(kA) = sq.a;
+  x[kE1] = sq.e1;
+  x[kE2] = sq.e2;
+  x.segment<3>(kRot) = rotation_vector(sq.R);
+  x.segment<3>(kT) = sq.t;
+  return x;
+}
+
+Superquadric unpack_superquadric(const Vector& x) {
+  Superquadric sq;
+  sq.a = x.segment<3>(kA);
+  sq.e1 = x[kE1];
+  sq.e2 = x[kE2];
+  sq.R = rotation_of(x);
+  sq.t = x.segment<3>(kT);
+  return sq;
+}
+
+/// Bounds and the PCA starts (each principal axis as z in turn) in normalised units.
+struct Start {
+  Pca pca;
+  Vector lower, upper;
+  Vector starts[3];
+};
+
+Result<Start> make_starts(const FitWorkspace& ws, const FitBounds& b) {
+  if (!(b.e_min > 0.0) || !(b.e_max >= b.e_min) || !(b.size_min_fraction > 0.0) ||
+      !(b.size_max_fraction > 0.0))
+    return unexpected(Errc::invalid_argument, "invalid fit bounds");
+  auto pca_r = compute_pca({ws.x, ws.n}, {ws.y, ws.n}, {ws.z, ws.n});
+  if (!pca_r) return unexpected(pca_r.error());
+  Start s;
+  s.pca = *pca_r;
+  const Vec3d ext = s.pca.extent();
+  const double diag = ext.norm();
+  const double a_min = b.size_min_fraction * ext.maxCoeff();
+  const double a_max = std::max(b.size_max_fraction * diag, 2.0 * a_min);
+  // The normalised cloud's box is [-1, 1] on its largest axis; use the real box.
+  Vec3d lo = Vec3d::Constant(kInf), hi = Vec3d::Constant(-kInf);
+  for (std::size_t i = 0; i < ws.n; ++i) {
+    const Vec3d p(ws.x[i], ws.y[i], ws.z[i]);
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  s.lower.segment<3>(kA).setConstant(a_min);
+  s.upper.segment<3>(kA).setConstant(a_max);
+  s.lower[kE1] = s.lower[kE2] = b.e_min;
+  s.upper[kE1] = s.upper[kE2] = b.e_max;
+  s.lower.segment<3>(kRot).setConstant(-kInf);
+  s.upper.segment<3>(kRot).setConstant(kInf);
+  s.lower.segment<3>(kT) = lo.array() - b.translation_margin * diag;
+  s.upper.segment<3>(kT) = hi.array() + b.translation_margin * diag;
+
+  // Ellipsoid starts at the centroid with half the extent along each axis. The three
+  // starts put principal axis 0, 1, 2 on the superquadric's z (cyclic, so right-handed).
+  for (int k = 0; k < 3; ++k) {
+    Superquadric sq;
+    const int ix = (k + 1) % 3, iy = (k + 2) % 3, iz = k;
+    sq.R.col(0) = s.pca.axes.col(ix);
+    sq.R.col(1) = s.pca.axes.col(iy);
+    sq.R.col(2) = s.pca.axes.col(iz);
+    sq.a = Vec3d(0.5 * ext[ix], 0.5 * ext[iy], 0.5 * ext[iz]);
+    sq.e1 = sq.e2 = std::clamp(1.0, b.e_min, b.e_max);
+    sq.t = s.pca.centroid;
+    s.starts[k] = pack(sq).cwiseMax(s.lower).cwiseMin(s.upper);
+  }
+  return s;
+}
+
+FitResult finish(const Vector& x, const FitWorkspace& ws) {
+  FitResult r;
+  Superquadric sq = unpack_superquadric(x);
+  sq.a *= ws.scale;
+  sq.t = sq.t * ws.scale + ws.offset;
+  r.superquadric = sq;
+  return r;
+}
+
+double mean_algebraic(const Vector& x, const PointSet& s) {
+  if (s.n == 0) return 0.0;
+  return sum_squares(unpack(x, false), s) / static_cast<double>(s.n);
+}
+
+/// Runs LM from each start on `set`, returns the best parameters (lowest cost).
+Vector best_of_starts(const Start& st, const PointSet& set, const lm::Options& lmo, int& iterations,
+                      lm::Termination& termination, bool& any_solved) {
+  SolinaProblem problem(set, st.lower, st.upper);
+  Vector best = st.starts[0];
+  double best_cost = kInf;
+  any_solved = false;
+  for (const Vector& start : st.starts) {
+    Vector x = start;
+    const lm::Summary sum = lm::solve(problem, x, lmo);
+    iterations += sum.iterations;
+    if (sum.termination == lm::Termination::evaluation_failed) continue;
+    if (sum.final_cost < best_cost && x.allFinite()) {
+      best_cost = sum.final_cost;
+      best = x;
+      termination = sum.termination;
+      any_solved = true;
+    }
+  }
+  return best;
+}
+
+}  // namespace
+
+double algebraic_error(const Superquadric& sq, PointSpan cloud) {
+  const KernelParams k = unpack(pack(sq), false);
+  double total = 0.0;
+  std::size_t n = 0;
+  alignas(64) float bx[kBlock], by[kBlock], bz[kBlock];
+  alignas(64) float out[12][kBlock];
+  int m = 0;
+  auto flush = [&] {
+    kernel<false>(k, bx, by, bz, m, out);
+    for (int i = 0; i < m; ++i) total += static_cast<double>(out[11][i]) * out[11][i];
+    m = 0;
+  };
+  for (const Vec3f& p : cloud) {
+    if (!is_finite(p)) continue;
+    bx[m] = p.x();
+    by[m] = p.y();
+    bz[m] = p.z();
+    ++n;
+    if (++m == kBlock) flush();
+  }
+  if (m > 0) flush();
+  return n ? total / static_cast<double>(n) : 0.0;
+}
+
+Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, FitWorkspace& ws) {
+  std::size_t finite = 0;
+  SQPOSE_TRY(load_cloud(cloud, ws, finite));
+  auto st = make_starts(ws, options.bounds);
+  if (!st) return unexpected(st.error());
+  const PointSet all{ws.x, ws.y, ws.z, ws.n};
+  int iterations = 0;
+  lm::Termination term = lm::Termination::evaluation_failed;
+  bool solved = false;
+  const Vector x = best_of_starts(*st, all, options.lm, iterations, term, solved);
+  if (!solved) return unexpected(Errc::numerical_failure, "no start could be evaluated");
+  FitResult r = finish(x, ws);
+  r.error = mean_algebraic(x, all);
+  r.points_in = cloud.size();
+  r.points_finite = finite;
+  r.points_used = ws.n;
+  r.scales_used = 1;
+  r.iterations = iterations;
+  r.termination = term;
+  return r;
+}
+
+Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, FitWorkspace& ws) {
+  if (!(o.s_min > 0.0) || !(o.s_max >= o.s_min) || o.scales < 1 ||
+      o.scales > static_cast<int>(capacity::kMaxScales) || !(o.tau >= 0.0))
+    return unexpected(Errc::invalid_argument, "need 0 < s_min <= s_max, 1 <= scales <= kMaxScales, tau >= 0");
+  std::size_t finite = 0;
+  SQPOSE_TRY(load_cloud(cloud, ws, finite));
+  auto st = make_starts(ws, o.bounds);
+  if (!st) return unexpected(st.error());
+
+  // Voxel sizes in normalised units. The normalised cloud lies in [-1, 1]^3.
+  const Vec3f origin(-1.0f, -1.0f, -1.0f);
+  const double inv_scale = 1.0 / ws.scale;
+
+  // The evaluation set of eq. 4: the s_min voxel centroids, the same at every scale so the
+  // errors compare. If they exceed the capacity the voxel is doubled until they fit.
+  double s_eval = o.s_min;
+  for (;;) {
+    const Status vs = ws.fine.build({ws.x, ws.n}, {ws.y, ws.n}, {ws.z, ws.n},
+                                    static_cast<float>(s_eval * inv_scale), origin);
+    if (vs.ok()) break;
+    if (vs.code() != Errc::capacity_exceeded && vs.code() != Errc::out_of_range) return unexpected(vs.error());
+    s_eval *= 2.0;
+  }
+  ws.ne = ws.fine.size();
+  ws.fine.centroids({ws.ex, ws.ne}, {ws.ey, ws.ne}, {ws.ez, ws.ne});
+  const PointSet eval_set{ws.ex, ws.ey, ws.ez, ws.ne};
+
+  // e0: the PCA start's error (the best of the three starts) on the evaluation set.
+  Vector x = st->starts[0];
+  double e_prev = kInf;
+  for (const Vector& s0 : st->starts) {
+    const double e = mean_algebraic(s0, eval_set);
+    if (e < e_prev) {
+      e_prev = e;
+      x = s0;
+    }
+  }
+
+  FitResult r;
+  int iterations = 0;
+  lm::Termination term = lm::Termination::evaluation_failed;
+  const double delta = (o.s_max - o.s_min) / o.scales;
+  int used = 0;
+  std::size_t points_used = 0;
+  for (int i = 1; i <= o.scales; ++i) {
+    // Scale i: s_i = s_max - (i - 1) delta, never finer than the evaluation set.
+    const double s_i = std::max(o.s_max - (i - 1) * delta, s_eval);
+    const Status vs = ws.coarse.build_from(ws.fine, static_cast<float>(s_i * inv_scale), origin);
+    if (!vs.ok()) return unexpected(vs.error());
+    ws.ns = ws.coarse.size();
+    ws.coarse.centroids({ws.sx, ws.ns}, {ws.sy, ws.ns}, {ws.sz, ws.ns});
+    const PointSet set{ws.sx, ws.sy, ws.sz, ws.ns};
+    if (ws.ns < static_cast<std::size_t>(kParams)) continue;  // too coarse for this object
+    bool solved = false;
+    if (used == 0) {
+      // First usable scale: all three PCA starts, keep the best.
+      x = best_of_starts(*st, set, o.lm, iterations, term, solved);
+    } else {
+      SolinaProblem problem(set, st->lower, st->upper);
+      Vector y = x;
+      const lm::Summary sum = lm::solve(problem, y, o.lm);
+      iterations += sum.iterations;
+      solved = sum.termination != lm::Termination::evaluation_failed && y.allFinite();
+      if (solved) {
+        x = y;
+        term = sum.termination;
+      }
+    }
+    if (!solved) continue;
+    ++used;
+    points_used = ws.ns;
+    const double e_i = mean_algebraic(x, eval_set);
+    const bool done = std::abs(e_prev - e_i) < o.tau;
+    e_prev = e_i;
+    if (done) break;
+  }
+  if (used == 0) {
+    // Even the finest scale had fewer voxels than parameters (a tiny object): fit the
+    // evaluation set, or every point when even that is too small.
+    const PointSet all{ws.x, ws.y, ws.z, ws.n};
+    const PointSet& set = ws.ne >= static_cast<std::size_t>(kParams) ? eval_set : all;
+    bool solved = false;
+    x = best_of_starts(*st, set, o.lm, iterations, term, solved);
+    if (!solved) return unexpected(Errc::numerical_failure, "no start could be evaluated");
+    used = 1;
+    points_used = set.n;
+    e_prev = mean_algebraic(x, eval_set);
+  }
+  r = finish(x, ws);
+  r.error = e_prev;
+  r.points_in = cloud.size();
+  r.points_finite = finite;
+  r.points_used = points_used;
+  r.scales_used = used;
+  r.iterations = iterations;
+  r.termination = term;
+  return r;
+}
+
+}  // namespace sqpose

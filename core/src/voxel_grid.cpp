@@ -1,0 +1,134 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// Voxel grid: see the header. The hash is Fibonacci hashing of the packed 3 x 21-bit
+// voxel index, linear probing at load factor <= 0.5.
+#include "sqpose/core/voxel/voxel_grid.hpp"
+
+#include <cmath>
+
+namespace sqpose {
+namespace {
+
+constexpr std::int64_t kAxisCells = std::int64_t{1} << 21;
+constexpr unsigned kSlotBits = [] {
+  unsigned b = 0;
+  while ((std::size_t{1} << b) < capacity::kVoxelHashSlots) ++b;
+  return b;
+}();
+
+inline std::size_t slot_of(std::uint64_t key) noexcept {
+  return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ULL) >> (64 - kSlotBits));
+}
+
+}  // namespace
+
+Status VoxelGrid::begin(float leaf, const Vec3f& origin) {
+  count_ = 0;
+  if (!(leaf > 0.0f) || !std::isfinite(leaf)) return Status(Errc::invalid_argument, "voxel size must be > 0");
+  if (!is_finite(origin)) return Status(Errc::invalid_argument, "voxel origin not finite");
+  leaf_ = leaf;
+  inv_leaf_ = 1.0f / leaf;
+  origin_ = origin;
+  if (++generation_ == 0) {  // wrapped after 2^32 builds: clear once
+    for (auto& s : slots_) s.generation = 0;
+    generation_ = 1;
+  }
+  return {};
+}
+
+bool VoxelGrid::add(const Vec3f& c, double sx, double sy, double sz, std::uint32_t weight) {
+  // Cells relative to the origin; points below the origin (should not happen for the
+  // minimum corner) still get a valid cell via the bias.
+  const float fx = std::floor((c.x() - origin_.x()) * inv_leaf_);
+  const float fy = std::floor((c.y() - origin_.y()) * inv_leaf_);
+  const float fz = std::floor((c.z() - origin_.z()) * inv_leaf_);
+  const std::int64_t ix = static_cast<std::int64_t>(fx) + kAxisCells / 2;
+  const std::int64_t iy = static_cast<std::int64_t>(fy) + kAxisCells / 2;
+  const std::int64_t iz = static_cast<std::int64_t>(fz) + kAxisCells / 2;
+  const std::uint64_t key = static_cast<std::uint64_t>(ix) | (static_cast<std::uint64_t>(iy) << 21) |
+                            (static_cast<std::uint64_t>(iz) << 42);
+  std::size_t s = slot_of(key);
+  constexpr std::size_t kMask = capacity::kVoxelHashSlots - 1;
+  while (true) {
+    Slot& slot = slots_[s];
+    if (slot.generation != generation_) {
+      if (count_ == capacity::kMaxVoxels) return false;
+      slot = Slot{key, generation_, static_cast<std::uint32_t>(count_)};
+      sum_x_[count_] = sx;
+      sum_y_[count_] = sy;
+      sum_z_[count_] = sz;
+      points_[count_] = weight;
+      ++count_;
+      return true;
+    }
+    if (slot.key == key) {
+      sum_x_[slot.index] += sx;
+      sum_y_[slot.index] += sy;
+      sum_z_[slot.index] += sz;
+      points_[slot.index] += weight;
+      return true;
+    }
+    s = (s + 1) & kMask;
+  }
+}
+
+template <typename PointAt>
+Status VoxelGrid::build_points(std::size_t n, PointAt point_at, float leaf, const Vec3f& origin) {
+  SQPOSE_TRY(begin(leaf, origin));
+  // The packed key holds 21 bits per axis: refuse leaves too small for the cloud.
+  const float max_span = static_cast<float>(kAxisCells / 2 - 1) * leaf;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3f p = point_at(i);
+    if (!is_finite(p)) continue;
+    const Vec3f d = p - origin_;
+    if (std::abs(d.x()) >= max_span || std::abs(d.y()) >= max_span || std::abs(d.z()) >= max_span) {
+      count_ = 0;
+      return Status(Errc::out_of_range, "cloud too large for the voxel size");
+    }
+    if (!add(p, p.x(), p.y(), p.z(), 1)) {
+      count_ = 0;
+      return Status(Errc::capacity_exceeded, "more occupied voxels than capacity::kMaxVoxels");
+    }
+  }
+  return {};
+}
+
+Status VoxelGrid::build(PointSpan points, float leaf, const Vec3f& origin) {
+  return build_points(points.size(), [&](std::size_t i) { return points[i]; }, leaf, origin);
+}
+
+Status VoxelGrid::build(std::span<const float> x, std::span<const float> y, std::span<const float> z,
+                        float leaf, const Vec3f& origin) {
+  SQPOSE_ASSERT(x.size() == y.size() && x.size() == z.size());
+  return build_points(x.size(), [&](std::size_t i) { return Vec3f(x[i], y[i], z[i]); }, leaf, origin);
+}
+
+Status VoxelGrid::build_from(const VoxelGrid& fine, float leaf, const Vec3f& origin) {
+  SQPOSE_ASSERT(&fine != this);
+  SQPOSE_TRY(begin(leaf, origin));
+  const float max_span = static_cast<float>(kAxisCells / 2 - 1) * leaf;
+  for (std::size_t i = 0; i < fine.count_; ++i) {
+    const Vec3f c = fine.centroid(i);
+    const Vec3f d = c - origin_;
+    if (std::abs(d.x()) >= max_span || std::abs(d.y()) >= max_span || std::abs(d.z()) >= max_span) {
+      count_ = 0;
+      return Status(Errc::out_of_range, "cloud too large for the voxel size");
+    }
+    if (!add(c, fine.sum_x_[i], fine.sum_y_[i], fine.sum_z_[i], fine.points_[i])) {
+      count_ = 0;
+      return Status(Errc::capacity_exceeded, "more occupied voxels than capacity::kMaxVoxels");
+    }
+  }
+  return {};
+}
+
+void VoxelGrid::centroids(std::span<float> x, std::span<float> y, std::span<float> z) const noexcept {
+  SQPOSE_ASSERT(x.size() >= count_ && y.size() >= count_ && z.size() >= count_);
+  for (std::size_t i = 0; i < count_; ++i) {
+    const double inv = 1.0 / points_[i];
+    x[i] = static_cast<float>(sum_x_[i] * inv);
+    y[i] = static_cast<float>(sum_y_[i] * inv);
+    z[i] = static_cast<float>(sum_z_[i] * inv);
+  }
+}
+
+}  // namespace sqpose

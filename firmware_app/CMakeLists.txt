@@ -1,0 +1,2 @@
+# SPDX-License-Identifier: BSD-3-Clause
+# The daemon arrives with issue 5; see firmware_app/README.md.

@@ -1,0 +1,25 @@
+# SPDX-License-Identifier: BSD-3-Clause
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# The real captures live beside the project, read in place, never copied in.
+get_filename_component(SQPOSE_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data/real" ABSOLUTE)
+
+# sqpose_add_test(NAME SOURCES... [LIBS ...]): one gtest executable, tests discovered.
+function(sqpose_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    SQPOSE_SHARED_DATA="${SQPOSE_SHARED_DATA}"
+    SQPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  sqpose_warnings(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+add_subdirectory(support)
+add_subdirectory(core)
+add_subdirectory(tools)
+if(SQPOSE_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

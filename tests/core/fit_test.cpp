@@ -1,0 +1,191 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// The fits on clouds sampled from known superquadrics, and on bad input. (Accuracy on
+// Kinect-like renders lives in tests/tools/fit_accuracy_test.cpp.)
+#include "sqpose/core/fit/superquadric_fit.hpp"
+
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <vector>
+
+#include "sqpose/core/fit/pca.hpp"
+#include "test_clouds.hpp"
+
+namespace sqpose {
+namespace {
+
+/// Largest radial distance from the truth's surface samples to the fitted surface.
+double surface_gap(const Superquadric& fit, const Superquadric& truth) {
+  double worst = 0;
+  for (double eta = -1.4; eta <= 1.4; eta += 0.2)
+    for (double om = -3.1; om <= 3.1; om += 0.2)
+      worst = std::max(worst, fit.radial_distance(truth.surface_point(eta, om)));
+  return worst;
+}
+
+bool all_finite(const FitResult& r) {
+  const auto& s = r.superquadric;
+  return s.a.allFinite() && std::isfinite(s.e1) && std::isfinite(s.e2) && s.R.allFinite() &&
+         s.t.allFinite() && std::isfinite(r.error);
+}
+
+class FitTest : public ::testing::Test {
+ protected:
+  std::unique_ptr<FitWorkspace> ws_ = std::make_unique<FitWorkspace>();
+};
+
+TEST_F(FitTest, ClassicRecoversAFullNoiseFreeSurface) {
+  const Superquadric truth = test::example_superquadric();
+  const auto cloud = test::sample_cloud(truth, 3000, 0.0, 1);
+  auto r = fit_classic(cloud, ClassicOptions{}, *ws_);
+  ASSERT_TRUE(r) << r.error().detail;
+  EXPECT_TRUE(all_finite(*r));
+  EXPECT_LT((r->superquadric.t - truth.t).norm(), 1e-3);
+  EXPECT_LT(surface_gap(r->superquadric, truth), 2e-3);
+  EXPECT_NEAR(r->superquadric.volume() / truth.volume(), 1.0, 0.03);
+  EXPECT_EQ(r->points_used, 3000u);
+  EXPECT_LT(r->error, 1e-4);
+}
+
+TEST_F(FitTest, MultiscaleRecoversAFullNoisySurfaceWithFewPoints) {
+  const Superquadric truth = test::example_superquadric();
+  const auto cloud = test::sample_cloud(truth, 15000, 0.001, 2);
+  auto r = fit_multiscale(cloud, MultiscaleOptions{}, *ws_);
+  ASSERT_TRUE(r) << r.error().detail;
+  EXPECT_TRUE(all_finite(*r));
+  EXPECT_LT((r->superquadric.t - truth.t).norm(), 3e-3);
+  EXPECT_LT(surface_gap(r->superquadric, truth), 6e-3);
+  EXPECT_LT(r->points_used, 1500u);  // a fraction of the 15k points
+  EXPECT_GE(r->scales_used, 1);
+  EXPECT_EQ(r->points_in, 15000u);
+}
+
+TEST_F(FitTest, SingleViewFitKeepsTheVisibleSurface) {
+  const Superquadric truth = test::example_superquadric();
+  const Vec3d view = (truth.t).normalized();  // a camera at the origin
+  const auto cloud = test::sample_cloud(truth, 8000, 0.001, 3, &view);
+  for (int method = 0; method < 2; ++method) {
+    auto r = method ? fit_multiscale(cloud, MultiscaleOptions{}, *ws_)
+                    : fit_classic(cloud, ClassicOptions{}, *ws_);
+    ASSERT_TRUE(r) << r.error().detail;
+    EXPECT_TRUE(all_finite(*r));
+    // The visible points lie on the fitted surface (median radial gap small).
+    std::vector<double> d;
+    for (const auto& p : cloud) d.push_back(r->superquadric.radial_distance(p.cast<double>()));
+    std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+    EXPECT_LT(d[d.size() / 2], 3e-3) << "method " << method;
+    EXPECT_LT((r->superquadric.t - truth.t).norm(), 0.03) << "method " << method;
+  }
+}
+
+TEST_F(FitTest, IsDeterministic) {
+  const auto cloud = test::sample_cloud(test::example_superquadric(), 5000, 0.002, 4);
+  auto a = fit_multiscale(cloud, MultiscaleOptions{}, *ws_);
+  auto b = fit_multiscale(cloud, MultiscaleOptions{}, *ws_);
+  ASSERT_TRUE(a && b);
+  EXPECT_EQ(a->superquadric.a, b->superquadric.a);
+  EXPECT_EQ(a->superquadric.t, b->superquadric.t);
+  EXPECT_EQ(a->superquadric.R, b->superquadric.R);
+  EXPECT_EQ(a->iterations, b->iterations);
+}
+
+TEST_F(FitTest, ResultDoesNotDependOnUnitsOrOffset) {
+  const auto cloud = test::sample_cloud(test::example_superquadric(), 4000, 0.001, 5);
+  std::vector<Vec3f> moved;
+  const Vec3f shift(1000.0f, -2000.0f, 500.0f);
+  for (const auto& p : cloud) moved.push_back(p * 1000.0f + shift);  // millimetres, far away
+  auto a = fit_classic(cloud, ClassicOptions{}, *ws_);
+  auto b = fit_classic(moved, ClassicOptions{}, *ws_);
+  ASSERT_TRUE(a && b);
+  EXPECT_LT((a->superquadric.a * 1000.0 - b->superquadric.a).norm(), 0.5);  // mm
+  EXPECT_LT((a->superquadric.t * 1000.0 + shift.cast<double>() - b->superquadric.t).norm(), 0.5);
+}
+
+TEST_F(FitTest, SkipsAndCountsNonFinitePoints) {
+  auto cloud = test::sample_cloud(test::example_superquadric(), 2000, 0.001, 6);
+  for (int i = 0; i < 100; ++i) cloud.insert(cloud.begin() + 7 * i, Vec3f(NAN, 0, INFINITY));
+  auto r = fit_multiscale(cloud, MultiscaleOptions{}, *ws_);
+  ASSERT_TRUE(r) << r.error().detail;
+  EXPECT_EQ(r->points_in, 2100u);
+  EXPECT_EQ(r->points_finite, 2000u);
+  EXPECT_TRUE(all_finite(*r));
+}
+
+TEST_F(FitTest, RejectsEmptyTinyAndAllNanClouds) {
+  const std::vector<Vec3f> empty;
+  EXPECT_EQ(fit_multiscale(empty, {}, *ws_).error().code, Errc::too_few_points);
+  EXPECT_EQ(fit_classic(empty, {}, *ws_).error().code, Errc::too_few_points);
+  const std::vector<Vec3f> ten(10, Vec3f(1, 2, 3));
+  EXPECT_EQ(fit_multiscale(ten, {}, *ws_).error().code, Errc::too_few_points);
+  const std::vector<Vec3f> nans(500, Vec3f(NAN, NAN, NAN));
+  EXPECT_EQ(fit_multiscale(nans, {}, *ws_).error().code, Errc::too_few_points);
+  const std::vector<Vec3f> same(500, Vec3f(1, 2, 3));
+  EXPECT_EQ(fit_multiscale(same, {}, *ws_).error().code, Errc::degenerate);
+}
+
+TEST_F(FitTest, CollinearIsAnErrorAndPlanarAThinValidSolid) {
+  std::vector<Vec3f> line, plane;
+  for (int i = 0; i < 400; ++i) line.emplace_back(0.001f * i, 0.002f * i, 1.0f);
+  EXPECT_EQ(fit_multiscale(line, {}, *ws_).error().code, Errc::degenerate);
+  EXPECT_EQ(fit_classic(line, {}, *ws_).error().code, Errc::degenerate);
+  for (int i = 0; i < 40; ++i)
+    for (int j = 0; j < 40; ++j) plane.emplace_back(0.0025f * i, 0.0025f * j, 1.0f);
+  for (int method = 0; method < 2; ++method) {
+    auto r = method ? fit_multiscale(plane, {}, *ws_) : fit_classic(plane, {}, *ws_);
+    ASSERT_TRUE(r) << r.error().detail;
+    EXPECT_TRUE(all_finite(*r));
+    EXPECT_LT(r->superquadric.a.minCoeff(), 0.02);
+  }
+}
+
+TEST_F(FitTest, HugeCoordinatesDoNotOverflow) {
+  auto cloud = test::sample_cloud(test::example_superquadric(), 2000, 0.001, 7);
+  for (auto& p : cloud) p = p * 1e30f;
+  auto r = fit_multiscale(cloud, MultiscaleOptions{0.03e30, 0.005e30}, *ws_);
+  ASSERT_TRUE(r) << r.error().detail;
+  EXPECT_TRUE(all_finite(*r));
+}
+
+TEST_F(FitTest, RejectsBadOptionsAndOversizedClouds) {
+  const auto cloud = test::sample_cloud(test::example_superquadric(), 500, 0.001, 8);
+  MultiscaleOptions o;
+  o.s_min = 0;
+  EXPECT_EQ(fit_multiscale(cloud, o, *ws_).error().code, Errc::invalid_argument);
+  o = {};
+  o.scales = 0;
+  EXPECT_EQ(fit_multiscale(cloud, o, *ws_).error().code, Errc::invalid_argument);
+  o = {};
+  o.s_max = 0.001;  // below s_min
+  EXPECT_EQ(fit_multiscale(cloud, o, *ws_).error().code, Errc::invalid_argument);
+  std::vector<Vec3f> big(capacity::kMaxCloudPoints + 1, Vec3f(0, 0, 1));
+  EXPECT_EQ(fit_classic(big, {}, *ws_).error().code, Errc::capacity_exceeded);
+}
+
+TEST_F(FitTest, AlgebraicErrorIsZeroOnTheSurface) {
+  const Superquadric sq = test::example_superquadric();
+  const auto on = test::sample_cloud(sq, 1000, 0.0, 9);
+  EXPECT_LT(algebraic_error(sq, on), 1e-8);
+  std::vector<Vec3f> out;
+  for (const auto& p : on) out.push_back(((p.cast<double>() - sq.t) * 1.2 + sq.t).cast<float>());
+  EXPECT_GT(algebraic_error(sq, out), 0.01);
+}
+
+TEST(Pca, AxesFollowTheSpreadAndAreRightHanded) {
+  std::vector<float> x, y, z;
+  for (int i = 0; i < 1000; ++i) {
+    const double s = std::sin(i * 0.37), c = std::cos(i * 1.3), w = std::sin(i * 2.1);
+    x.push_back(float(3 * s));
+    y.push_back(float(2 * c));
+    z.push_back(float(0.5 * w));
+  }
+  auto p = compute_pca(x, y, z);
+  ASSERT_TRUE(p);
+  EXPECT_NEAR(std::abs(p->axes(0, 0)), 1.0, 1e-2);
+  EXPECT_NEAR(std::abs(p->axes(1, 1)), 1.0, 1e-2);
+  EXPECT_NEAR(p->axes.determinant(), 1.0, 1e-9);
+  EXPECT_GT(p->variances[0], p->variances[1]);
+  EXPECT_GT(p->variances[1], p->variances[2]);
+}
+
+}  // namespace
+}  // namespace sqpose

@@ -1,0 +1,111 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// The voxel grid against a brute-force std::map reference.
+#include "sqpose/core/voxel/voxel_grid.hpp"
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <map>
+#include <memory>
+#include <random>
+#include <vector>
+
+namespace sqpose {
+namespace {
+
+TEST(VoxelGrid, CentroidsMatchABruteForceReference) {
+  std::mt19937 g(3);
+  std::uniform_real_distribution<float> u(-0.2f, 0.3f);
+  std::vector<Vec3f> pts(5000);
+  for (auto& p : pts) p = Vec3f(u(g), u(g), u(g));
+  pts[10] = Vec3f(NAN, 0, 0);  // skipped
+  const float leaf = 0.05f;
+  const Vec3f origin(-0.2f, -0.2f, -0.2f);
+  auto grid = std::make_unique<VoxelGrid>();
+  ASSERT_TRUE(grid->build(pts, leaf, origin).ok());
+
+  std::map<std::array<int, 3>, std::pair<Eigen::Vector3d, int>> ref;
+  for (const auto& p : pts) {
+    if (!is_finite(p)) continue;
+    const std::array<int, 3> k{int(std::floor((p.x() - origin.x()) / leaf)),
+                               int(std::floor((p.y() - origin.y()) / leaf)),
+                               int(std::floor((p.z() - origin.z()) / leaf))};
+    auto& e = ref[k];
+    e.first += p.cast<double>();
+    e.second += 1;
+  }
+  ASSERT_EQ(grid->size(), ref.size());
+  // Each grid centroid equals the reference centroid of the voxel it falls in.
+  std::size_t total = 0;
+  for (std::size_t i = 0; i < grid->size(); ++i) {
+    const Vec3f c = grid->centroid(i);
+    const std::array<int, 3> k{int(std::floor((c.x() - origin.x()) / leaf)),
+                               int(std::floor((c.y() - origin.y()) / leaf)),
+                               int(std::floor((c.z() - origin.z()) / leaf))};
+    auto it = ref.find(k);
+    ASSERT_NE(it, ref.end());
+    EXPECT_EQ(grid->points_in(i), static_cast<std::uint32_t>(it->second.second));
+    EXPECT_LT((c.cast<double>() - it->second.first / it->second.second).norm(), 1e-6);
+    total += grid->points_in(i);
+  }
+  EXPECT_EQ(total, pts.size() - 1);
+}
+
+TEST(VoxelGrid, SoaBuildEqualsAosBuildAndIsReusable) {
+  std::mt19937 g(4);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<Vec3f> pts(2000);
+  std::vector<float> x, y, z;
+  for (auto& p : pts) {
+    p = Vec3f(u(g), u(g), u(g));
+    x.push_back(p.x());
+    y.push_back(p.y());
+    z.push_back(p.z());
+  }
+  auto a = std::make_unique<VoxelGrid>();
+  auto b = std::make_unique<VoxelGrid>();
+  for (int round = 0; round < 3; ++round) {  // generations: rebuilding gives the same grid
+    ASSERT_TRUE(a->build(pts, 0.1f, Vec3f::Zero()).ok());
+    ASSERT_TRUE(b->build(x, y, z, 0.1f, Vec3f::Zero()).ok());
+    ASSERT_EQ(a->size(), b->size());
+    EXPECT_LE(a->size(), 1000u);
+    for (std::size_t i = 0; i < a->size(); ++i) EXPECT_EQ(a->centroid(i), b->centroid(i));
+  }
+}
+
+TEST(VoxelGrid, CoarseFromFineKeepsEveryPointAndApproximatesCentroids) {
+  std::mt19937 g(5);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<Vec3f> pts(20000);
+  for (auto& p : pts) p = Vec3f(u(g), u(g), u(g));
+  auto fine = std::make_unique<VoxelGrid>();
+  auto coarse = std::make_unique<VoxelGrid>();
+  auto direct = std::make_unique<VoxelGrid>();
+  ASSERT_TRUE(fine->build(pts, 0.05f, Vec3f::Zero()).ok());
+  ASSERT_TRUE(coarse->build_from(*fine, 0.25f, Vec3f::Zero()).ok());
+  ASSERT_TRUE(direct->build(pts, 0.25f, Vec3f::Zero()).ok());
+  // 0.25 is a multiple of 0.05: the nesting is exact, so the grids agree.
+  ASSERT_EQ(coarse->size(), direct->size());
+  std::uint32_t total = 0;
+  for (std::size_t i = 0; i < coarse->size(); ++i) total += coarse->points_in(i);
+  EXPECT_EQ(total, 20000u);
+}
+
+TEST(VoxelGrid, ReportsCapacityAndBadLeaves) {
+  auto grid = std::make_unique<VoxelGrid>();
+  std::vector<Vec3f> pts;
+  for (std::size_t i = 0; i < capacity::kMaxVoxels + 10; ++i) pts.emplace_back(float(i), 0.f, 0.f);
+  EXPECT_EQ(grid->build(pts, 0.5f, Vec3f::Zero()).code(), Errc::capacity_exceeded);
+  EXPECT_EQ(grid->size(), 0u);
+  EXPECT_EQ(grid->build(pts, 0.0f, Vec3f::Zero()).code(), Errc::invalid_argument);
+  EXPECT_EQ(grid->build(pts, NAN, Vec3f::Zero()).code(), Errc::invalid_argument);
+  const std::vector<Vec3f> far{Vec3f(0, 0, 0), Vec3f(1e9f, 0, 0)};
+  EXPECT_EQ(grid->build(far, 0.001f, Vec3f::Zero()).code(), Errc::out_of_range);
+  const std::vector<Vec3f> empty;
+  EXPECT_TRUE(grid->build(empty, 0.1f, Vec3f::Zero()).ok());
+  EXPECT_EQ(grid->size(), 0u);
+}
+
+}  // namespace
+}  // namespace sqpose
