@@ -147,9 +147,12 @@ double sum_squares(const KernelParams& k, const PointSet& s) {
   for (std::size_t b = 0; b < s.n; b += kBlock) {
     const int m = static_cast<int>(std::min<std::size_t>(kBlock, s.n - b));
     kernel<false>(k, s.x + b, s.y + b, s.z + b, m, out);
-    float acc = 0.0f;
-    for (int i = 0; i < m; ++i) acc += out[11][i] * out[11][i];
-    total += acc;
+    for (int i = m; i < kBlock; ++i) out[11][i] = 0.0f;
+    float lane[8] = {};
+    for (int i = 0; i < kBlock; i += 8)
+      for (int l = 0; l < 8; ++l) lane[l] += out[11][i + l] * out[11][i + l];
+    total += static_cast<double>(((lane[0] + lane[1]) + (lane[2] + lane[3])) +
+                                 ((lane[4] + lane[5]) + (lane[6] + lane[7])));
   }
   return total;
 }
@@ -172,20 +175,30 @@ class SolinaProblem {
   bool linearize(const Vector& x, Matrix& jtj, Vector& jtr, double& cost) const {
     const KernelParams k = unpack(x, true);
     alignas(64) float out[12][kBlock];
-    Eigen::Matrix<double, 12, 12> acc = Eigen::Matrix<double, 12, 12>::Zero();
+    // [J r]^T [J r] (12 x 12, upper triangle), summed per block in float over 8
+    // independent lanes (vectorises without reassociating anything, so results are the
+    // same on every target), then added to double.
+    double acc[12][12] = {};
     for (std::size_t b = 0; b < set_.n; b += kBlock) {
       const int m = static_cast<int>(std::min<std::size_t>(kBlock, set_.n - b));
       kernel<true>(k, set_.x + b, set_.y + b, set_.z + b, m, out);
       for (int r = 0; r < 12; ++r)
         for (int i = m; i < kBlock; ++i) out[r][i] = 0.0f;
-      const Eigen::Map<const Eigen::Matrix<float, 12, kBlock, Eigen::RowMajor>, Eigen::Aligned64> J(&out[0][0]);
-      Eigen::Matrix<float, 12, 12> block;
-      block.noalias() = J * J.transpose();
-      acc += block.cast<double>();
+      for (int r = 0; r < 12; ++r) {
+        for (int c = r; c < 12; ++c) {
+          float lane[8] = {};
+          for (int i = 0; i < kBlock; i += 8)
+            for (int l = 0; l < 8; ++l) lane[l] += out[r][i + l] * out[c][i + l];
+          acc[r][c] += static_cast<double>(((lane[0] + lane[1]) + (lane[2] + lane[3])) +
+                                           ((lane[4] + lane[5]) + (lane[6] + lane[7])));
+        }
+      }
     }
-    jtj = acc.topLeftCorner<kParams, kParams>();
-    jtr = acc.col(11).head<kParams>();
-    cost = 0.5 * acc(11, 11);
+    for (int r = 0; r < kParams; ++r) {
+      for (int c = r; c < kParams; ++c) jtj(r, c) = jtj(c, r) = acc[r][c];
+      jtr[r] = acc[r][11];
+    }
+    cost = 0.5 * acc[11][11];
     return std::isfinite(cost) && jtj.allFinite() && jtr.allFinite();
   }
 
@@ -231,6 +244,8 @@ Status load_cloud(PointSpan cloud, FitWorkspace& ws, std::size_t& finite) {
   if (!(ws.scale > 0.0) || !std::isfinite(ws.scale))
     return Status(Errc::degenerate, "all points coincide");
   const double inv = 1.0 / ws.scale;
+  ws.box_lo = (lo - ws.offset) * inv;
+  ws.box_hi = (hi - ws.offset) * inv;
   std::size_t n = 0;
   for (const Vec3f& p : cloud) {
     if (!is_finite(p)) continue;
@@ -266,50 +281,86 @@ Superquadric unpack_superquadric(const Vector& x) {
 /// Bounds and the PCA starts (each principal axis as z in turn) in normalised units.
 struct Start {
   Pca pca;
-  Vector lower, upper;
   Vector starts[3];
+  Vector lower[3], upper[3];  ///< each start's box (sizes bounded along its own axes)
 };
 
-Result<Start> make_starts(const FitWorkspace& ws, const FitBounds& b) {
+/// The q and 1 - q quantiles of the cloud along the PCA axes (k = 0..2) and the world
+/// axes (k = 3..5), from an even subsample of at most kQuantileSamples points.
+void robust_extents(FitWorkspace& ws, const Pca& pca, double q, Vec3d& pca_lo, Vec3d& pca_hi,
+                    Vec3d& box_lo, Vec3d& box_hi) {
+  const std::size_t m = std::min(ws.n, capacity::kQuantileSamples);
+  const Eigen::Matrix3f At = pca.axes.transpose().cast<float>();
+  const Vec3f c = pca.centroid.cast<float>();
+  for (std::size_t j = 0; j < m; ++j) {
+    const std::size_t i = j * ws.n / m;
+    const Vec3f p(ws.x[i], ws.y[i], ws.z[i]);
+    const Vec3f pr = At * (p - c);
+    for (int k = 0; k < 3; ++k) {
+      ws.sample[k][j] = pr[k];
+      ws.sample[3 + k][j] = p[k];
+    }
+  }
+  const std::size_t lo_i = static_cast<std::size_t>(q * static_cast<double>(m - 1));
+  const std::size_t hi_i = m - 1 - lo_i;
+  for (int k = 0; k < 6; ++k) {
+    float* v = ws.sample[k];
+    std::nth_element(v, v + lo_i, v + m);
+    const double lo = v[lo_i];
+    std::nth_element(v, v + hi_i, v + m);
+    const double hi = v[hi_i];
+    if (k < 3) {
+      pca_lo[k] = lo;
+      pca_hi[k] = hi;
+    } else {
+      box_lo[k - 3] = lo;
+      box_hi[k - 3] = hi;
+    }
+  }
+}
+
+Result<Start> make_starts(FitWorkspace& ws, const FitBounds& b) {
   if (!(b.e_min > 0.0) || !(b.e_max >= b.e_min) || !(b.size_min_fraction > 0.0) ||
-      !(b.size_max_fraction > 0.0))
+      !(b.size_margin_fraction >= 0.0))
     return unexpected(Errc::invalid_argument, "invalid fit bounds");
   auto pca_r = compute_pca({ws.x, ws.n}, {ws.y, ws.n}, {ws.z, ws.n});
   if (!pca_r) return unexpected(pca_r.error());
   Start s;
   s.pca = *pca_r;
-  const Vec3d ext = s.pca.extent();
-  const double diag = ext.norm();
-  const double a_min = b.size_min_fraction * ext.maxCoeff();
-  const double a_max = std::max(b.size_max_fraction * diag, 2.0 * a_min);
-  // The normalised cloud's box is [-1, 1] on its largest axis; use the real box.
-  Vec3d lo = Vec3d::Constant(kInf), hi = Vec3d::Constant(-kInf);
-  for (std::size_t i = 0; i < ws.n; ++i) {
-    const Vec3d p(ws.x[i], ws.y[i], ws.z[i]);
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
-  }
-  s.lower.segment<3>(kA).setConstant(a_min);
-  s.upper.segment<3>(kA).setConstant(a_max);
-  s.lower[kE1] = s.lower[kE2] = b.e_min;
-  s.upper[kE1] = s.upper[kE2] = b.e_max;
-  s.lower.segment<3>(kRot).setConstant(-kInf);
-  s.upper.segment<3>(kRot).setConstant(kInf);
-  s.lower.segment<3>(kT) = lo.array() - b.translation_margin * diag;
-  s.upper.segment<3>(kT) = hi.array() + b.translation_margin * diag;
+  Vec3d pca_lo, pca_hi, lo, hi;
+  robust_extents(ws, s.pca, std::clamp(b.extent_quantile, 0.0, 0.49), pca_lo, pca_hi, lo, hi);
+  Vec3d ext = pca_hi - pca_lo;
+  if (!(ext.maxCoeff() > 0.0)) ext = s.pca.extent();  // fewer distinct points than quantiles
+  const double a_min = std::max(b.size_min_fraction * ext.maxCoeff(), 1e-6);
+  const double margin = b.size_margin_fraction * ext.maxCoeff();
+  const double diag = (hi - lo).norm();
 
   // Ellipsoid starts at the centroid with half the extent along each axis. The three
   // starts put principal axis 0, 1, 2 on the superquadric's z (cyclic, so right-handed).
+  // Each start bounds its semi-axes by the cloud's extent along the principal axis it
+  // starts on, plus a margin (Duncan et al.: bbox + 1.5 cm): unbounded, a single-view fit
+  // grows into the hidden side.
   for (int k = 0; k < 3; ++k) {
-    Superquadric sq;
     const int ix = (k + 1) % 3, iy = (k + 2) % 3, iz = k;
+    Vector& lower = s.lower[k];
+    Vector& upper = s.upper[k];
+    lower.segment<3>(kA).setConstant(a_min);
+    upper.segment<3>(kA) = Vec3d(ext[ix], ext[iy], ext[iz]).array() + margin;
+    lower[kE1] = lower[kE2] = b.e_min;
+    upper[kE1] = upper[kE2] = b.e_max;
+    lower.segment<3>(kRot).setConstant(-kInf);
+    upper.segment<3>(kRot).setConstant(kInf);
+    lower.segment<3>(kT) = lo.array() - b.translation_margin * diag;
+    upper.segment<3>(kT) = hi.array() + b.translation_margin * diag;
+
+    Superquadric sq;
     sq.R.col(0) = s.pca.axes.col(ix);
     sq.R.col(1) = s.pca.axes.col(iy);
     sq.R.col(2) = s.pca.axes.col(iz);
     sq.a = Vec3d(0.5 * ext[ix], 0.5 * ext[iy], 0.5 * ext[iz]);
     sq.e1 = sq.e2 = std::clamp(1.0, b.e_min, b.e_max);
-    sq.t = s.pca.centroid;
-    s.starts[k] = pack(sq).cwiseMax(s.lower).cwiseMin(s.upper);
+    sq.t = s.pca.centroid + s.pca.axes * (0.5 * (pca_lo + pca_hi));
+    s.starts[k] = pack(sq).cwiseMax(lower).cwiseMin(upper);
   }
   return s;
 }
@@ -328,15 +379,17 @@ double mean_algebraic(const Vector& x, const PointSet& s) {
   return sum_squares(unpack(x, false), s) / static_cast<double>(s.n);
 }
 
-/// Runs LM from each start on `set`, returns the best parameters (lowest cost).
+/// Runs LM from each start on `set`; returns the best parameters (lowest cost) and sets
+/// `which` to the start they came from.
 Vector best_of_starts(const Start& st, const PointSet& set, const lm::Options& lmo, int& iterations,
-                      lm::Termination& termination, bool& any_solved) {
-  SolinaProblem problem(set, st.lower, st.upper);
+                      lm::Termination& termination, bool& any_solved, int& which) {
   Vector best = st.starts[0];
   double best_cost = kInf;
   any_solved = false;
-  for (const Vector& start : st.starts) {
-    Vector x = start;
+  which = 0;
+  for (int k = 0; k < 3; ++k) {
+    SolinaProblem problem(set, st.lower[k], st.upper[k]);
+    Vector x = st.starts[k];
     const lm::Summary sum = lm::solve(problem, x, lmo);
     iterations += sum.iterations;
     if (sum.termination == lm::Termination::evaluation_failed) continue;
@@ -345,6 +398,7 @@ Vector best_of_starts(const Start& st, const PointSet& set, const lm::Options& l
       best = x;
       termination = sum.termination;
       any_solved = true;
+      which = k;
     }
   }
   return best;
@@ -385,7 +439,8 @@ Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, Fi
   int iterations = 0;
   lm::Termination term = lm::Termination::evaluation_failed;
   bool solved = false;
-  const Vector x = best_of_starts(*st, all, options.lm, iterations, term, solved);
+  int which = 0;
+  const Vector x = best_of_starts(*st, all, options.lm, iterations, term, solved, which);
   if (!solved) return unexpected(Errc::numerical_failure, "no start could be evaluated");
   FitResult r = finish(x, ws);
   r.error = mean_algebraic(x, all);
@@ -427,12 +482,14 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
 
   // e0: the PCA start's error (the best of the three starts) on the evaluation set.
   Vector x = st->starts[0];
+  int which = 0;
   double e_prev = kInf;
-  for (const Vector& s0 : st->starts) {
-    const double e = mean_algebraic(s0, eval_set);
+  for (int k = 0; k < 3; ++k) {
+    const double e = mean_algebraic(st->starts[k], eval_set);
     if (e < e_prev) {
       e_prev = e;
-      x = s0;
+      x = st->starts[k];
+      which = k;
     }
   }
 
@@ -453,18 +510,21 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     if (ws.ns < static_cast<std::size_t>(kParams)) continue;  // too coarse for this object
     bool solved = false;
     if (used == 0) {
-      // First usable scale: all three PCA starts, keep the best.
-      x = best_of_starts(*st, set, o.lm, iterations, term, solved);
-    } else {
-      SolinaProblem problem(set, st->lower, st->upper);
-      Vector y = x;
-      const lm::Summary sum = lm::solve(problem, y, o.lm);
-      iterations += sum.iterations;
-      solved = sum.termination != lm::Termination::evaluation_failed && y.allFinite();
-      if (solved) {
-        x = y;
-        term = sum.termination;
-      }
+      // First usable scale: a short solve from each of the three PCA starts; the best
+      // one goes on below.
+      lm::Options short_lm = o.lm;
+      short_lm.max_iterations = std::min(o.start_iterations, o.lm.max_iterations);
+      x = best_of_starts(*st, set, short_lm, iterations, term, solved, which);
+      if (!solved) continue;
+    }
+    SolinaProblem problem(set, st->lower[which], st->upper[which]);
+    Vector y = x;
+    const lm::Summary sum = lm::solve(problem, y, o.lm);
+    iterations += sum.iterations;
+    solved = sum.termination != lm::Termination::evaluation_failed && y.allFinite();
+    if (solved) {
+      x = y;
+      term = sum.termination;
     }
     if (!solved) continue;
     ++used;
@@ -480,7 +540,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     const PointSet all{ws.x, ws.y, ws.z, ws.n};
     const PointSet& set = ws.ne >= static_cast<std::size_t>(kParams) ? eval_set : all;
     bool solved = false;
-    x = best_of_starts(*st, set, o.lm, iterations, term, solved);
+    x = best_of_starts(*st, set, o.lm, iterations, term, solved, which);
     if (!solved) return unexpected(Errc::numerical_failure, "no start could be evaluated");
     used = 1;
     points_used = set.n;

@@ -31,7 +31,7 @@ TEST(VoxelGrid, CentroidsMatchABruteForceReference) {
     const std::array<int, 3> k{int(std::floor((p.x() - origin.x()) / leaf)),
                                int(std::floor((p.y() - origin.y()) / leaf)),
                                int(std::floor((p.z() - origin.z()) / leaf))};
-    auto& e = ref[k];
+    auto& e = ref.try_emplace(k, Eigen::Vector3d::Zero(), 0).first->second;
     e.first += p.cast<double>();
     e.second += 1;
   }

@@ -21,6 +21,9 @@ inline constexpr std::size_t kVoxelHashSlots = 32'768;
 /// Scales of the multi-scale fit (the paper uses 2 to 4).
 inline constexpr std::size_t kMaxScales = 16;
 
+/// Points sampled (evenly, deterministically) to measure a cloud's robust extent.
+inline constexpr std::size_t kQuantileSamples = 4096;
+
 /// Levenberg-Marquardt iterations per solve (a hard cap: no fit can hang).
 inline constexpr int kMaxLmIterations = 200;
 

@@ -33,8 +33,13 @@ struct FitBounds {
   double e_min = 0.1;               ///< lower bound of e1, e2 (e -> 0 overflows pow)
   double e_max = 1.0;               ///< upper bound of e1, e2 (1: convex shapes only)
   double size_min_fraction = 0.01;  ///< a_k >= this * the cloud's largest PCA extent
-  double size_max_fraction = 0.6;   ///< a_k <= this * the diagonal of the cloud's PCA box
+  /// a_k <= the cloud's extent along the principal axis a_k starts on + this * the
+  /// largest extent (Duncan et al.: bbox + 1.5 cm)
+  double size_margin_fraction = 0.1;
   double translation_margin = 0.25; ///< t within the cloud's box grown by this * diagonal
+  /// Extents are measured between these quantiles of the points (not min and max), so a
+  /// few flying pixels or segmentation leftovers do not widen the bounds.
+  double extent_quantile = 0.02;
 };
 
 struct ClassicOptions {
@@ -47,8 +52,11 @@ struct MultiscaleOptions {
   double s_min = 0.005;  ///< finest voxel edge; also the evaluation set of the error
   int scales = 4;        ///< N: scale i = 1..N uses s_max - (i - 1) (s_max - s_min) / N
   double tau = 1e-3;     ///< stop when |e_(i-1) - e_i| < tau (eq. 4 error, per point)
+  /// LM iterations for each of the three PCA starts at the first scale (the best start
+  /// then continues with lm.max_iterations): picking a start needs no convergence.
+  int start_iterations = 15;
   FitBounds bounds{};
-  lm::Options lm{};      ///< per scale (and per start at the first scale)
+  lm::Options lm{};      ///< per scale
 };
 
 struct FitResult {
@@ -78,6 +86,9 @@ struct FitWorkspace {
   std::size_t ns = 0;
   Vec3d offset = Vec3d::Zero();  ///< normalised = (p - offset) / scale
   double scale = 1.0;
+  Vec3d box_lo = Vec3d::Zero();  ///< the normalised cloud's bounding box
+  Vec3d box_hi = Vec3d::Zero();
+  float sample[6][capacity::kQuantileSamples];  ///< scratch for the robust extents
 };
 
 /// The full-cloud (Solina) fit: the baseline.

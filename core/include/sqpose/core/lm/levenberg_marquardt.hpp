@@ -66,8 +66,8 @@ struct Deadline {
 struct Options {
   int max_iterations = 50;            ///< hard cap, clamped to capacity::kMaxLmIterations
   double gradient_tolerance = 1e-12;  ///< on max |J^T r| over the free parameters
-  double step_tolerance = 1e-8;       ///< relative step size
-  double cost_tolerance = 1e-7;       ///< relative cost change of an accepted step
+  double step_tolerance = 1e-6;       ///< relative step size
+  double cost_tolerance = 1e-6;       ///< relative cost change of an accepted step
   double initial_mu = 1e-4;           ///< initial damping, relative to diag(J^T J)
   Deadline deadline{};
 };
