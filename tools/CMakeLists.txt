@@ -1,8 +1,6 @@
 # SPDX-License-Identifier: BSD-3-Clause
 # Host-side code: file readers/writers, the Kinect-like renderer, the `sqpose` CLI.
 # These may allocate; core/ may not.
-foreach(dir io synth cli)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt AND NOT dir IN_LIST SQPOSE_SKIP_DIRS)
-    add_subdirectory(${dir})
-  endif()
-endforeach()
+add_subdirectory(io)
+add_subdirectory(synth)
+add_subdirectory(cli)

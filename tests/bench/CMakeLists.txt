@@ -1,0 +1,7 @@
+# SPDX-License-Identifier: BSD-3-Clause
+# Benchmarks (Google Benchmark). They print our figure, the baseline's and the ratio in
+# one run; tests never assert timing.
+find_package(benchmark REQUIRED)
+add_executable(sqpose_fit_benchmark fit_benchmark.cpp)
+target_link_libraries(sqpose_fit_benchmark PRIVATE sqpose::core sqpose::synth benchmark::benchmark)
+sqpose_warnings(sqpose_fit_benchmark)

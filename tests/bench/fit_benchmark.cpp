@@ -1,0 +1,158 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// Multi-scale (Duncan et al. 2013) against the classic full-cloud fit on the same
+// Kinect-like clouds of ~1.5k, ~15k and ~80k points: time per fit, their ratio, points
+// used, and both fits' accuracy against the ground truth, in one run.
+//
+//   build/release/tests/bench/sqpose_fit_benchmark [--clouds N] [google-benchmark flags]
+#include <benchmark/benchmark.h>
+
+#include <cstdio>
+#include <cstring>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sqpose/core/fit/superquadric_fit.hpp"
+#include "sqpose/synth/metrics.hpp"
+#include "sqpose/synth/sample.hpp"
+
+namespace {
+
+using namespace sqpose;
+
+struct CloudClass {
+  const char* name;
+  std::vector<synth::ObjectSample> samples;
+  double mean_points = 0;
+};
+
+std::vector<CloudClass> g_classes;
+std::unique_ptr<FitWorkspace> g_ws;
+
+void make_classes(int per_class) {
+  CloudClass small{"~1.5k", {}}, medium{"~15k", {}}, large{"~80k", {}};
+  synth::SampleOptions o;
+  o.min_points = 1200;
+  o.max_points = 1800;
+  small.samples = synth::make_object_set(per_class, 101, o);
+  o.min_points = 12000;
+  o.max_points = 18000;
+  medium.samples = synth::make_object_set(per_class, 202, o);
+  // The standard set has no objects this big: large boxes/cylinders close to the camera.
+  synth::SampleOptions big;
+  big.max_points = 400000;
+  big.min_points = 0;
+  for (int i = 0; i < per_class; ++i) {
+    synth::SampleSpec sp;
+    sp.semi_axes = Vec3d(0.136, 0.17, 0.27) * (1.0 + 0.05 * (i % 3));
+    sp.e1 = 0.2 + 0.1 * (i % 4);
+    sp.e2 = 0.5 + 0.1 * (i % 5);
+    sp.distance = 0.8;
+    sp.yaw = 0.4 * i;
+    large.samples.push_back(synth::render_sample(sp, 300 + i, big).sample);
+  }
+  for (CloudClass* c : {&small, &medium, &large}) {
+    double total = 0;
+    for (const auto& s : c->samples) total += static_cast<double>(s.points.size());
+    c->mean_points = total / static_cast<double>(c->samples.size());
+    g_classes.push_back(std::move(*c));
+  }
+}
+
+/// Fits every cloud of the class once per iteration batch (round-robin) and reports
+/// accuracy counters over the class.
+template <bool kMultiscale>
+void BM_Fit(benchmark::State& state) {
+  const CloudClass& c = g_classes[static_cast<std::size_t>(state.range(0))];
+  std::size_t i = 0;
+  double used = 0;
+  std::size_t fits = 0;
+  for (auto _ : state) {
+    const auto& s = c.samples[i++ % c.samples.size()];
+    auto r = kMultiscale ? fit_multiscale(s.points, MultiscaleOptions{}, *g_ws)
+                         : fit_classic(s.points, ClassicOptions{}, *g_ws);
+    benchmark::DoNotOptimize(r);
+    if (r) {
+      used += static_cast<double>(r->points_used);
+      ++fits;
+    }
+  }
+  // Accuracy over every cloud of the class (outside the timed loop).
+  std::vector<eval::ObjectError> errors;
+  for (const auto& s : c.samples) {
+    auto r = kMultiscale ? fit_multiscale(s.points, MultiscaleOptions{}, *g_ws)
+                         : fit_classic(s.points, ClassicOptions{}, *g_ws);
+    if (r) errors.push_back(eval::evaluate(r->superquadric, s.truth));
+  }
+  const eval::Summary sum = eval::summarise(errors);
+  state.counters["points_in"] = c.mean_points;
+  state.counters["points_used"] = fits ? used / static_cast<double>(fits) : 0;
+  state.counters["centroid_mm"] = sum.median_centroid_mm;
+  state.counters["axis_deg"] = sum.median_axis_deg;
+  state.counters["iou"] = sum.median_iou;
+  state.SetLabel(c.name);
+}
+
+/// Keeps each run's time and counters for the closing table.
+class TableReporter : public benchmark::ConsoleReporter {
+ public:
+  struct Row {
+    double ms = 0;
+    std::map<std::string, double> counters;
+  };
+  std::map<std::string, Row> rows;
+  void ReportRuns(const std::vector<Run>& runs) override {
+    for (const auto& r : runs) {
+      Row row;
+      row.ms = r.GetAdjustedRealTime() / benchmark::GetTimeUnitMultiplier(r.time_unit) * 1e3;
+      for (const auto& [k, v] : r.counters) row.counters[k] = v.value;
+      rows[r.benchmark_name()] = row;
+    }
+    ConsoleReporter::ReportRuns(runs);
+  }
+};
+
+}  // namespace
+
+BENCHMARK(BM_Fit<true>)->Name("multiscale")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Fit<false>)->Name("classic")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+
+int main(int argc, char** argv) {
+  int per_class = 10;
+  std::vector<char*> rest;
+  for (int i = 0; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--clouds") == 0 && i + 1 < argc) {
+      per_class = std::max(1, std::atoi(argv[++i]));
+      continue;
+    }
+    rest.push_back(argv[i]);
+  }
+  int rest_argc = static_cast<int>(rest.size());
+  benchmark::Initialize(&rest_argc, rest.data());
+  std::fprintf(stderr, "rendering %d Kinect-like clouds per class...\n", per_class);
+  make_classes(per_class);
+  g_ws = std::make_unique<FitWorkspace>();
+  TableReporter reporter;
+  benchmark::RunSpecifiedBenchmarks(&reporter);
+
+  std::printf("\nsame clouds, one core; accuracy = medians over the class vs. ground truth\n");
+  std::printf("%-6s %9s | %12s %10s %7s | %11s | %-26s | %-26s\n", "cloud", "points", "multiscale",
+              "classic", "ratio", "points used", "multiscale cen/axis/IoU", "classic cen/axis/IoU");
+  for (int k = 0; k < 3; ++k) {
+    const std::string m = "multiscale/" + std::to_string(k), c = "classic/" + std::to_string(k);
+    if (!reporter.rows.count(m) || !reporter.rows.count(c)) continue;
+    const auto& rm = reporter.rows[m];
+    const auto& rc = reporter.rows[c];
+    char acc_m[64], acc_c[64];
+    std::snprintf(acc_m, sizeof acc_m, "%.1f mm %.2f deg %.2f", rm.counters.at("centroid_mm"),
+                  rm.counters.at("axis_deg"), rm.counters.at("iou"));
+    std::snprintf(acc_c, sizeof acc_c, "%.1f mm %.2f deg %.2f", rc.counters.at("centroid_mm"),
+                  rc.counters.at("axis_deg"), rc.counters.at("iou"));
+    std::printf("%-6s %9.0f | %9.3f ms %7.2f ms %6.1fx | %11.0f | %-26s | %-26s\n",
+                g_classes[static_cast<std::size_t>(k)].name, rm.counters.at("points_in"), rm.ms, rc.ms,
+                rc.ms / rm.ms, rm.counters.at("points_used"), acc_m, acc_c);
+  }
+  benchmark::Shutdown();
+  return 0;
+}
