@@ -16,7 +16,7 @@
 namespace sqpose::synth {
 namespace {
 
-constexpr double kHitTolerance = 1e-7;  // bisection stops at this bracket width (m)
+constexpr double kHitTolerance = 1e-7;  // precision of a hit along the ray (m)
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // One solid prepared for ray casting. In the scaled local frame q' = q / a the solid is
@@ -41,33 +41,41 @@ struct Solid {
         r21(sq.e2 / sq.e1),
         p1(2.0 / sq.e1),
         half_e1(sq.e1 / 2.0),
-        safe_scale(0.0),
+        safe_scale(sq.a.minCoeff() / (std::max(sq.e1, sq.e2) <= 1.0 ? 1.0 : std::numbers::sqrt3)),
         min_step(sq.a.minCoeff() / 64.0),
         radius2(sq.a.squaredNorm() * (1.0 + 1e-6)),
-        convex(std::max(sq.e1, sq.e2) <= 2.0) {
-    const double e_max = std::max(sq.e1, sq.e2);
-    safe_scale = sq.a.minCoeff() / (e_max <= 1.0 ? 1.0 : std::numbers::sqrt3);
-  }
+        convex(std::max(sq.e1, sq.e2) <= 2.0) {}
 
-  // phi = N(q / a) at the local point q and its derivative along the local direction d.
-  void evaluate(const Vec3d& q, const Vec3d& d, double& phi, double& slope) const {
+  // F at the local point q and its local gradient.
+  double inside_outside(const Vec3d& q, Vec3d& grad) const {
     const double x = std::abs(q.x()) / a.x(), y = std::abs(q.y()) / a.y(),
                  z = std::abs(q.z()) / a.z();
     const double px = std::pow(x, p2), py = std::pow(y, p2), pz = std::pow(z, p1);
     const double xy = px + py;
     const double m = xy > 0.0 ? std::pow(xy, r21) : 0.0;
-    const double f = m + pz;
-    phi = std::pow(f, half_e1);
-    if (!(f > 0.0)) {
-      slope = 0.0;
-      return;
-    }
     // dF/dx = (2/e1) (X+Y)^(e2/e1 - 1) X / x' / a1 sign(x), likewise y; dF/dz likewise.
     const double mxy = xy > 0.0 ? m / xy : 0.0;
-    const double gx = x > 0.0 ? std::copysign(p1 * mxy * (px / x) / a.x(), q.x()) : 0.0;
-    const double gy = y > 0.0 ? std::copysign(p1 * mxy * (py / y) / a.y(), q.y()) : 0.0;
-    const double gz = z > 0.0 ? std::copysign(p1 * (pz / z) / a.z(), q.z()) : 0.0;
-    slope = half_e1 * phi / f * (gx * d.x() + gy * d.y() + gz * d.z());
+    grad.x() = x > 0.0 ? std::copysign(p1 * mxy * (px / x) / a.x(), q.x()) : 0.0;
+    grad.y() = y > 0.0 ? std::copysign(p1 * mxy * (py / y) / a.y(), q.y()) : 0.0;
+    grad.z() = z > 0.0 ? std::copysign(p1 * (pz / z) / a.z(), q.z()) : 0.0;
+    return m + pz;
+  }
+
+  // phi = N(q / a) at the local point q and its derivative along the local direction d.
+  void evaluate(const Vec3d& q, const Vec3d& d, double& phi, double& slope) const {
+    Vec3d grad;
+    const double f = inside_outside(q, grad);
+    phi = std::pow(f, half_e1);
+    slope = f > 0.0 ? half_e1 * phi / f * grad.dot(d) : 0.0;
+  }
+
+  // The outward unit normal at the world point p.
+  Vec3d normal(const Vec3d& p) const {
+    Vec3d grad;
+    inside_outside(rt * (p - t), grad);
+    const double m = grad.cwiseAbs().maxCoeff();
+    if (!(m > 0.0) || !std::isfinite(m)) return (p - t).normalized();  // degenerate spot
+    return (rt.transpose() * (grad / m)).normalized();
   }
 
   // Clips the local ray o + s d to the (slightly enlarged) bounding box.
@@ -187,24 +195,7 @@ std::optional<double> intersect(const Superquadric& sq, const Vec3d& o, const Ve
   return Solid(sq).first_hit(o, dir, s_min, s_max);
 }
 
-Vec3d surface_normal(const Superquadric& sq, const Vec3d& p) {
-  const Vec3d q = sq.to_local(p);
-  const double x = std::abs(q.x()) / sq.a.x(), y = std::abs(q.y()) / sq.a.y(),
-               z = std::abs(q.z()) / sq.a.z();
-  const double p2 = 2.0 / sq.e2, p1 = 2.0 / sq.e1;
-  const double xy = std::pow(x, p2) + std::pow(y, p2);
-  // dF/dx = (2/e1) xy^(e2/e1 - 1) x^(2/e2 - 1) sign(qx) / a1, and likewise for y, z.
-  const double k = xy > 0.0 ? (2.0 / sq.e1) * std::pow(xy, sq.e2 / sq.e1 - 1.0) : 0.0;
-  auto part = [](double c, double expo) { return c > 0.0 ? std::pow(c, expo) : 0.0; };
-  Vec3d g(k * part(x, p2 - 1.0) / sq.a.x(), k * part(y, p2 - 1.0) / sq.a.y(),
-          (2.0 / sq.e1) * part(z, p1 - 1.0) / sq.a.z());
-  g.x() = std::copysign(g.x(), q.x());
-  g.y() = std::copysign(g.y(), q.y());
-  g.z() = std::copysign(g.z(), q.z());
-  const double m = g.cwiseAbs().maxCoeff();
-  if (!(m > 0.0) || !std::isfinite(m)) return (p - sq.t).normalized();
-  return (sq.R * (g / m)).normalized();
-}
+Vec3d surface_normal(const Superquadric& sq, const Vec3d& p) { return Solid(sq).normal(p); }
 
 double support_distance(const Superquadric& sq, const Vec3d& u) {
   const Vec3d ul = sq.R.transpose() * u;
@@ -303,7 +294,7 @@ DepthFrame render(const Scene& scene, const KinectModel& cam, std::uint64_t seed
       const Vec3d p = depth * ray;
       const bool on_table = f.label[i] == label_table;
       const std::size_t self = on_table ? solids.size() : f.label[i] - 2u;
-      const Vec3d normal = on_table ? table.n : surface_normal(scene.objects[self], p);
+      const Vec3d normal = on_table ? table.n : solids[self].normal(p);
       bool dropped = false;
       if (cam.shadow) {
         const Vec3d to = projector - p;

@@ -168,7 +168,7 @@ RenderedSample render_sample(const SampleSpec& spec, std::uint64_t seed,
 
 RenderedSample make_rendered_sample(std::uint64_t seed, const SampleOptions& opt) {
   RenderedSample r;
-  for (std::uint64_t attempt = 0; attempt < 100; ++attempt) {
+  for (std::uint64_t attempt = 0; attempt < 1000; ++attempt) {
     const std::uint64_t s = attempt == 0 ? seed : derive_seed(seed ^ kStreamRedraw, attempt);
     r = render_sample(draw_spec(s, opt), s, opt);
     const std::size_t count = r.sample.points.size();

@@ -5,6 +5,7 @@
 // shadows, dropout at grazing incidence, flying pixels at depth edges.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <vector>
@@ -70,15 +71,17 @@ struct DepthFrame {
   std::vector<float> depth;           ///< metres; 0 = invalid
   std::vector<std::uint16_t> label;   ///< the surface truly seen (label_invalid iff depth is 0)
   std::vector<std::uint8_t> flags;    ///< pixel_flag bits
+  /// The index of pixel (u, v) in the arrays.
   std::size_t index(int u, int v) const {
     return static_cast<std::size_t>(v) * static_cast<std::size_t>(width) +
            static_cast<std::size_t>(u);
   }
 };
 
-/// Renders the scene from the camera at the origin. Deterministic for a seed; the noise
-/// sources draw from separate streams, so switching one effect off leaves the others'
-/// random numbers unchanged. The objects must have e1, e2 in (0, 2] (convex); a3 etc. > 0.
+/// Renders the scene from the camera at the origin. Deterministic for a seed; each random
+/// effect draws from its own per-pixel stream, so switching one effect off leaves the
+/// others' random numbers unchanged. Objects need a > 0, e1, e2 > 0; convex ones (e1, e2
+/// <= 2) are ray-cast exactly, others by fixed-step marching (see intersect).
 DepthFrame render(const Scene& scene, const KinectModel& camera, std::uint64_t seed);
 
 /// The organised point cloud of a frame (camera frame, metres), NaN for invalid pixels.
@@ -88,17 +91,17 @@ std::vector<Vec3f> back_project(const DepthFrame& frame, const KinectModel& came
 Vec3d pixel_point(const KinectModel& camera, double u, double v, double z);
 
 /// The first intersection of the ray o + s dir (dir unit) with the solid, for s in
-/// [s_min, s_max]: the s of the first point with F <= 1, to ~1e-7 m. Chords shorter than
-/// ~min(a)/64 at grazing incidence may be missed.
+/// [s_min, s_max]: the first s with F <= 1, to ~1e-7 m. Exact for convex solids (e1, e2 <=
+/// 2); non-convex ones are marched in steps of min(a)/64, missing thinner chords.
 std::optional<double> intersect(const Superquadric& sq, const Vec3d& o, const Vec3d& dir,
                                 double s_min, double s_max);
 
 /// The outward unit surface normal (the gradient of F) at p, in the camera frame.
 Vec3d surface_normal(const Superquadric& sq, const Vec3d& p);
 
-/// The support distance of the solid in unit direction u: max over the solid of u.(p - t).
-/// Exact when u is along one of the object's axes, otherwise from a dense surface sampling
-/// (relative error ~1e-5).
+/// The support distance of the solid in unit direction u: max over the solid of u.(p - t),
+/// e.g. how far the lowest point lies below the centre. Exact (the dual norm) for e1, e2
+/// < 2; from a dense surface sampling otherwise.
 double support_distance(const Superquadric& sq, const Vec3d& u);
 
 }  // namespace sqpose::synth

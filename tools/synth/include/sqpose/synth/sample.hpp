@@ -11,6 +11,7 @@
 #include "sqpose/core/superquadric/superquadric.hpp"
 #include "sqpose/core/types.hpp"
 #include "sqpose/synth/kinect.hpp"
+#include "sqpose/synth/random.hpp"
 
 namespace sqpose::synth {
 
@@ -51,7 +52,8 @@ struct SampleSpec {
   double distance = 0.9;  ///< camera to object centre (m)
   double elevation_deg = 45.0;  ///< the camera's optical axis, below horizontal
   double camera_roll_deg = 0.0;
-  double offset_u_px = 0.0, offset_v_px = 0.0;  ///< where that ray meets the image, from (cx, cy)
+  /// Where the ray to the object centre meets the image, in pixels from (cx, cy).
+  double offset_u_px = 0.0, offset_v_px = 0.0;
 };
 
 /// Everything behind a sample, for tests and scene tools.
@@ -62,22 +64,24 @@ struct RenderedSample {
   ObjectSample sample;
 };
 
-/// The random spec of a seed: a near-box, near-cylinder, near-ellipsoid or free shape
-/// (equally likely), a3 the longest semi-axis, standing or lying, view as in the options.
+/// The random spec of a seed. Shapes, equally likely: near-box (e1, e2 both in the lowest
+/// quarter of the exponent range), near-cylinder (e1 low, e2 in the highest quarter),
+/// near-ellipsoid (both high) or free; a3 is the longest semi-axis; standing or lying on
+/// either other axis; random yaw; the view drawn from the options' ranges.
 SampleSpec draw_spec(std::uint64_t seed, const SampleOptions& options = {});
 
 /// Places the spec's object on the table (lowest point on the plane), renders and segments.
 RenderedSample render_sample(const SampleSpec& spec, std::uint64_t seed,
                              const SampleOptions& options = {});
 
-/// A random sample; redraws (deterministically) until the point count is within
-/// [min_points, max_points].
+/// A random sample; redraws (deterministically, at most 1000 times, else the last draw is
+/// returned) until the point count is within [min_points, max_points].
 RenderedSample make_rendered_sample(std::uint64_t seed, const SampleOptions& options = {});
 
 /// make_rendered_sample(seed, options).sample.
 ObjectSample make_object_sample(std::uint64_t seed, const SampleOptions& options = {});
 
-/// `count` samples; sample i has seed derive_seed(seed, i).
+/// `count` samples; sample i has seed derive_seed(seed, i) (random.hpp).
 std::vector<ObjectSample> make_object_set(int count, std::uint64_t seed,
                                           const SampleOptions& options = {});
 
