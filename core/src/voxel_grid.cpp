@@ -71,23 +71,28 @@ bool VoxelGrid::add(const Vec3f& c, double sx, double sy, double sz, std::uint32
   }
 }
 
+Status VoxelGrid::insert(const Vec3f& c, double sx, double sy, double sz, std::uint32_t weight) {
+  // The packed key holds 21 bits per axis: refuse leaves too small for the cloud.
+  const float max_span = static_cast<float>(kAxisCells / 2 - 1) * leaf_;
+  const Vec3f d = c - origin_;
+  if (std::abs(d.x()) >= max_span || std::abs(d.y()) >= max_span || std::abs(d.z()) >= max_span) {
+    count_ = 0;
+    return Status(Errc::out_of_range, "cloud too large for the voxel size");
+  }
+  if (!add(c, sx, sy, sz, weight)) {
+    count_ = 0;
+    return Status(Errc::capacity_exceeded, "more occupied voxels than capacity::kMaxVoxels");
+  }
+  return {};
+}
+
 template <typename PointAt>
 Status VoxelGrid::build_points(std::size_t n, PointAt point_at, float leaf, const Vec3f& origin) {
   SQPOSE_TRY(begin(leaf, origin));
-  // The packed key holds 21 bits per axis: refuse leaves too small for the cloud.
-  const float max_span = static_cast<float>(kAxisCells / 2 - 1) * leaf;
   for (std::size_t i = 0; i < n; ++i) {
     const Vec3f p = point_at(i);
     if (!is_finite(p)) continue;
-    const Vec3f d = p - origin_;
-    if (std::abs(d.x()) >= max_span || std::abs(d.y()) >= max_span || std::abs(d.z()) >= max_span) {
-      count_ = 0;
-      return Status(Errc::out_of_range, "cloud too large for the voxel size");
-    }
-    if (!add(p, p.x(), p.y(), p.z(), 1)) {
-      count_ = 0;
-      return Status(Errc::capacity_exceeded, "more occupied voxels than capacity::kMaxVoxels");
-    }
+    SQPOSE_TRY(insert(p, p.x(), p.y(), p.z(), 1));
   }
   return {};
 }
@@ -105,19 +110,8 @@ Status VoxelGrid::build(std::span<const float> x, std::span<const float> y, std:
 Status VoxelGrid::build_from(const VoxelGrid& fine, float leaf, const Vec3f& origin) {
   SQPOSE_ASSERT(&fine != this);
   SQPOSE_TRY(begin(leaf, origin));
-  const float max_span = static_cast<float>(kAxisCells / 2 - 1) * leaf;
-  for (std::size_t i = 0; i < fine.count_; ++i) {
-    const Vec3f c = fine.centroid(i);
-    const Vec3f d = c - origin_;
-    if (std::abs(d.x()) >= max_span || std::abs(d.y()) >= max_span || std::abs(d.z()) >= max_span) {
-      count_ = 0;
-      return Status(Errc::out_of_range, "cloud too large for the voxel size");
-    }
-    if (!add(c, fine.sum_x_[i], fine.sum_y_[i], fine.sum_z_[i], fine.points_[i])) {
-      count_ = 0;
-      return Status(Errc::capacity_exceeded, "more occupied voxels than capacity::kMaxVoxels");
-    }
-  }
+  for (std::size_t i = 0; i < fine.count_; ++i)
+    SQPOSE_TRY(insert(fine.centroid(i), fine.sum_x_[i], fine.sum_y_[i], fine.sum_z_[i], fine.points_[i]));
   return {};
 }
 

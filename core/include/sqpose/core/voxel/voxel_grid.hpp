@@ -58,6 +58,8 @@ class VoxelGrid {
   Status begin(float leaf, const Vec3f& origin);
   template <typename PointAt>
   Status build_points(std::size_t n, PointAt point_at, float leaf, const Vec3f& origin);
+  // Range-checks c, then adds it; on failure the grid is emptied.
+  Status insert(const Vec3f& c, double sx, double sy, double sz, std::uint32_t weight);
   // Adds `weight` points with coordinate sums (sx, sy, sz) at centroid c. False when full.
   bool add(const Vec3f& c, double sx, double sy, double sz, std::uint32_t weight);
 
