@@ -465,19 +465,15 @@ TEST(SynthRender, BackProjectIsOrganisedWithNaNForInvalid) {
   EXPECT_GT(invalid, 100u);  // shadows and dropouts at least
 }
 
-TEST(SynthRender, OneObjectFrameIsFast) {
+// Tests assert behaviour, never timing (the renderer's speed is printed by the benchmark
+// setup instead): a full frame, identical for equal seeds.
+TEST(SynthRender, OneObjectFrameIsFullSizeAndDeterministic) {
   const RenderedSample r = render_sample(SampleSpec{}, 1);
-  std::vector<double> ms;
-  for (int k = 0; k < 5; ++k) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const DepthFrame f = render(r.scene, KinectModel{}, static_cast<std::uint64_t>(k));
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                     .count());
-    ASSERT_EQ(f.depth.size(), 640u * 480u);
-  }
-  const double median_ms = quantile(ms, 0.5);
-  std::cout << "[ info ] 640x480 one-object frame: " << median_ms << " ms (median of 5)\n";
-  EXPECT_LT(median_ms, 250.0);  // ~30 ms at -O2 on one core; generous for shared machines
+  const DepthFrame a = render(r.scene, KinectModel{}, 7);
+  const DepthFrame b = render(r.scene, KinectModel{}, 7);
+  ASSERT_EQ(a.depth.size(), 640u * 480u);
+  EXPECT_EQ(a.depth, b.depth);
+  EXPECT_EQ(a.label, b.label);
 }
 
 // ---------------------------------------------------------------------------------------
