@@ -140,6 +140,16 @@ struct PointSet {
   std::size_t n;
 };
 
+/// sum_i a[i] b[i] over one block, in float over 8 independent lanes: vectorises without
+/// reassociating anything, so results are the same on every target.
+inline double lane_dot(const float* a, const float* b) {
+  float lane[8] = {};
+  for (int i = 0; i < kBlock; i += 8)
+    for (int l = 0; l < 8; ++l) lane[l] += a[i + l] * b[i + l];
+  return static_cast<double>(((lane[0] + lane[1]) + (lane[2] + lane[3])) +
+                             ((lane[4] + lane[5]) + (lane[6] + lane[7])));
+}
+
 /// Sum of r^2 over the set (cost-only pass).
 double sum_squares(const KernelParams& k, const PointSet& s) {
   alignas(64) float out[12][kBlock];
@@ -148,11 +158,7 @@ double sum_squares(const KernelParams& k, const PointSet& s) {
     const int m = static_cast<int>(std::min<std::size_t>(kBlock, s.n - b));
     kernel<false>(k, s.x + b, s.y + b, s.z + b, m, out);
     for (int i = m; i < kBlock; ++i) out[11][i] = 0.0f;
-    float lane[8] = {};
-    for (int i = 0; i < kBlock; i += 8)
-      for (int l = 0; l < 8; ++l) lane[l] += out[11][i + l] * out[11][i + l];
-    total += static_cast<double>(((lane[0] + lane[1]) + (lane[2] + lane[3])) +
-                                 ((lane[4] + lane[5]) + (lane[6] + lane[7])));
+    total += lane_dot(out[11], out[11]);
   }
   return total;
 }
@@ -175,24 +181,15 @@ class SolinaProblem {
   bool linearize(const Vector& x, Matrix& jtj, Vector& jtr, double& cost) const {
     const KernelParams k = unpack(x, true);
     alignas(64) float out[12][kBlock];
-    // [J r]^T [J r] (12 x 12, upper triangle), summed per block in float over 8
-    // independent lanes (vectorises without reassociating anything, so results are the
-    // same on every target), then added to double.
+    // [J r]^T [J r] (12 x 12, upper triangle), summed per block (lane_dot), then in double.
     double acc[12][12] = {};
     for (std::size_t b = 0; b < set_.n; b += kBlock) {
       const int m = static_cast<int>(std::min<std::size_t>(kBlock, set_.n - b));
       kernel<true>(k, set_.x + b, set_.y + b, set_.z + b, m, out);
       for (int r = 0; r < 12; ++r)
         for (int i = m; i < kBlock; ++i) out[r][i] = 0.0f;
-      for (int r = 0; r < 12; ++r) {
-        for (int c = r; c < 12; ++c) {
-          float lane[8] = {};
-          for (int i = 0; i < kBlock; i += 8)
-            for (int l = 0; l < 8; ++l) lane[l] += out[r][i + l] * out[c][i + l];
-          acc[r][c] += static_cast<double>(((lane[0] + lane[1]) + (lane[2] + lane[3])) +
-                                           ((lane[4] + lane[5]) + (lane[6] + lane[7])));
-        }
-      }
+      for (int r = 0; r < 12; ++r)
+        for (int c = r; c < 12; ++c) acc[r][c] += lane_dot(out[r], out[c]);
     }
     for (int r = 0; r < kParams; ++r) {
       for (int c = r; c < kParams; ++c) jtj(r, c) = jtj(c, r) = acc[r][c];
@@ -415,7 +412,8 @@ double algebraic_error(const Superquadric& sq, PointSpan cloud) {
   int m = 0;
   auto flush = [&] {
     kernel<false>(k, bx, by, bz, m, out);
-    for (int i = 0; i < m; ++i) total += static_cast<double>(out[11][i]) * out[11][i];
+    for (int i = m; i < kBlock; ++i) out[11][i] = 0.0f;
+    total += lane_dot(out[11], out[11]);
     m = 0;
   };
   for (const Vec3f& p : cloud) {

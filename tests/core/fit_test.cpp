@@ -23,12 +23,6 @@ double surface_gap(const Superquadric& fit, const Superquadric& truth) {
   return worst;
 }
 
-bool all_finite(const FitResult& r) {
-  const auto& s = r.superquadric;
-  return s.a.allFinite() && std::isfinite(s.e1) && std::isfinite(s.e2) && s.R.allFinite() &&
-         s.t.allFinite() && std::isfinite(r.error);
-}
-
 class FitTest : public ::testing::Test {
  protected:
   std::unique_ptr<FitWorkspace> ws_ = std::make_unique<FitWorkspace>();
@@ -39,7 +33,7 @@ TEST_F(FitTest, ClassicRecoversAFullNoiseFreeSurface) {
   const auto cloud = test::sample_cloud(truth, 3000, 0.0, 1);
   auto r = fit_classic(cloud, ClassicOptions{}, *ws_);
   ASSERT_TRUE(r) << r.error().detail;
-  EXPECT_TRUE(all_finite(*r));
+  EXPECT_TRUE(is_finite(*r));
   EXPECT_LT((r->superquadric.t - truth.t).norm(), 1e-3);
   EXPECT_LT(surface_gap(r->superquadric, truth), 2e-3);
   EXPECT_NEAR(r->superquadric.volume() / truth.volume(), 1.0, 0.03);
@@ -52,7 +46,7 @@ TEST_F(FitTest, MultiscaleRecoversAFullNoisySurfaceWithFewPoints) {
   const auto cloud = test::sample_cloud(truth, 15000, 0.001, 2);
   auto r = fit_multiscale(cloud, MultiscaleOptions{}, *ws_);
   ASSERT_TRUE(r) << r.error().detail;
-  EXPECT_TRUE(all_finite(*r));
+  EXPECT_TRUE(is_finite(*r));
   EXPECT_LT((r->superquadric.t - truth.t).norm(), 3e-3);
   EXPECT_LT(surface_gap(r->superquadric, truth), 6e-3);
   EXPECT_LT(r->points_used, 1500u);  // a fraction of the 15k points
@@ -68,7 +62,7 @@ TEST_F(FitTest, SingleViewFitKeepsTheVisibleSurface) {
     auto r = method ? fit_multiscale(cloud, MultiscaleOptions{}, *ws_)
                     : fit_classic(cloud, ClassicOptions{}, *ws_);
     ASSERT_TRUE(r) << r.error().detail;
-    EXPECT_TRUE(all_finite(*r));
+    EXPECT_TRUE(is_finite(*r));
     // The visible points lie on the fitted surface (median radial gap small).
     std::vector<double> d;
     for (const auto& p : cloud) d.push_back(r->superquadric.radial_distance(p.cast<double>()));
@@ -108,7 +102,7 @@ TEST_F(FitTest, SkipsAndCountsNonFinitePoints) {
   ASSERT_TRUE(r) << r.error().detail;
   EXPECT_EQ(r->points_in, 2100u);
   EXPECT_EQ(r->points_finite, 2000u);
-  EXPECT_TRUE(all_finite(*r));
+  EXPECT_TRUE(is_finite(*r));
 }
 
 TEST_F(FitTest, RejectsEmptyTinyAndAllNanClouds) {
@@ -133,7 +127,7 @@ TEST_F(FitTest, CollinearIsAnErrorAndPlanarAThinValidSolid) {
   for (int method = 0; method < 2; ++method) {
     auto r = method ? fit_multiscale(plane, {}, *ws_) : fit_classic(plane, {}, *ws_);
     ASSERT_TRUE(r) << r.error().detail;
-    EXPECT_TRUE(all_finite(*r));
+    EXPECT_TRUE(is_finite(*r));
     EXPECT_LT(r->superquadric.a.minCoeff(), 0.02);
   }
 }
@@ -143,7 +137,7 @@ TEST_F(FitTest, HugeCoordinatesDoNotOverflow) {
   for (auto& p : cloud) p = p * 1e30f;
   auto r = fit_multiscale(cloud, MultiscaleOptions{0.03e30, 0.005e30}, *ws_);
   ASSERT_TRUE(r) << r.error().detail;
-  EXPECT_TRUE(all_finite(*r));
+  EXPECT_TRUE(is_finite(*r));
 }
 
 TEST_F(FitTest, RejectsBadOptionsAndOversizedClouds) {

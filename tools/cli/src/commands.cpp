@@ -160,7 +160,7 @@ int cmd_fit(const Args& a, std::ostream& out, std::ostream& err) {
     err << "sqpose fit: " << path << ": " << describe(r.error()) << "\n";
     return 1;
   }
-  if (!all_finite(*r)) {
+  if (!is_finite(*r)) {
     err << "sqpose fit: " << path << ": the fit produced a non-finite number\n";
     return 1;
   }
@@ -194,7 +194,7 @@ int cmd_demo(const Args& a, std::ostream& out, std::ostream& err) {
   auto ws = std::make_unique<FitWorkspace>();
   double ms = 0;
   auto r = run_fit(sample.points, s, *ws, ms);
-  if (!r || !all_finite(*r)) {
+  if (!r || !is_finite(*r)) {
     err << "sqpose demo: the fit failed: " << (r ? "non-finite result" : describe(r.error())) << "\n";
     return 1;
   }

@@ -1,7 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include "json.hpp"
 
-#include <cmath>
 #include <cstdio>
 
 namespace sqpose::cli {
@@ -39,10 +38,5 @@ std::string fit_json(const FitResult& r, const char* method, double time_ms) {
          lm::to_string(r.termination) + "\"},\"time_ms\":" + num(time_ms) + "}";
 }
 
-bool all_finite(const FitResult& r) {
-  const auto& s = r.superquadric;
-  return s.a.allFinite() && std::isfinite(s.e1) && std::isfinite(s.e2) && s.R.allFinite() &&
-         s.t.allFinite() && std::isfinite(r.error);
-}
 
 }  // namespace sqpose::cli

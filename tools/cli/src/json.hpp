@@ -13,7 +13,5 @@ namespace sqpose::cli {
 std::string fit_json(const FitResult& r, const char* method, double time_ms);
 /// `{"a":[..],"epsilon":[..],"position":[..],"rotation":[[..],..]}` of a superquadric.
 std::string superquadric_json(const Superquadric& sq);
-/// True when every number of the result is finite (the fits guarantee it; checked anyway).
-bool all_finite(const FitResult& r);
 
 }  // namespace sqpose::cli

@@ -9,6 +9,7 @@
 
 #include <cerrno>
 #include <charconv>
+#include <type_traits>
 #include <cstdlib>
 #include <cmath>
 #include <filesystem>
@@ -149,34 +150,32 @@ float narrow_to_float(double v) {
   return static_cast<float>(v);  // NaN and in-range values convert exactly or by rounding
 }
 
-bool parse_double(std::string_view token, double& out) {
+namespace {
+
+// Strict: the whole token must be a number. Overflow and underflow keep strtod's correctly
+// signed inf or 0 (or denormal) instead of failing.
+template <typename T>
+bool parse_real(std::string_view token, T& out) {
   if (!token.empty() && token.front() == '+') token.remove_prefix(1);
   if (token.empty() || token.front() == '+') return false;
   const char* const last = token.data() + token.size();
   const auto [ptr, ec] = std::from_chars(token.data(), last, out);
   if (ptr != last) return false;
   if (ec == std::errc::result_out_of_range) {
-    // Overflow or underflow: strtod gives the correctly signed inf or 0 (or denormal).
     const std::string copy(token);
-    out = std::strtod(copy.c_str(), nullptr);
+    if constexpr (std::is_same_v<T, float>)
+      out = std::strtof(copy.c_str(), nullptr);
+    else
+      out = std::strtod(copy.c_str(), nullptr);
     return true;
   }
   return ec == std::errc{};
 }
 
-bool parse_float(std::string_view token, float& out) {
-  if (!token.empty() && token.front() == '+') token.remove_prefix(1);
-  if (token.empty() || token.front() == '+') return false;
-  const char* const last = token.data() + token.size();
-  const auto [ptr, ec] = std::from_chars(token.data(), last, out);
-  if (ptr != last) return false;
-  if (ec == std::errc::result_out_of_range) {
-    const std::string copy(token);
-    out = std::strtof(copy.c_str(), nullptr);
-    return true;
-  }
-  return ec == std::errc{};
-}
+}  // namespace
+
+bool parse_double(std::string_view token, double& out) { return parse_real(token, out); }
+bool parse_float(std::string_view token, float& out) { return parse_real(token, out); }
 
 bool parse_u64(std::string_view token, std::uint64_t& out) {
   if (!token.empty() && token.front() == '+') token.remove_prefix(1);

@@ -16,6 +16,7 @@
 // start-up) and allocate nothing. Non-finite points are skipped and counted.
 #pragma once
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 
@@ -72,7 +73,8 @@ struct FitResult {
   lm::Termination termination = lm::Termination::max_iterations;  ///< of the last solve
 };
 
-/// Scratch memory of the fits: the normalised cloud and the voxel grids. About 10 MB.
+/// Scratch memory of the fits: the normalised cloud and the voxel grids (about 6 MB at
+/// the default capacities; pinned by the static_assert below).
 struct FitWorkspace {
   float x[capacity::kMaxCloudPoints];
   float y[capacity::kMaxCloudPoints];
@@ -90,6 +92,16 @@ struct FitWorkspace {
   Vec3d box_hi = Vec3d::Zero();
   float sample[6][capacity::kQuantileSamples];  ///< scratch for the robust extents
 };
+
+static_assert(sizeof(FitWorkspace) < 8u * 1024u * 1024u, "FitWorkspace grew: update the docs");
+
+/// True when every number of the result is finite (the fits guarantee it; callers that
+/// put a result on the wire check it anyway).
+inline bool is_finite(const FitResult& r) {
+  const Superquadric& s = r.superquadric;
+  return s.a.allFinite() && std::isfinite(s.e1) && std::isfinite(s.e2) && s.R.allFinite() &&
+         s.t.allFinite() && std::isfinite(r.error);
+}
 
 /// The full-cloud (Solina) fit: the baseline.
 /// \return Errc::too_few_points when fewer than 11 finite points remain,
