@@ -138,7 +138,25 @@ struct PointSet {
   const float* y;
   const float* z;
   std::size_t n;
+  const float* w = nullptr;  ///< per-point weights (voxel point counts), or none (all 1)
 };
+
+/// The loss on a residual r: rho(r) = r^2 (c2 = 0) or Cauchy's c^2 log(1 + r^2/c^2),
+/// weighted per point. Returns sum w rho(r) over the block's m residuals and, when
+/// `scale` is given, fills it with sqrt(w rho'(r)) (rho' = d rho / d(r^2)): scaling J and
+/// r by it gives the Gauss-Newton normal equations of 0.5 sum w rho(r).
+inline double block_loss(const float* r, const float* w, int m, float c2, float* scale) {
+  float total = 0.0f;
+  const float inv_c2 = c2 > 0.0f ? 1.0f / c2 : 0.0f;
+  for (int i = 0; i < m; ++i) {
+    const float wi = w ? w[i] : 1.0f;
+    const float q = r[i] * r[i];
+    const float rho = c2 > 0.0f ? c2 * fast_logf(1.0f + q * inv_c2) : q;
+    total += wi * rho;
+    if (scale) scale[i] = std::sqrt(wi / (1.0f + q * inv_c2));
+  }
+  return static_cast<double>(total);
+}
 
 /// sum_i a[i] b[i] over one block, in float over 8 independent lanes: vectorises without
 /// reassociating anything, so results are the same on every target.
@@ -150,44 +168,50 @@ inline double lane_dot(const float* a, const float* b) {
                              ((lane[4] + lane[5]) + (lane[6] + lane[7])));
 }
 
-/// Sum of r^2 over the set (cost-only pass).
-double sum_squares(const KernelParams& k, const PointSet& s) {
+/// sum w rho(r) over the set (cost-only pass); see block_loss.
+double loss_sum(const KernelParams& k, const PointSet& s, float c2) {
   alignas(64) float out[12][kBlock];
   double total = 0.0;
   for (std::size_t b = 0; b < s.n; b += kBlock) {
     const int m = static_cast<int>(std::min<std::size_t>(kBlock, s.n - b));
     kernel<false>(k, s.x + b, s.y + b, s.z + b, m, out);
-    for (int i = m; i < kBlock; ++i) out[11][i] = 0.0f;
-    total += lane_dot(out[11], out[11]);
+    total += block_loss(out[11], s.w ? s.w + b : nullptr, m, c2, nullptr);
   }
   return total;
 }
 
-/// The LM problem: Solina's cost over a point set, with box bounds.
+/// The LM problem: Solina's residuals over a point set under the loss of block_loss
+/// (least squares or Cauchy with scale `cauchy` on r), with box bounds.
 class SolinaProblem {
  public:
   static constexpr int kParams = sqpose::kParams;
   using Vector = sqpose::Vector;
   using Matrix = sqpose::Matrix;
 
-  SolinaProblem(const PointSet& set, const Vector& lower, const Vector& upper)
-      : set_(set), lower_(lower), upper_(upper) {}
+  SolinaProblem(const PointSet& set, const Vector& lower, const Vector& upper, float cauchy = 0.0f)
+      : set_(set), lower_(lower), upper_(upper), c2_(cauchy * cauchy) {}
 
   bool evaluate(const Vector& x, double& cost) const {
-    cost = 0.5 * sum_squares(unpack(x, true), set_);
+    cost = 0.5 * loss_sum(unpack(x, true), set_, c2_);
     return std::isfinite(cost);
   }
 
   bool linearize(const Vector& x, Matrix& jtj, Vector& jtr, double& cost) const {
     const KernelParams k = unpack(x, true);
     alignas(64) float out[12][kBlock];
-    // [J r]^T [J r] (12 x 12, upper triangle), summed per block (lane_dot), then in double.
+    alignas(64) float scale[kBlock];
+    // [J r]^T [J r] (12 x 12, upper triangle) of the scaled rows, summed per block
+    // (lane_dot), then in double.
     double acc[12][12] = {};
+    cost = 0.0;
     for (std::size_t b = 0; b < set_.n; b += kBlock) {
       const int m = static_cast<int>(std::min<std::size_t>(kBlock, set_.n - b));
       kernel<true>(k, set_.x + b, set_.y + b, set_.z + b, m, out);
-      for (int r = 0; r < 12; ++r)
+      cost += 0.5 * block_loss(out[11], set_.w ? set_.w + b : nullptr, m, c2_, scale);
+      for (int r = 0; r < 12; ++r) {
+        for (int i = 0; i < m; ++i) out[r][i] *= scale[i];
         for (int i = m; i < kBlock; ++i) out[r][i] = 0.0f;
+      }
       for (int r = 0; r < 12; ++r)
         for (int c = r; c < 12; ++c) acc[r][c] += lane_dot(out[r], out[c]);
     }
@@ -195,7 +219,6 @@ class SolinaProblem {
       for (int c = r; c < kParams; ++c) jtj(r, c) = jtj(c, r) = acc[r][c];
       jtr[r] = acc[r][11];
     }
-    cost = 0.5 * acc[11][11];
     return std::isfinite(cost) && jtj.allFinite() && jtr.allFinite();
   }
 
@@ -215,6 +238,7 @@ class SolinaProblem {
  private:
   PointSet set_;
   Vector lower_, upper_;
+  float c2_;
 };
 
 // --- set-up shared by the fits ------------------------------------------------------------
@@ -373,25 +397,53 @@ FitResult finish(const Vector& x, const FitWorkspace& ws) {
 
 double mean_algebraic(const Vector& x, const PointSet& s) {
   if (s.n == 0) return 0.0;
-  return sum_squares(unpack(x, false), s) / static_cast<double>(s.n);
+  return loss_sum(unpack(x, false), s, 0.0f) / static_cast<double>(s.n);
 }
 
-/// Runs LM from each start on `set`; returns the best parameters (lowest cost) and sets
-/// `which` to the start they came from.
-Vector best_of_starts(const Start& st, const PointSet& set, const lm::Options& lmo, int& iterations,
-                      lm::Termination& termination, bool& any_solved, int& which) {
+/// The robust loss of a fit: Cauchy with scale c on the algebraic residual
+/// u = F^e1 - 1 (0: Solina's least squares).
+struct Robust {
+  double c = 0.0;
+};
+
+/// The score that compares starts, free of the volume factor so that it compares
+/// solids of different sizes: sum w rho(u).
+double score(const Vector& x, const PointSet& set, const Robust& rb) {
+  return loss_sum(unpack(x, false), set, static_cast<float>(rb.c * rb.c));
+}
+
+/// One LM solve on `set` from x within [lower, upper]. The Cauchy scale on r = vol u is
+/// fixed for the solve at vol(x start) * c, so the cost LM sees is consistent.
+lm::Summary solve_set(const PointSet& set, const Vector& lower, const Vector& upper, Vector& x,
+                      const lm::Options& lmo, const Robust& rb, int& iterations) {
+  const float cauchy = static_cast<float>(rb.c * std::sqrt(x[kA] * x[kA + 1] * x[kA + 2]));
+  SolinaProblem problem(set, lower, upper, cauchy);
+  Vector y = x;
+  lm::Summary sum = lm::solve(problem, y, lmo);
+  iterations += sum.iterations;
+  if (sum.termination == lm::Termination::evaluation_failed || !y.allFinite()) {
+    sum.termination = lm::Termination::evaluation_failed;
+    return sum;
+  }
+  x = y;
+  return sum;
+}
+
+/// Runs the solve from each start on `set`; returns the best parameters (lowest score)
+/// and sets `which` to the start they came from.
+Vector best_of_starts(const Start& st, const PointSet& set, const lm::Options& lmo, const Robust& rb,
+                      int& iterations, lm::Termination& termination, bool& any_solved, int& which) {
   Vector best = st.starts[0];
-  double best_cost = kInf;
+  double best_score = kInf;
   any_solved = false;
   which = 0;
   for (int k = 0; k < 3; ++k) {
-    SolinaProblem problem(set, st.lower[k], st.upper[k]);
     Vector x = st.starts[k];
-    const lm::Summary sum = lm::solve(problem, x, lmo);
-    iterations += sum.iterations;
+    const lm::Summary sum = solve_set(set, st.lower[k], st.upper[k], x, lmo, rb, iterations);
     if (sum.termination == lm::Termination::evaluation_failed) continue;
-    if (sum.final_cost < best_cost && x.allFinite()) {
-      best_cost = sum.final_cost;
+    const double sc = score(x, set, rb);
+    if (sc < best_score) {
+      best_score = sc;
       best = x;
       termination = sum.termination;
       any_solved = true;
@@ -438,7 +490,8 @@ Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, Fi
   lm::Termination term = lm::Termination::evaluation_failed;
   bool solved = false;
   int which = 0;
-  const Vector x = best_of_starts(*st, all, options.lm, iterations, term, solved, which);
+  const Robust rb{options.robust_scale};
+  const Vector x = best_of_starts(*st, all, options.lm, rb, iterations, term, solved, which);
   if (!solved) return unexpected(Errc::numerical_failure, "no start could be evaluated");
   FitResult r = finish(x, ws);
   r.error = mean_algebraic(x, all);
@@ -459,6 +512,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   SQPOSE_TRY(load_cloud(cloud, ws, finite));
   auto st = make_starts(ws, o.bounds);
   if (!st) return unexpected(st.error());
+  const Robust rb{o.robust_scale};
 
   // Voxel sizes in normalised units. The normalised cloud lies in [-1, 1]^3.
   const Vec3f origin(-1.0f, -1.0f, -1.0f);
@@ -504,27 +558,28 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     if (!vs.ok()) return unexpected(vs.error());
     ws.ns = ws.coarse.size();
     ws.coarse.centroids({ws.sx, ws.ns}, {ws.sy, ws.ns}, {ws.sz, ws.ns});
-    const PointSet set{ws.sx, ws.sy, ws.sz, ws.ns};
     if (ws.ns < static_cast<std::size_t>(kParams)) continue;  // too coarse for this object
+    if (o.count_weights) {
+      // Each voxel weighs as many points as it holds (normalised to mean 1), so an
+      // isolated flying pixel does not weigh like a dense patch of surface.
+      const double mean = static_cast<double>(ws.n) / static_cast<double>(ws.ns);
+      for (std::size_t i = 0; i < ws.ns; ++i) ws.sw[i] = static_cast<float>(ws.coarse.points_in(i) / mean);
+    }
+    const PointSet set{ws.sx, ws.sy, ws.sz, ws.ns, o.count_weights ? ws.sw : nullptr};
     bool solved = false;
     if (used == 0) {
       // First usable scale: a short solve from each of the three PCA starts; the best
       // one goes on below.
       lm::Options short_lm = o.lm;
       short_lm.max_iterations = std::min(o.start_iterations, o.lm.max_iterations);
-      x = best_of_starts(*st, set, short_lm, iterations, term, solved, which);
+      x = best_of_starts(*st, set, short_lm, rb, iterations, term, solved, which);
       if (!solved) continue;
     }
-    SolinaProblem problem(set, st->lower[which], st->upper[which]);
     Vector y = x;
-    const lm::Summary sum = lm::solve(problem, y, o.lm);
-    iterations += sum.iterations;
-    solved = sum.termination != lm::Termination::evaluation_failed && y.allFinite();
-    if (solved) {
-      x = y;
-      term = sum.termination;
-    }
-    if (!solved) continue;
+    const lm::Summary sum = solve_set(set, st->lower[which], st->upper[which], y, o.lm, rb, iterations);
+    if (sum.termination == lm::Termination::evaluation_failed) continue;
+    x = y;
+    term = sum.termination;
     ++used;
     points_used = ws.ns;
     const double e_i = mean_algebraic(x, eval_set);
@@ -538,7 +593,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     const PointSet all{ws.x, ws.y, ws.z, ws.n};
     const PointSet& set = ws.ne >= static_cast<std::size_t>(kParams) ? eval_set : all;
     bool solved = false;
-    x = best_of_starts(*st, set, o.lm, iterations, term, solved, which);
+    x = best_of_starts(*st, set, o.lm, rb, iterations, term, solved, which);
     if (!solved) return unexpected(Errc::numerical_failure, "no start could be evaluated");
     used = 1;
     points_used = set.n;

@@ -45,6 +45,10 @@ struct FitBounds {
 
 struct ClassicOptions {
   FitBounds bounds{};
+  /// Cauchy loss scale c on the algebraic residual u = F^e1 - 1 (applied to Solina's
+  /// r = sqrt(a1 a2 a3) u as c sqrt(a1 a2 a3) at the start of each solve); 0: Solina's
+  /// plain least squares.
+  double robust_scale = 0.0;
   lm::Options lm{};      ///< per start
 };
 
@@ -56,6 +60,11 @@ struct MultiscaleOptions {
   /// LM iterations for each of the three PCA starts at the first scale (the best start
   /// then continues with lm.max_iterations): picking a start needs no convergence.
   int start_iterations = 15;
+  double robust_scale = 0.005;  ///< as in ClassicOptions (not in the paper: 0 there)
+  /// Weigh each voxel centroid by its point count (not in the paper, whose centroids
+  /// weigh alike): voxelisation otherwise gives an isolated flying pixel the weight of a
+  /// dense patch of surface.
+  bool count_weights = true;
   FitBounds bounds{};
   lm::Options lm{};      ///< per scale
 };
@@ -91,6 +100,7 @@ struct FitWorkspace {
   Vec3d box_lo = Vec3d::Zero();  ///< the normalised cloud's bounding box
   Vec3d box_hi = Vec3d::Zero();
   float sample[6][capacity::kQuantileSamples];  ///< scratch for the robust extents
+  float sw[capacity::kMaxVoxels];  ///< weights of the scale set
 };
 
 static_assert(sizeof(FitWorkspace) < 8u * 1024u * 1024u, "FitWorkspace grew: update the docs");
