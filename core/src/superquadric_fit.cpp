@@ -141,23 +141,6 @@ struct PointSet {
   const float* w = nullptr;  ///< per-point weights (voxel point counts), or none (all 1)
 };
 
-/// The loss on a residual r: rho(r) = r^2 (c2 = 0) or Cauchy's c^2 log(1 + r^2/c^2),
-/// weighted per point. Returns sum w rho(r) over the block's m residuals and, when
-/// `scale` is given, fills it with sqrt(w rho'(r)) (rho' = d rho / d(r^2)): scaling J and
-/// r by it gives the Gauss-Newton normal equations of 0.5 sum w rho(r).
-inline double block_loss(const float* r, const float* w, int m, float c2, float* scale) {
-  float total = 0.0f;
-  const float inv_c2 = c2 > 0.0f ? 1.0f / c2 : 0.0f;
-  for (int i = 0; i < m; ++i) {
-    const float wi = w ? w[i] : 1.0f;
-    const float q = r[i] * r[i];
-    const float rho = c2 > 0.0f ? c2 * fast_logf(1.0f + q * inv_c2) : q;
-    total += wi * rho;
-    if (scale) scale[i] = std::sqrt(wi / (1.0f + q * inv_c2));
-  }
-  return static_cast<double>(total);
-}
-
 /// sum_i a[i] b[i] over one block, in float over 8 independent lanes: vectorises without
 /// reassociating anything, so results are the same on every target.
 inline double lane_dot(const float* a, const float* b) {
@@ -166,6 +149,31 @@ inline double lane_dot(const float* a, const float* b) {
     for (int l = 0; l < 8; ++l) lane[l] += a[i + l] * b[i + l];
   return static_cast<double>(((lane[0] + lane[1]) + (lane[2] + lane[3])) +
                              ((lane[4] + lane[5]) + (lane[6] + lane[7])));
+}
+
+/// The loss on a residual r: rho(r) = r^2 (c2 = 0) or Cauchy's c^2 log(1 + r^2/c^2),
+/// weighted per point. Returns sum w rho(r) over the block's m residuals and, when
+/// `scale` is given, fills it with sqrt(w rho'(r)) (rho' = d rho / d(r^2)): scaling J and
+/// r by it gives the Gauss-Newton normal equations of 0.5 sum w rho(r).
+inline double block_loss(const float* r, const float* w, int m, float c2, float* scale) {
+  // Two branch-free loops (the loss is fixed per call) so both vectorise.
+  float total = 0.0f;
+  if (c2 > 0.0f) {
+    const float inv_c2 = 1.0f / c2;
+    for (int i = 0; i < m; ++i) {
+      const float wi = w ? w[i] : 1.0f;
+      const float q = r[i] * r[i] * inv_c2;
+      total += wi * c2 * fast_logf(1.0f + q);
+      if (scale) scale[i] = std::sqrt(wi / (1.0f + q));
+    }
+  } else {
+    for (int i = 0; i < m; ++i) {
+      const float wi = w ? w[i] : 1.0f;
+      total += wi * r[i] * r[i];
+      if (scale) scale[i] = std::sqrt(wi);
+    }
+  }
+  return static_cast<double>(total);
 }
 
 /// sum w rho(r) over the set (cost-only pass); see block_loss.
@@ -190,11 +198,6 @@ class SolinaProblem {
 
   SolinaProblem(const PointSet& set, const Vector& lower, const Vector& upper, float cauchy = 0.0f)
       : set_(set), lower_(lower), upper_(upper), c2_(cauchy * cauchy) {}
-
-  bool evaluate(const Vector& x, double& cost) const {
-    cost = 0.5 * loss_sum(unpack(x, true), set_, c2_);
-    return std::isfinite(cost);
-  }
 
   bool linearize(const Vector& x, Matrix& jtj, Vector& jtr, double& cost) const {
     const KernelParams k = unpack(x, true);
@@ -532,18 +535,10 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   ws.fine.centroids({ws.ex, ws.ne}, {ws.ey, ws.ne}, {ws.ez, ws.ne});
   const PointSet eval_set{ws.ex, ws.ey, ws.ez, ws.ne};
 
-  // e0: the PCA start's error (the best of the three starts) on the evaluation set.
+  // e0 (the error of the PCA start that the first scale picks) is measured there.
   Vector x = st->starts[0];
   int which = 0;
   double e_prev = kInf;
-  for (int k = 0; k < 3; ++k) {
-    const double e = mean_algebraic(st->starts[k], eval_set);
-    if (e < e_prev) {
-      e_prev = e;
-      x = st->starts[k];
-      which = k;
-    }
-  }
 
   FitResult r;
   int iterations = 0;
@@ -563,7 +558,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
       // Each voxel weighs as many points as it holds (normalised to mean 1), so an
       // isolated flying pixel does not weigh like a dense patch of surface.
       const double mean = static_cast<double>(ws.n) / static_cast<double>(ws.ns);
-      for (std::size_t i = 0; i < ws.ns; ++i) ws.sw[i] = static_cast<float>(ws.coarse.points_in(i) / mean);
+      for (std::size_t v = 0; v < ws.ns; ++v) ws.sw[v] = static_cast<float>(ws.coarse.points_in(v) / mean);
     }
     const PointSet set{ws.sx, ws.sy, ws.sz, ws.ns, o.count_weights ? ws.sw : nullptr};
     bool solved = false;
@@ -574,6 +569,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
       short_lm.max_iterations = std::min(o.start_iterations, o.lm.max_iterations);
       x = best_of_starts(*st, set, short_lm, rb, iterations, term, solved, which);
       if (!solved) continue;
+      e_prev = mean_algebraic(st->starts[which], eval_set);
     }
     Vector y = x;
     const lm::Summary sum = solve_set(set, st->lower[which], st->upper[which], y, o.lm, rb, iterations);

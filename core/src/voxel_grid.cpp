@@ -36,14 +36,12 @@ Status VoxelGrid::begin(float leaf, const Vec3f& origin) {
 }
 
 bool VoxelGrid::add(const Vec3f& c, double sx, double sy, double sz, std::uint32_t weight) {
-  // Cells relative to the origin; points below the origin (should not happen for the
-  // minimum corner) still get a valid cell via the bias.
-  const float fx = std::floor((c.x() - origin_.x()) * inv_leaf_);
-  const float fy = std::floor((c.y() - origin_.y()) * inv_leaf_);
-  const float fz = std::floor((c.z() - origin_.z()) * inv_leaf_);
-  const std::int64_t ix = static_cast<std::int64_t>(fx) + kAxisCells / 2;
-  const std::int64_t iy = static_cast<std::int64_t>(fy) + kAxisCells / 2;
-  const std::int64_t iz = static_cast<std::int64_t>(fz) + kAxisCells / 2;
+  // Cells relative to the origin, biased by half the axis range so that truncation
+  // (one instruction) is floor; points below the origin still get a valid cell.
+  constexpr double kBias = static_cast<double>(kAxisCells / 2);
+  const std::int64_t ix = static_cast<std::int64_t>((c.x() - origin_.x()) * inv_leaf_ + kBias);
+  const std::int64_t iy = static_cast<std::int64_t>((c.y() - origin_.y()) * inv_leaf_ + kBias);
+  const std::int64_t iz = static_cast<std::int64_t>((c.z() - origin_.z()) * inv_leaf_ + kBias);
   const std::uint64_t key = static_cast<std::uint64_t>(ix) | (static_cast<std::uint64_t>(iy) << 21) |
                             (static_cast<std::uint64_t>(iz) << 42);
   std::size_t s = slot_of(key);

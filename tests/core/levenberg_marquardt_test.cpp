@@ -35,11 +35,6 @@ struct ExpCurve {
     }
     return true;
   }
-  bool evaluate(const Vector& x, double& cost) const {
-    Matrix m;
-    Vector g;
-    return linearize(x, m, g, cost);
-  }
   Vector plus(const Vector& x, const Vector& dx) const { return (x + dx).cwiseMax(lo).cwiseMin(hi); }
   const Vector& lower() const { return lo; }
   const Vector& upper() const { return hi; }
@@ -59,11 +54,6 @@ struct Rosenbrock {
     jtr = J.transpose() * r;
     cost = 0.5 * r.squaredNorm();
     return true;
-  }
-  bool evaluate(const Vector& x, double& cost) const {
-    Matrix m;
-    Vector g;
-    return linearize(x, m, g, cost);
   }
   Vector plus(const Vector& x, const Vector& dx) const { return (x + dx).cwiseMax(lo).cwiseMin(hi); }
   const Vector& lower() const { return lo; }

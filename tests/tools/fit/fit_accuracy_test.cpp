@@ -1,11 +1,10 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // Accuracy of the classic and multi-scale fits against ground truth on the project's
 // Kinect-like renders, and plausibility on the real PCL milk carton. The thresholds are
-// regression guards set from measured values (see docs/fitting.md), not the targets of
-// the issues: the standard set (flying pixels, imperfect segmentation) is still far
-// from fitted well.
+// regression guards a little looser than the measured values (docs/fitting.md).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <memory>
 #include <vector>
@@ -58,24 +57,38 @@ TEST_F(FitAccuracy, CleanRendersAreRecoveredFromFewPoints) {
   const Scores m = score(set, multiscale());
   RecordProperty("median_centroid_mm", std::to_string(m.summary.median_centroid_mm));
   RecordProperty("median_iou", std::to_string(m.summary.median_iou));
-  EXPECT_LT(m.summary.median_centroid_mm, 15.0);
-  EXPECT_LT(m.summary.median_axis_deg, 2.0);
-  EXPECT_GT(m.summary.median_iou, 0.6);
+  // Measured: 1.6 mm, IoU 0.93.
+  EXPECT_LT(m.summary.median_centroid_mm, 5.0);
+  EXPECT_LT(m.summary.median_axis_deg, 1.0);
+  EXPECT_GT(m.summary.median_iou, 0.85);
   EXPECT_LT(m.mean_used_fraction, 0.15);  // the paper: ~1 % at 15k points
   const Scores c = score(set, classic());
   // On clean data the multi-scale fit is no worse than the full-cloud one.
   EXPECT_LE(m.summary.median_centroid_mm, c.summary.median_centroid_mm * 1.1);
 }
 
-TEST_F(FitAccuracy, StandardSetMultiscaleStaysNearTheClassicFit) {
+TEST_F(FitAccuracy, StandardSetIsRecoveredDespiteFlyingPixelsAndBleeding) {
+  // The standard set: flying pixels and imperfect segmentation (about 3 % of the points
+  // up to 45 cm from the object). Solina's least squares follows them; the multi-scale
+  // default (count-weighted voxels, Cauchy loss) does not.
   const auto set = synth::make_object_set(24, 12);
   const Scores m = score(set, multiscale());
   const Scores c = score(set, classic());
   RecordProperty("multiscale_centroid_mm", std::to_string(m.summary.median_centroid_mm));
+  RecordProperty("multiscale_axis_deg", std::to_string(m.summary.median_axis_deg));
+  RecordProperty("multiscale_iou", std::to_string(m.summary.median_iou));
+  RecordProperty("multiscale_frac", std::to_string(m.summary.frac_iou_ge_05));
   RecordProperty("classic_centroid_mm", std::to_string(c.summary.median_centroid_mm));
-  // Regression guards (measured: both around 70-90 mm; see docs/fitting.md).
-  EXPECT_LT(m.summary.median_centroid_mm, 1.5 * c.summary.median_centroid_mm + 5.0);
-  EXPECT_LT(m.summary.median_centroid_mm, 150.0);
+  RecordProperty("classic_iou", std::to_string(c.summary.median_iou));
+  // Measured: 1.5 mm, 0.11 deg, IoU 0.95, 75 % with IoU >= 0.5; classic 78 mm, 0.25.
+  EXPECT_LT(m.summary.median_centroid_mm, 5.0);
+  EXPECT_LT(m.summary.median_axis_deg, 1.0);
+  EXPECT_GT(m.summary.median_iou, 0.85);
+  EXPECT_GE(m.summary.frac_iou_ge_05, 0.6);
+  // The issue's bar: at least as accurate as the full-cloud fit (within 10 %).
+  EXPECT_LE(m.summary.median_centroid_mm, 1.1 * c.summary.median_centroid_mm);
+  EXPECT_GE(m.summary.median_iou, 0.9 * c.summary.median_iou);
+  EXPECT_LT(m.mean_used_fraction, 0.15);
 }
 
 TEST_F(FitAccuracy, RealMilkCartonGivesABoxLikeSolidAtTheCloud) {
@@ -93,6 +106,14 @@ TEST_F(FitAccuracy, RealMilkCartonGivesABoxLikeSolidAtTheCloud) {
   }
   EXPECT_LT(sq.e1, 0.6);  // box-like: square profiles
   EXPECT_LT(sq.e2, 0.6);
+  // A half-gallon carton is about 95 x 95 x 250 mm with its gable (measured fit:
+  // 106 x 99 x 264 mm).
+  Vec3d size = 2.0 * sq.a;
+  std::sort(size.data(), size.data() + 3);
+  EXPECT_GT(size[0], 0.060);
+  EXPECT_LT(size[1], 0.130);
+  EXPECT_GT(size[2], 0.200);
+  EXPECT_LT(size[2], 0.320);
   EXPECT_TRUE((sq.t.array() > lo.array() - 0.05).all() && (sq.t.array() < hi.array() + 0.05).all());
   EXPECT_LT(r->points_used, cloud->points.size() / 10);
   RecordProperty("size_mm", std::to_string(2000 * sq.a.x()) + " x " + std::to_string(2000 * sq.a.y()) +

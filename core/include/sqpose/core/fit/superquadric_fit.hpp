@@ -59,14 +59,17 @@ struct MultiscaleOptions {
   double tau = 1e-3;     ///< stop when |e_(i-1) - e_i| < tau (eq. 4 error, per point)
   /// LM iterations for each of the three PCA starts at the first scale (the best start
   /// then continues with lm.max_iterations): picking a start needs no convergence.
-  int start_iterations = 15;
+  int start_iterations = 8;
   double robust_scale = 0.005;  ///< as in ClassicOptions (not in the paper: 0 there)
   /// Weigh each voxel centroid by its point count (not in the paper, whose centroids
   /// weigh alike): voxelisation otherwise gives an isolated flying pixel the weight of a
   /// dense patch of surface.
   bool count_weights = true;
   FitBounds bounds{};
-  lm::Options lm{};      ///< per scale
+  /// Per scale. Each scale only needs to bring the next one close: looser tolerances
+  /// than a single full fit (measured: 1e-3 costs no accuracy on the rendered set and
+  /// halves the iterations; docs/fitting.md).
+  lm::Options lm{.max_iterations = 20, .step_tolerance = 1e-3, .cost_tolerance = 1e-3};
 };
 
 struct FitResult {

@@ -87,7 +87,6 @@ struct Summary {
 ///   using Vector = Eigen::Matrix<double, kParams, 1>;
 ///   using Matrix = Eigen::Matrix<double, kParams, kParams>;
 ///   bool linearize(const Vector& x, Matrix& jtj, Vector& jtr, double& cost) const;
-///   bool evaluate(const Vector& x, double& cost) const;
 ///   Vector plus(const Vector& x, const Vector& dx) const;   // x [+] dx, inside the box
 ///   const Vector& lower() const;  const Vector& upper() const;  // +-inf where unbounded
 /// The step dx lives in the tangent space at x; plus() maps it (e.g. a rotation update)
@@ -177,8 +176,13 @@ Summary solve(const Problem& problem, typename Problem::Vector& x, const Options
       return summary;
     }
 
+    // Linearise at the candidate right away: an accepted step (the common case) then
+    // needs no second pass over the residuals.
+    Matrix jtj_new;
+    Vector jtr_new;
     double cost_new = 0.0;
-    const bool ok = problem.evaluate(x_new, cost_new) && std::isfinite(cost_new);
+    const bool ok = problem.linearize(x_new, jtj_new, jtr_new, cost_new) && std::isfinite(cost_new) &&
+                    jtj_new.allFinite() && jtr_new.allFinite();
     // Predicted reduction of the quadratic model on the step taken.
     const double predicted = -(jtr.dot(step) + 0.5 * step.dot(jtj * step));
     const double rho = (ok && predicted > 0.0) ? (cost - cost_new) / predicted : -1.0;
@@ -186,12 +190,10 @@ Summary solve(const Problem& problem, typename Problem::Vector& x, const Options
     if (rho > 0.0) {
       const double change = cost - cost_new;
       x = x_new;
+      jtj = jtj_new;
+      jtr = jtr_new;
+      cost = cost_new;
       ++summary.accepted;
-      if (!problem.linearize(x, jtj, jtr, cost) || !std::isfinite(cost)) {
-        // Evaluate said finite, linearize disagrees: treat as a failure at the new point.
-        summary.termination = Termination::evaluation_failed;
-        return summary;
-      }
       summary.final_cost = cost;
       const double tmp = 2.0 * rho - 1.0;
       mu *= std::max(1.0 / 3.0, 1.0 - tmp * tmp * tmp);
