@@ -3,6 +3,8 @@
 // extent along the axes.
 #include "sqpose/core/fit/pca.hpp"
 
+#include "kernel_clones.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
@@ -10,6 +12,7 @@
 
 namespace sqpose {
 
+SQPOSE_KERNEL_CLONES
 Result<Pca> compute_pca(std::span<const float> x, std::span<const float> y, std::span<const float> z) {
   SQPOSE_ASSERT(x.size() == y.size() && x.size() == z.size());
   const std::size_t n = x.size();

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <limits>
 
+#include "kernel_clones.hpp"
 #include "sqpose/core/fit/pca.hpp"
 #include "sqpose/core/math/fast_math.hpp"
 
@@ -176,7 +177,31 @@ inline double block_loss(const float* r, const float* w, int m, float c2, float*
   return static_cast<double>(total);
 }
 
+/// 0.5 sum w rho(r) is returned; acc gets [J r]^T [J r] (12 x 12, upper triangle) of the
+/// rows scaled by sqrt(w rho'), summed per block (lane_dot), then in double.
+SQPOSE_KERNEL_CLONES
+double normal_equations(const KernelParams& k, const PointSet& set, float c2, double (&acc)[12][12]) {
+  alignas(64) float out[12][kBlock];
+  alignas(64) float scale[kBlock];
+  for (auto& row : acc)
+    for (double& v : row) v = 0.0;
+  double cost = 0.0;
+  for (std::size_t b = 0; b < set.n; b += kBlock) {
+    const int m = static_cast<int>(std::min<std::size_t>(kBlock, set.n - b));
+    kernel<true>(k, set.x + b, set.y + b, set.z + b, m, out);
+    cost += 0.5 * block_loss(out[11], set.w ? set.w + b : nullptr, m, c2, scale);
+    for (int r = 0; r < 12; ++r) {
+      for (int i = 0; i < m; ++i) out[r][i] *= scale[i];
+      for (int i = m; i < kBlock; ++i) out[r][i] = 0.0f;
+    }
+    for (int r = 0; r < 12; ++r)
+      for (int c = r; c < 12; ++c) acc[r][c] += lane_dot(out[r], out[c]);
+  }
+  return cost;
+}
+
 /// sum w rho(r) over the set (cost-only pass); see block_loss.
+SQPOSE_KERNEL_CLONES
 double loss_sum(const KernelParams& k, const PointSet& s, float c2) {
   alignas(64) float out[12][kBlock];
   double total = 0.0;
@@ -200,30 +225,15 @@ class SolinaProblem {
       : set_(set), lower_(lower), upper_(upper), c2_(cauchy * cauchy) {}
 
   bool linearize(const Vector& x, Matrix& jtj, Vector& jtr, double& cost) const {
-    const KernelParams k = unpack(x, true);
-    alignas(64) float out[12][kBlock];
-    alignas(64) float scale[kBlock];
-    // [J r]^T [J r] (12 x 12, upper triangle) of the scaled rows, summed per block
-    // (lane_dot), then in double.
-    double acc[12][12] = {};
-    cost = 0.0;
-    for (std::size_t b = 0; b < set_.n; b += kBlock) {
-      const int m = static_cast<int>(std::min<std::size_t>(kBlock, set_.n - b));
-      kernel<true>(k, set_.x + b, set_.y + b, set_.z + b, m, out);
-      cost += 0.5 * block_loss(out[11], set_.w ? set_.w + b : nullptr, m, c2_, scale);
-      for (int r = 0; r < 12; ++r) {
-        for (int i = 0; i < m; ++i) out[r][i] *= scale[i];
-        for (int i = m; i < kBlock; ++i) out[r][i] = 0.0f;
-      }
-      for (int r = 0; r < 12; ++r)
-        for (int c = r; c < 12; ++c) acc[r][c] += lane_dot(out[r], out[c]);
-    }
+    double acc[12][12];
+    cost = normal_equations(unpack(x, true), set_, c2_, acc);
     for (int r = 0; r < kParams; ++r) {
       for (int c = r; c < kParams; ++c) jtj(r, c) = jtj(c, r) = acc[r][c];
       jtr[r] = acc[r][11];
     }
     return std::isfinite(cost) && jtj.allFinite() && jtr.allFinite();
   }
+
 
   Vector plus(const Vector& x, const Vector& dx) const {
     Vector y = x + dx;
@@ -246,39 +256,47 @@ class SolinaProblem {
 
 // --- set-up shared by the fits ------------------------------------------------------------
 
+SQPOSE_KERNEL_CLONES
+void normalise(float* v, std::size_t n, double offset, double inv) {
+  for (std::size_t i = 0; i < n; ++i) v[i] = static_cast<float>((static_cast<double>(v[i]) - offset) * inv);
+}
+
 /// Copies the finite points into the workspace, normalised: (p - offset) / scale with
 /// offset the box centre and scale the largest half-extent.
 Status load_cloud(PointSpan cloud, FitWorkspace& ws, std::size_t& finite) {
   if (cloud.size() > capacity::kMaxCloudPoints)
     return Status(Errc::capacity_exceeded, "cloud has more points than capacity::kMaxCloudPoints");
-  Vec3d lo = Vec3d::Constant(kInf), hi = Vec3d::Constant(-kInf);
-  finite = 0;
-  for (const Vec3f& p : cloud) {
-    if (!is_finite(p)) continue;
-    ++finite;
-    const Vec3d q = p.cast<double>();
-    lo = lo.cwiseMin(q);
-    hi = hi.cwiseMax(q);
-  }
-  if (finite < static_cast<std::size_t>(kParams))
-    return Status(Errc::too_few_points, finite == 0 ? "cloud has no finite point"
-                                                    : "fewer finite points than the 11 parameters");
-  ws.offset = 0.5 * (lo + hi);
-  ws.scale = 0.5 * (hi - lo).maxCoeff();
-  if (!(ws.scale > 0.0) || !std::isfinite(ws.scale))
-    return Status(Errc::degenerate, "all points coincide");
-  const double inv = 1.0 / ws.scale;
-  ws.box_lo = (lo - ws.offset) * inv;
-  ws.box_hi = (hi - ws.offset) * inv;
+  // Pass 1: copy the finite points into the SoA arrays and find their box.
+  float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
   std::size_t n = 0;
   for (const Vec3f& p : cloud) {
     if (!is_finite(p)) continue;
-    ws.x[n] = static_cast<float>((p.x() - ws.offset.x()) * inv);
-    ws.y[n] = static_cast<float>((p.y() - ws.offset.y()) * inv);
-    ws.z[n] = static_cast<float>((p.z() - ws.offset.z()) * inv);
+    ws.x[n] = p.x();
+    ws.y[n] = p.y();
+    ws.z[n] = p.z();
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = p[k] < lo[k] ? p[k] : lo[k];
+      hi[k] = p[k] > hi[k] ? p[k] : hi[k];
+    }
     ++n;
   }
-  ws.n = n;
+  finite = ws.n = n;
+  if (n < static_cast<std::size_t>(kParams))
+    return Status(Errc::too_few_points, n == 0 ? "cloud has no finite point"
+                                               : "fewer finite points than the 11 parameters");
+  const Vec3d blo(lo[0], lo[1], lo[2]), bhi(hi[0], hi[1], hi[2]);
+  ws.offset = 0.5 * (blo + bhi);
+  ws.scale = 0.5 * (bhi - blo).maxCoeff();
+  if (!(ws.scale > 0.0) || !std::isfinite(ws.scale))
+    return Status(Errc::degenerate, "all points coincide");
+  const double inv = 1.0 / ws.scale;
+  ws.box_lo = (blo - ws.offset) * inv;
+  ws.box_hi = (bhi - ws.offset) * inv;
+  // Pass 2, in place and vectorisable: (p - offset) / scale, in double so that far-away
+  // clouds keep their precision.
+  normalise(ws.x, n, ws.offset.x(), inv);
+  normalise(ws.y, n, ws.offset.y(), inv);
+  normalise(ws.z, n, ws.offset.z(), inv);
   return {};
 }
 

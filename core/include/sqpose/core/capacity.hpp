@@ -22,7 +22,7 @@ inline constexpr std::size_t kVoxelHashSlots = 32'768;
 inline constexpr std::size_t kMaxScales = 16;
 
 /// Points sampled (evenly, deterministically) to measure a cloud's robust extent.
-inline constexpr std::size_t kQuantileSamples = 4096;
+inline constexpr std::size_t kQuantileSamples = 1024;
 
 /// Levenberg-Marquardt iterations per solve (a hard cap: no fit can hang).
 inline constexpr int kMaxLmIterations = 200;
