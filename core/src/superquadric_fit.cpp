@@ -69,7 +69,7 @@ KernelParams unpack(const Vector& x, bool volume_factor) {
 /// With `jac`, also the 11 partial derivatives in rows 0..10 of `out` (row 11 = r);
 /// the rotation derivative is for R <- R Exp(dw), the translation one for t <- t + dt.
 template <bool kJacobian>
-inline void kernel(const KernelParams& k, const float* __restrict px, const float* __restrict py,
+[[gnu::always_inline]] inline void kernel(const KernelParams& k, const float* __restrict px, const float* __restrict py,
                    const float* __restrict pz, int m, float (*__restrict out)[kBlock]) {
   const float e1 = k.e1, e2 = k.e2;
   const float p1 = 2.0f / e1, p2 = 2.0f / e2, r21 = e2 / e1;
@@ -144,7 +144,7 @@ struct PointSet {
 
 /// sum_i a[i] b[i] over one block, in float over 8 independent lanes: vectorises without
 /// reassociating anything, so results are the same on every target.
-inline double lane_dot(const float* a, const float* b) {
+[[gnu::always_inline]] inline double lane_dot(const float* a, const float* b) {
   float lane[8] = {};
   for (int i = 0; i < kBlock; i += 8)
     for (int l = 0; l < 8; ++l) lane[l] += a[i + l] * b[i + l];
@@ -156,7 +156,7 @@ inline double lane_dot(const float* a, const float* b) {
 /// weighted per point. Returns sum w rho(r) over the block's m residuals and, when
 /// `scale` is given, fills it with sqrt(w rho'(r)) (rho' = d rho / d(r^2)): scaling J and
 /// r by it gives the Gauss-Newton normal equations of 0.5 sum w rho(r).
-inline double block_loss(const float* r, const float* w, int m, float c2, float* scale) {
+[[gnu::always_inline]] inline double block_loss(const float* r, const float* w, int m, float c2, float* scale) {
   // Two branch-free loops (the loss is fixed per call) so both vectorise.
   float total = 0.0f;
   if (c2 > 0.0f) {
@@ -535,16 +535,19 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   if (!st) return unexpected(st.error());
   const Robust rb{o.robust_scale};
 
-  // Voxel sizes in normalised units. The normalised cloud lies in [-1, 1]^3.
-  const Vec3f origin(-1.0f, -1.0f, -1.0f);
+  // Voxel sizes in normalised units. The normalised cloud lies in [-1, 1]^3 (up to
+  // rounding, hence the margin of the lattice origin).
+  const Vec3f origin(-1.001f, -1.001f, -1.001f);
   const double inv_scale = 1.0 / ws.scale;
+  // The normalised points are finite and inside their box.
+  const VoxelGrid::Box box{ws.box_lo.cast<float>(), ws.box_hi.cast<float>()};
 
   // The evaluation set of eq. 4: the s_min voxel centroids, the same at every scale so the
   // errors compare. If they exceed the capacity the voxel is doubled until they fit.
   double s_eval = o.s_min;
   for (;;) {
     const Status vs = ws.fine.build({ws.x, ws.n}, {ws.y, ws.n}, {ws.z, ws.n},
-                                    static_cast<float>(s_eval * inv_scale), origin);
+                                    static_cast<float>(s_eval * inv_scale), origin, &box);
     if (vs.ok()) break;
     if (vs.code() != Errc::capacity_exceeded && vs.code() != Errc::out_of_range) return unexpected(vs.error());
     s_eval *= 2.0;

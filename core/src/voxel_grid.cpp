@@ -3,7 +3,10 @@
 // voxel index, linear probing at load factor <= 0.5.
 #include "sqpose/core/voxel/voxel_grid.hpp"
 
+#include <algorithm>
 #include <cmath>
+
+#include "kernel_clones.hpp"
 
 namespace sqpose {
 namespace {
@@ -44,6 +47,10 @@ bool VoxelGrid::add(const Vec3f& c, double sx, double sy, double sz, std::uint32
   const std::int64_t iz = static_cast<std::int64_t>((c.z() - origin_.z()) * inv_leaf_ + kBias);
   const std::uint64_t key = static_cast<std::uint64_t>(ix) | (static_cast<std::uint64_t>(iy) << 21) |
                             (static_cast<std::uint64_t>(iz) << 42);
+  return add_key(key, sx, sy, sz, weight);
+}
+
+bool VoxelGrid::add_key(std::uint64_t key, double sx, double sy, double sz, std::uint32_t weight) {
   std::size_t s = slot_of(key);
   constexpr std::size_t kMask = capacity::kVoxelHashSlots - 1;
   while (true) {
@@ -99,10 +106,51 @@ Status VoxelGrid::build(PointSpan points, float leaf, const Vec3f& origin) {
   return build_points(points.size(), [&](std::size_t i) { return points[i]; }, leaf, origin);
 }
 
+namespace {
+
+/// Packed voxel keys of a block of points known to lie in [origin, origin + span).
+SQPOSE_KERNEL_CLONES
+void block_keys(const float* x, const float* y, const float* z, std::size_t m, const Vec3f& origin,
+                float inv_leaf, std::uint64_t* keys) {
+  constexpr std::uint64_t kBias = static_cast<std::uint64_t>(kAxisCells / 2);
+  for (std::size_t i = 0; i < m; ++i) {
+    const auto ix = static_cast<std::uint64_t>(static_cast<std::int32_t>((x[i] - origin.x()) * inv_leaf)) + kBias;
+    const auto iy = static_cast<std::uint64_t>(static_cast<std::int32_t>((y[i] - origin.y()) * inv_leaf)) + kBias;
+    const auto iz = static_cast<std::uint64_t>(static_cast<std::int32_t>((z[i] - origin.z()) * inv_leaf)) + kBias;
+    keys[i] = ix | (iy << 21) | (iz << 42);
+  }
+}
+
+}  // namespace
+
 Status VoxelGrid::build(std::span<const float> x, std::span<const float> y, std::span<const float> z,
-                        float leaf, const Vec3f& origin) {
+                        float leaf, const Vec3f& origin, const Box* box) {
   SQPOSE_ASSERT(x.size() == y.size() && x.size() == z.size());
-  return build_points(x.size(), [&](std::size_t i) { return Vec3f(x[i], y[i], z[i]); }, leaf, origin);
+  const std::size_t n = x.size();
+  // Fast path, when the caller vouches for the points' box (finite, at or above the
+  // origin, inside the key range): keys in vectorised blocks (truncation equals floor for
+  // non-negative offsets), only the hashing is scalar.
+  const float max_span = static_cast<float>(kAxisCells / 2 - 1) * leaf;
+  bool fast = box != nullptr && leaf > 0.0f && std::isfinite(leaf) && is_finite(origin) &&
+              is_finite(box->lo) && is_finite(box->hi);
+  for (int k = 0; fast && k < 3; ++k) fast = box->lo[k] >= origin[k] && box->hi[k] - origin[k] < max_span;
+  if (!fast)
+    return build_points(n, [&](std::size_t i) { return Vec3f(x[i], y[i], z[i]); }, leaf, origin);
+
+  SQPOSE_TRY(begin(leaf, origin));
+  constexpr std::size_t kKeyBlock = 256;
+  std::uint64_t keys[kKeyBlock];
+  for (std::size_t b = 0; b < n; b += kKeyBlock) {
+    const std::size_t m = std::min(kKeyBlock, n - b);
+    block_keys(x.data() + b, y.data() + b, z.data() + b, m, origin_, inv_leaf_, keys);
+    for (std::size_t i = 0; i < m; ++i) {
+      if (!add_key(keys[i], x[b + i], y[b + i], z[b + i], 1)) {
+        count_ = 0;
+        return Status(Errc::capacity_exceeded, "more occupied voxels than capacity::kMaxVoxels");
+      }
+    }
+  }
+  return {};
 }
 
 Status VoxelGrid::build_from(const VoxelGrid& fine, float leaf, const Vec3f& origin) {

@@ -65,13 +65,26 @@ TEST(VoxelGrid, SoaBuildEqualsAosBuildAndIsReusable) {
   }
   auto a = std::make_unique<VoxelGrid>();
   auto b = std::make_unique<VoxelGrid>();
+  auto c = std::make_unique<VoxelGrid>();
+  const VoxelGrid::Box box{Vec3f::Zero(), Vec3f::Ones()};  // the fast, unchecked path
   for (int round = 0; round < 3; ++round) {  // generations: rebuilding gives the same grid
     ASSERT_TRUE(a->build(pts, 0.1f, Vec3f::Zero()).ok());
     ASSERT_TRUE(b->build(x, y, z, 0.1f, Vec3f::Zero()).ok());
+    ASSERT_TRUE(c->build(x, y, z, 0.1f, Vec3f::Zero(), &box).ok());
     ASSERT_EQ(a->size(), b->size());
+    ASSERT_EQ(a->size(), c->size());
     EXPECT_LE(a->size(), 1000u);
-    for (std::size_t i = 0; i < a->size(); ++i) EXPECT_EQ(a->centroid(i), b->centroid(i));
+    for (std::size_t i = 0; i < a->size(); ++i) {
+      EXPECT_EQ(a->centroid(i), b->centroid(i));
+      EXPECT_EQ(a->centroid(i), c->centroid(i));
+      EXPECT_EQ(a->points_in(i), c->points_in(i));
+    }
   }
+  // A box that does not fit the key range, or lies below the origin, takes the checked
+  // path and gives the same grid.
+  const VoxelGrid::Box below{Vec3f::Constant(-1.0f), Vec3f::Ones()};
+  ASSERT_TRUE(c->build(x, y, z, 0.1f, Vec3f::Zero(), &below).ok());
+  EXPECT_EQ(c->size(), a->size());
 }
 
 TEST(VoxelGrid, CoarseFromFineKeepsEveryPointAndApproximatesCentroids) {

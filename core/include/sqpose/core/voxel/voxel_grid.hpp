@@ -30,9 +30,15 @@ class VoxelGrid {
   ///         Errc::capacity_exceeded if more than capacity::kMaxVoxels voxels are occupied
   ///         (the grid is then empty).
   Status build(PointSpan points, float leaf, const Vec3f& origin);
-  /// The same over three coordinate arrays of equal length (structure of arrays).
+  /// An axis-aligned box.
+  struct Box {
+    Vec3f lo, hi;
+  };
+  /// The same over three coordinate arrays of equal length (structure of arrays). With
+  /// `box`, the caller guarantees that every point is finite and inside it; the grid then
+  /// skips its per-point checks (a box outside the key range takes the checked path).
   Status build(std::span<const float> x, std::span<const float> y, std::span<const float> z,
-               float leaf, const Vec3f& origin);
+               float leaf, const Vec3f& origin, const Box* box = nullptr);
 
   /// Voxelises another grid's voxels (each weighted by its point count, assigned by its
   /// centroid) at a coarser `leaf`: the coarse centroids equal the point centroids except
@@ -62,6 +68,7 @@ class VoxelGrid {
   Status insert(const Vec3f& c, double sx, double sy, double sz, std::uint32_t weight);
   // Adds `weight` points with coordinate sums (sx, sy, sz) at centroid c. False when full.
   bool add(const Vec3f& c, double sx, double sy, double sz, std::uint32_t weight);
+  bool add_key(std::uint64_t key, double sx, double sy, double sz, std::uint32_t weight);
 
   struct Slot {
     std::uint64_t key;
