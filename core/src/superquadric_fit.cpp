@@ -323,6 +323,7 @@ Superquadric unpack_superquadric(const Vector& x) {
 /// Bounds and the PCA starts (each principal axis as z in turn) in normalised units.
 struct Start {
   Pca pca;
+  double max_extent = 0.0;  ///< robust largest extent (normalised units)
   Vector starts[3];
   Vector lower[3], upper[3];  ///< each start's box (sizes bounded along its own axes)
 };
@@ -373,6 +374,7 @@ Result<Start> make_starts(FitWorkspace& ws, const FitBounds& b) {
   robust_extents(ws, s.pca, std::clamp(b.extent_quantile, 0.0, 0.49), pca_lo, pca_hi, lo, hi);
   Vec3d ext = pca_hi - pca_lo;
   if (!(ext.maxCoeff() > 0.0)) ext = s.pca.extent();  // fewer distinct points than quantiles
+  s.max_extent = ext.maxCoeff();
   const double a_min = std::max(b.size_min_fraction * ext.maxCoeff(), 1e-6);
   const double margin = b.size_margin_fraction * ext.maxCoeff();
   const double diag = (hi - lo).norm();
@@ -544,7 +546,14 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
 
   // The evaluation set of eq. 4: the s_min voxel centroids, the same at every scale so the
   // errors compare. If they exceed the capacity the voxel is doubled until they fit.
-  double s_eval = o.s_min;
+  // Small objects: the coarsest voxel is at most relative_s_max of the object's size (in
+  // cloud units), and s_min at most a third of that, so every scale sees the shape.
+  double s_max = o.s_max, s_min = o.s_min;
+  if (o.relative_s_max > 0.0) {
+    s_max = std::min(s_max, o.relative_s_max * st->max_extent * ws.scale);
+    s_min = std::min(s_min, s_max / 3.0);
+  }
+  double s_eval = s_min;
   for (;;) {
     const Status vs = ws.fine.build({ws.x, ws.n}, {ws.y, ws.n}, {ws.z, ws.n},
                                     static_cast<float>(s_eval * inv_scale), origin, &box);
@@ -564,12 +573,12 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   FitResult r;
   int iterations = 0;
   lm::Termination term = lm::Termination::evaluation_failed;
-  const double delta = (o.s_max - o.s_min) / o.scales;
+  const double delta = (s_max - s_min) / o.scales;
   int used = 0;
   std::size_t points_used = 0;
   for (int i = 1; i <= o.scales; ++i) {
     // Scale i: s_i = s_max - (i - 1) delta, never finer than the evaluation set.
-    const double s_i = std::max(o.s_max - (i - 1) * delta, s_eval);
+    const double s_i = std::max(s_max - (i - 1) * delta, s_eval);
     const Status vs = ws.coarse.build_from(ws.fine, static_cast<float>(s_i * inv_scale), origin);
     if (!vs.ok()) return unexpected(vs.error());
     ws.ns = ws.coarse.size();

@@ -57,7 +57,7 @@ TEST_F(FitAccuracy, CleanRendersAreRecoveredFromFewPoints) {
   const Scores m = score(set, multiscale());
   RecordProperty("median_centroid_mm", std::to_string(m.summary.median_centroid_mm));
   RecordProperty("median_iou", std::to_string(m.summary.median_iou));
-  // Measured: 1.6 mm, IoU 0.93.
+  // Measured: 0.8 mm, IoU 0.97.
   EXPECT_LT(m.summary.median_centroid_mm, 5.0);
   EXPECT_LT(m.summary.median_axis_deg, 1.0);
   EXPECT_GT(m.summary.median_iou, 0.85);
@@ -80,7 +80,7 @@ TEST_F(FitAccuracy, StandardSetIsRecoveredDespiteFlyingPixelsAndBleeding) {
   RecordProperty("multiscale_frac", std::to_string(m.summary.frac_iou_ge_05));
   RecordProperty("classic_centroid_mm", std::to_string(c.summary.median_centroid_mm));
   RecordProperty("classic_iou", std::to_string(c.summary.median_iou));
-  // Measured: 1.5 mm, 0.11 deg, IoU 0.95, 75 % with IoU >= 0.5; classic 78 mm, 0.25.
+  // Measured: 1.4 mm, 0.08 deg, IoU 0.96, 92 % with IoU >= 0.5; classic 88 mm, 0.27.
   EXPECT_LT(m.summary.median_centroid_mm, 5.0);
   EXPECT_LT(m.summary.median_axis_deg, 1.0);
   EXPECT_GT(m.summary.median_iou, 0.85);
@@ -107,7 +107,7 @@ TEST_F(FitAccuracy, RealMilkCartonGivesABoxLikeSolidAtTheCloud) {
   EXPECT_LT(sq.e1, 0.6);  // box-like: square profiles
   EXPECT_LT(sq.e2, 0.6);
   // A half-gallon carton is about 95 x 95 x 250 mm with its gable (measured fit:
-  // 106 x 99 x 264 mm).
+  // 113 x 121 x 270 mm).
   Vec3d size = 2.0 * sq.a;
   std::sort(size.data(), size.data() + 3);
   EXPECT_GT(size[0], 0.060);

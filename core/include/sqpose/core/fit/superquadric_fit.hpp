@@ -56,6 +56,10 @@ struct MultiscaleOptions {
   double s_max = 0.03;   ///< coarsest voxel edge (cloud units; 3 cm for Kinect objects)
   double s_min = 0.005;  ///< finest voxel edge; also the evaluation set of the error
   int scales = 4;        ///< N: scale i = 1..N uses s_max - (i - 1) (s_max - s_min) / N
+  /// Not in the paper (0 turns it off): s_max is at most this times the object's largest
+  /// (robust) extent, and s_min at most a third of s_max, so small or far objects still
+  /// get several voxels across at the coarsest scale.
+  double relative_s_max = 0.1;
   double tau = 1e-3;     ///< stop when |e_(i-1) - e_i| < tau (eq. 4 error, per point)
   /// LM iterations for each of the three PCA starts at the first scale (the best start
   /// then continues with lm.max_iterations): picking a start needs no convergence.
