@@ -60,9 +60,22 @@ void make_classes(int per_class) {
   }
 }
 
+enum class Method { multiscale, paper, classic };
+
+Result<FitResult> run(Method m, PointSpan points) {
+  if (m == Method::classic) return fit_classic(points, ClassicOptions{}, *g_ws);
+  MultiscaleOptions o;
+  if (m == Method::paper) {  // Duncan et al. as published
+    o.robust_scale = 0.0;
+    o.count_weights = false;
+    o.relative_s_max = 0.0;
+  }
+  return fit_multiscale(points, o, *g_ws);
+}
+
 /// Fits every cloud of the class once per iteration batch (round-robin) and reports
 /// accuracy counters over the class.
-template <bool kMultiscale>
+template <Method kMethod>
 void BM_Fit(benchmark::State& state) {
   const CloudClass& c = g_classes[static_cast<std::size_t>(state.range(0))];
   std::size_t i = 0;
@@ -70,8 +83,7 @@ void BM_Fit(benchmark::State& state) {
   std::size_t fits = 0;
   for (auto _ : state) {
     const auto& s = c.samples[i++ % c.samples.size()];
-    auto r = kMultiscale ? fit_multiscale(s.points, MultiscaleOptions{}, *g_ws)
-                         : fit_classic(s.points, ClassicOptions{}, *g_ws);
+    auto r = run(kMethod, s.points);
     benchmark::DoNotOptimize(r);
     if (r) {
       used += static_cast<double>(r->points_used);
@@ -81,8 +93,7 @@ void BM_Fit(benchmark::State& state) {
   // Accuracy over every cloud of the class (outside the timed loop).
   std::vector<eval::ObjectError> errors;
   for (const auto& s : c.samples) {
-    auto r = kMultiscale ? fit_multiscale(s.points, MultiscaleOptions{}, *g_ws)
-                         : fit_classic(s.points, ClassicOptions{}, *g_ws);
+    auto r = run(kMethod, s.points);
     if (r) errors.push_back(eval::evaluate(r->superquadric, s.truth));
   }
   const eval::Summary sum = eval::summarise(errors);
@@ -115,8 +126,9 @@ class TableReporter : public benchmark::ConsoleReporter {
 
 }  // namespace
 
-BENCHMARK(BM_Fit<true>)->Name("multiscale")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Fit<false>)->Name("classic")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Fit<Method::multiscale>)->Name("multiscale")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Fit<Method::paper>)->Name("paper")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Fit<Method::classic>)->Name("classic")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 
 int main(int argc, char** argv) {
   int per_class = 10;
@@ -136,23 +148,30 @@ int main(int argc, char** argv) {
   TableReporter reporter;
   benchmark::RunSpecifiedBenchmarks(&reporter);
 
-  std::printf("\nsame clouds, one core; accuracy = medians over the class vs. ground truth\n");
-  std::printf("%-6s %9s | %12s %10s %7s | %11s | %-26s | %-26s\n", "cloud", "points", "multiscale",
-              "classic", "ratio", "points used", "multiscale cen/axis/IoU", "classic cen/axis/IoU");
+  std::printf("\nsame clouds, one core; accuracy = median centroid error / principal-axis error /"
+              " volume IoU vs. ground truth\n");
+  std::printf("%-6s %7s | %10s %10s %10s %7s | %6s | %-24s | %-24s | %-24s\n", "cloud", "points",
+              "multiscale", "paper", "classic", "ratio", "used", "multiscale (default)",
+              "paper (Duncan et al.)", "classic (Solina)");
+  auto acc = [](const TableReporter::Row& r) {
+    char b[64];
+    std::snprintf(b, sizeof b, "%.1f mm %.2f deg %.2f", r.counters.at("centroid_mm"),
+                  r.counters.at("axis_deg"), r.counters.at("iou"));
+    return std::string(b);
+  };
   for (int k = 0; k < 3; ++k) {
-    const std::string m = "multiscale/" + std::to_string(k), c = "classic/" + std::to_string(k);
-    if (!reporter.rows.count(m) || !reporter.rows.count(c)) continue;
+    const std::string m = "multiscale/" + std::to_string(k), p = "paper/" + std::to_string(k),
+                      c = "classic/" + std::to_string(k);
+    if (!reporter.rows.count(m) || !reporter.rows.count(p) || !reporter.rows.count(c)) continue;
     const auto& rm = reporter.rows[m];
+    const auto& rp = reporter.rows[p];
     const auto& rc = reporter.rows[c];
-    char acc_m[64], acc_c[64];
-    std::snprintf(acc_m, sizeof acc_m, "%.1f mm %.2f deg %.2f", rm.counters.at("centroid_mm"),
-                  rm.counters.at("axis_deg"), rm.counters.at("iou"));
-    std::snprintf(acc_c, sizeof acc_c, "%.1f mm %.2f deg %.2f", rc.counters.at("centroid_mm"),
-                  rc.counters.at("axis_deg"), rc.counters.at("iou"));
-    std::printf("%-6s %9.0f | %9.3f ms %7.2f ms %6.1fx | %11.0f | %-26s | %-26s\n",
-                g_classes[static_cast<std::size_t>(k)].name, rm.counters.at("points_in"), rm.ms, rc.ms,
-                rc.ms / rm.ms, rm.counters.at("points_used"), acc_m, acc_c);
+    std::printf("%-6s %7.0f | %7.3f ms %7.3f ms %7.2f ms %6.1fx | %6.0f | %-24s | %-24s | %-24s\n",
+                g_classes[static_cast<std::size_t>(k)].name, rm.counters.at("points_in"), rm.ms, rp.ms,
+                rc.ms, rc.ms / rm.ms, rm.counters.at("points_used"), acc(rm).c_str(), acc(rp).c_str(),
+                acc(rc).c_str());
   }
+  std::printf("ratio = classic / multiscale time; used = points in the multiscale fit's last solve\n");
   benchmark::Shutdown();
   return 0;
 }

@@ -59,7 +59,7 @@ TEST_F(CliTest, FitPrintsOneJsonObjectWithEveryField) {
   c.points = sample.points;
   c.width = static_cast<std::uint32_t>(c.points.size());
   ASSERT_EQ(io::write_pcd(path("demo.pcd"), c, "binary"), "");
-  for (const char* method : {"multiscale", "classic"}) {
+  for (const char* method : {"multiscale", "paper", "classic"}) {
     const CliRun r = run_cli({"fit", path("demo.pcd"), "--method", method, "--surface-out", path("s.ply")});
     ASSERT_EQ(r.code, 0) << r.err;
     EXPECT_EQ(lines(r.out), 1);
@@ -86,6 +86,10 @@ TEST_F(CliTest, DefaultMethodIsMultiscaleAndOptionsApply) {
   const CliRun b = run_cli({"fit", path("demo.ply"), "--scales", "1", "--smax", "0.01", "--smin", "0.01"});
   ASSERT_EQ(b.code, 0) << b.err;
   EXPECT_NE(b.out.find("\"scales_used\":1"), std::string::npos) << b.out;
+  // --robust changes the fit (here: Solina's plain least squares instead of Cauchy).
+  const CliRun c = run_cli({"fit", path("demo.ply"), "--robust", "0"});
+  ASSERT_EQ(c.code, 0) << c.err;
+  EXPECT_NE(c.out.substr(0, c.out.find("\"time_ms\"")), a.out.substr(0, a.out.find("\"time_ms\"")));
 }
 
 TEST_F(CliTest, BadInputExitsNonZeroWithOneLine) {
@@ -116,7 +120,8 @@ TEST_F(CliTest, UsageErrorsExitTwo) {
            {}, {"nonsense"}, {"fit"}, {"fit", path("d.ply"), "--method", "magic"},
            {"fit", path("d.ply"), "--smin", "-1"}, {"fit", path("d.ply"), "--scales", "0"},
            {"fit", path("d.ply"), "--smax", "0.001", "--smin", "0.01"},
-           {"fit", path("d.ply"), "--tau"}, {"fit", path("d.ply"), "--bogus", "1"}}) {
+           {"fit", path("d.ply"), "--tau"}, {"fit", path("d.ply"), "--bogus", "1"},
+           {"fit", path("d.ply"), "--robust", "-1"}}) {
     const CliRun r = run_cli(args);
     EXPECT_EQ(r.code, 2) << (args.empty() ? "" : args[0]);
     EXPECT_TRUE(r.out.empty());

@@ -27,9 +27,10 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 constexpr const char* kUsage =
-    "usage: sqpose fit CLOUD.{pcd,ply} [--method multiscale|classic] [--smax M] [--smin M]\n"
-    "                  [--scales N] [--tau T] [--surface-out FILE.ply] [--time-limit-ms MS]\n"
-    "       sqpose demo [--method multiscale|classic]\n"
+    "usage: sqpose fit CLOUD.{pcd,ply} [--method multiscale|paper|classic] [--smax M] [--smin M]\n"
+    "                  [--scales N] [--tau T] [--robust C] [--surface-out FILE.ply]\n"
+    "                  [--time-limit-ms MS]\n"
+    "       sqpose demo [--method multiscale|paper|classic] [--robust C]\n"
     "       sqpose synth OUT.{pcd,ply} [--seed N]\n"
     "       sqpose version\n";
 
@@ -83,6 +84,7 @@ struct FitSettings {
   ClassicOptions classic{};
   std::string surface_out;
   double time_limit_ms = 10000.0;
+  double robust = -1.0;  ///< --robust; < 0: the method's default
 };
 
 /// Applies the fit flags; returns an error message or "".
@@ -91,8 +93,12 @@ std::string apply_fit_flags(const Args& a, FitSettings& s, bool allow_surface) {
     double d = 0;
     long long n = 0;
     if (flag == "--method") {
-      if (value != "multiscale" && value != "classic") return "--method must be multiscale or classic";
+      if (value != "multiscale" && value != "classic" && value != "paper")
+        return "--method must be multiscale, paper or classic";
       s.method = std::string(value);
+    } else if (flag == "--robust") {
+      if (!parse_double(value, d) || d < 0) return "--robust must be a number >= 0";
+      s.robust = d;
     } else if (flag == "--smax") {
       if (!parse_double(value, d) || d <= 0) return "--smax must be a positive number";
       s.multiscale.s_max = d;
@@ -125,6 +131,14 @@ Result<FitResult> run_fit(PointSpan cloud, FitSettings& s, FitWorkspace& ws, dou
   const lm::Deadline deadline{&deadline_expired, &ctx};
   s.multiscale.lm.deadline = deadline;
   s.classic.lm.deadline = deadline;
+  if (s.method == "paper") {
+    // Duncan et al. as published: unweighted voxel centroids, least squares, the given
+    // voxel sizes.
+    s.multiscale.robust_scale = 0.0;
+    s.multiscale.count_weights = false;
+    s.multiscale.relative_s_max = 0.0;
+  }
+  if (s.robust >= 0.0) s.multiscale.robust_scale = s.classic.robust_scale = s.robust;
   const auto t0 = Clock::now();
   auto r = s.method == "classic" ? fit_classic(cloud, s.classic, ws) : fit_multiscale(cloud, s.multiscale, ws);
   ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
