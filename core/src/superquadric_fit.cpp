@@ -544,8 +544,6 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   // The normalised points are finite and inside their box.
   const VoxelGrid::Box box{ws.box_lo.cast<float>(), ws.box_hi.cast<float>()};
 
-  // The evaluation set of eq. 4: the s_min voxel centroids, the same at every scale so the
-  // errors compare. If they exceed the capacity the voxel is doubled until they fit.
   // Small objects: the coarsest voxel is at most relative_s_max of the object's size (in
   // cloud units), and s_min at most a third of that, so every scale sees the shape.
   double s_max = o.s_max, s_min = o.s_min;
@@ -553,6 +551,8 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     s_max = std::min(s_max, o.relative_s_max * st->max_extent * ws.scale);
     s_min = std::min(s_min, s_max / 3.0);
   }
+  // The evaluation set of eq. 4: the s_min voxel centroids, the same at every scale so the
+  // errors compare. If they exceed the capacity the voxel is doubled until they fit.
   double s_eval = s_min;
   for (;;) {
     const Status vs = ws.fine.build({ws.x, ws.n}, {ws.y, ws.n}, {ws.z, ws.n},
@@ -570,7 +570,6 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   int which = 0;
   double e_prev = kInf;
 
-  FitResult r;
   int iterations = 0;
   lm::Termination term = lm::Termination::evaluation_failed;
   const double delta = (s_max - s_min) / o.scales;
@@ -625,7 +624,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     points_used = set.n;
     e_prev = mean_algebraic(x, eval_set);
   }
-  r = finish(x, ws);
+  FitResult r = finish(x, ws);
   r.error = e_prev;
   r.points_in = cloud.size();
   r.points_finite = finite;

@@ -8,7 +8,11 @@
 //                   Efficient Shape and Pose Recovery of Unknown Objects", ICRA 2013: the
 //                   same cost on the voxel centroids of a coarse-to-fine sequence of voxel
 //                   sizes, each scale warm-started from the previous one, stopping when
-//                   the error of eq. 4 changes by less than tau.
+//                   the error of eq. 4 changes by less than tau. By default with three
+//                   additions that make it robust to flying pixels and segmentation
+//                   leftovers (count weights, a Cauchy loss, a relative coarsest voxel;
+//                   see MultiscaleOptions and docs/fitting.md); all three off gives the
+//                   published method.
 //
 // Both normalise the cloud (centre and scale) before fitting, so results do not depend
 // on the cloud's units or offset; voxel sizes are given in the cloud's units. Both run
