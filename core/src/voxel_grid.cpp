@@ -26,6 +26,7 @@ inline std::size_t slot_of(std::uint64_t key) noexcept {
 
 Status VoxelGrid::begin(float leaf, const Vec3f& origin) {
   count_ = 0;
+  boxed_ = false;
   if (!(leaf > 0.0f) || !std::isfinite(leaf)) return Status(Errc::invalid_argument, "voxel size must be > 0");
   if (!is_finite(origin)) return Status(Errc::invalid_argument, "voxel origin not finite");
   leaf_ = leaf;
@@ -47,30 +48,29 @@ bool VoxelGrid::add(const Vec3f& c, double sx, double sy, double sz, std::uint32
   const std::int64_t iz = static_cast<std::int64_t>((c.z() - origin_.z()) * inv_leaf_ + kBias);
   const std::uint64_t key = static_cast<std::uint64_t>(ix) | (static_cast<std::uint64_t>(iy) << 21) |
                             (static_cast<std::uint64_t>(iz) << 42);
-  return add_key(key, sx, sy, sz, weight);
+  return add_key(key, sx, sy, sz, weight) != kFull;
 }
 
-bool VoxelGrid::add_key(std::uint64_t key, double sx, double sy, double sz, std::uint32_t weight) {
+std::size_t VoxelGrid::add_key(std::uint64_t key, double sx, double sy, double sz, std::uint32_t weight) {
   std::size_t s = slot_of(key);
   constexpr std::size_t kMask = capacity::kVoxelHashSlots - 1;
   while (true) {
     Slot& slot = slots_[s];
     if (slot.generation != generation_) {
-      if (count_ == capacity::kMaxVoxels) return false;
+      if (count_ == capacity::kMaxVoxels) return kFull;
       slot = Slot{key, generation_, static_cast<std::uint32_t>(count_)};
       sum_x_[count_] = sx;
       sum_y_[count_] = sy;
       sum_z_[count_] = sz;
       points_[count_] = weight;
-      ++count_;
-      return true;
+      return count_++;
     }
     if (slot.key == key) {
       sum_x_[slot.index] += sx;
       sum_y_[slot.index] += sy;
       sum_z_[slot.index] += sz;
       points_[slot.index] += weight;
-      return true;
+      return slot.index;
     }
     s = (s + 1) & kMask;
   }
@@ -109,16 +109,30 @@ Status VoxelGrid::build(PointSpan points, float leaf, const Vec3f& origin) {
 namespace {
 
 /// Packed voxel keys of a block of points known to lie in [origin, origin + span).
+/// Offsets are clamped at 0, so truncation is floor; a centroid that rounding put an ulp
+/// below the origin lands in cell 0.
 SQPOSE_KERNEL_CLONES
 void block_keys(const float* x, const float* y, const float* z, std::size_t m, const Vec3f& origin,
                 float inv_leaf, std::uint64_t* keys) {
   constexpr std::uint64_t kBias = static_cast<std::uint64_t>(kAxisCells / 2);
+  const float ox = origin.x(), oy = origin.y(), oz = origin.z();
   for (std::size_t i = 0; i < m; ++i) {
-    const auto ix = static_cast<std::uint64_t>(static_cast<std::int32_t>((x[i] - origin.x()) * inv_leaf)) + kBias;
-    const auto iy = static_cast<std::uint64_t>(static_cast<std::int32_t>((y[i] - origin.y()) * inv_leaf)) + kBias;
-    const auto iz = static_cast<std::uint64_t>(static_cast<std::int32_t>((z[i] - origin.z()) * inv_leaf)) + kBias;
+    const auto ix = static_cast<std::uint64_t>(static_cast<std::int32_t>(std::max(0.0f, (x[i] - ox) * inv_leaf))) + kBias;
+    const auto iy = static_cast<std::uint64_t>(static_cast<std::int32_t>(std::max(0.0f, (y[i] - oy) * inv_leaf))) + kBias;
+    const auto iz = static_cast<std::uint64_t>(static_cast<std::int32_t>(std::max(0.0f, (z[i] - oz) * inv_leaf))) + kBias;
     keys[i] = ix | (iy << 21) | (iz << 42);
   }
+}
+
+/// Whether the fast path's guarantee holds: `box` is finite, at or above the origin and
+/// inside the key range at this leaf.
+bool box_in_range(const VoxelGrid::Box& box, float leaf, const Vec3f& origin) {
+  if (!(leaf > 0.0f) || !std::isfinite(leaf) || !is_finite(origin) || !is_finite(box.lo) || !is_finite(box.hi))
+    return false;
+  const float max_span = static_cast<float>(kAxisCells / 2 - 1) * leaf;
+  for (int k = 0; k < 3; ++k)
+    if (!(box.lo[k] >= origin[k] && box.hi[k] - origin[k] < max_span)) return false;
+  return true;
 }
 
 }  // namespace
@@ -127,47 +141,82 @@ Status VoxelGrid::build(std::span<const float> x, std::span<const float> y, std:
                         float leaf, const Vec3f& origin, const Box* box) {
   SQPOSE_ASSERT(x.size() == y.size() && x.size() == z.size());
   const std::size_t n = x.size();
-  // Fast path, when the caller vouches for the points' box (finite, at or above the
-  // origin, inside the key range): keys in vectorised blocks (truncation equals floor for
-  // non-negative offsets), only the hashing is scalar.
-  const float max_span = static_cast<float>(kAxisCells / 2 - 1) * leaf;
-  bool fast = box != nullptr && leaf > 0.0f && std::isfinite(leaf) && is_finite(origin) &&
-              is_finite(box->lo) && is_finite(box->hi);
-  for (int k = 0; fast && k < 3; ++k) fast = box->lo[k] >= origin[k] && box->hi[k] - origin[k] < max_span;
-  if (!fast)
+  // Fast path, when the caller vouches for the points' box: keys in vectorised blocks
+  // (truncation equals floor for non-negative offsets), only the hashing is scalar, and
+  // a run of points in the same voxel (neighbours in scan order) skips even that.
+  if (box == nullptr || !box_in_range(*box, leaf, origin))
     return build_points(n, [&](std::size_t i) { return Vec3f(x[i], y[i], z[i]); }, leaf, origin);
 
   SQPOSE_TRY(begin(leaf, origin));
   constexpr std::size_t kKeyBlock = 256;
   std::uint64_t keys[kKeyBlock];
+  std::uint64_t last_key = ~std::uint64_t{0};  // no valid key has all 64 bits set
+  std::size_t last = 0;
   for (std::size_t b = 0; b < n; b += kKeyBlock) {
     const std::size_t m = std::min(kKeyBlock, n - b);
     block_keys(x.data() + b, y.data() + b, z.data() + b, m, origin_, inv_leaf_, keys);
     for (std::size_t i = 0; i < m; ++i) {
-      if (!add_key(keys[i], x[b + i], y[b + i], z[b + i], 1)) {
+      if (keys[i] == last_key) {
+        sum_x_[last] += x[b + i];
+        sum_y_[last] += y[b + i];
+        sum_z_[last] += z[b + i];
+        ++points_[last];
+        continue;
+      }
+      const std::size_t v = add_key(keys[i], x[b + i], y[b + i], z[b + i], 1);
+      if (v == kFull) {
         count_ = 0;
         return Status(Errc::capacity_exceeded, "more occupied voxels than capacity::kMaxVoxels");
       }
+      last_key = keys[i];
+      last = v;
     }
   }
+  boxed_ = true;
+  box_ = *box;
   return {};
 }
 
 Status VoxelGrid::build_from(const VoxelGrid& fine, float leaf, const Vec3f& origin) {
   SQPOSE_ASSERT(&fine != this);
   SQPOSE_TRY(begin(leaf, origin));
+  // The fine centroids lie in the fine grid's box (up to an ulp of rounding, which
+  // block_keys absorbs): when that box is in range, the same vectorised keys.
+  if (fine.boxed_ && box_in_range(fine.box_, leaf, origin)) {
+    constexpr std::size_t kKeyBlock = 256;
+    std::uint64_t keys[kKeyBlock];
+    float cx[kKeyBlock], cy[kKeyBlock], cz[kKeyBlock];
+    for (std::size_t b = 0; b < fine.count_; b += kKeyBlock) {
+      const std::size_t m = std::min(kKeyBlock, fine.count_ - b);
+      fine.centroids({cx, m}, {cy, m}, {cz, m}, b);
+      block_keys(cx, cy, cz, m, origin_, inv_leaf_, keys);
+      for (std::size_t i = 0; i < m; ++i) {
+        const std::size_t j = b + i;
+        if (add_key(keys[i], fine.sum_x_[j], fine.sum_y_[j], fine.sum_z_[j], fine.points_[j]) == kFull) {
+          count_ = 0;
+          return Status(Errc::capacity_exceeded, "more occupied voxels than capacity::kMaxVoxels");
+        }
+      }
+    }
+    boxed_ = true;
+    box_ = fine.box_;
+    return {};
+  }
   for (std::size_t i = 0; i < fine.count_; ++i)
     SQPOSE_TRY(insert(fine.centroid(i), fine.sum_x_[i], fine.sum_y_[i], fine.sum_z_[i], fine.points_[i]));
   return {};
 }
 
-void VoxelGrid::centroids(std::span<float> x, std::span<float> y, std::span<float> z) const noexcept {
-  SQPOSE_ASSERT(x.size() >= count_ && y.size() >= count_ && z.size() >= count_);
-  for (std::size_t i = 0; i < count_; ++i) {
-    const double inv = 1.0 / points_[i];
-    x[i] = static_cast<float>(sum_x_[i] * inv);
-    y[i] = static_cast<float>(sum_y_[i] * inv);
-    z[i] = static_cast<float>(sum_z_[i] * inv);
+void VoxelGrid::centroids(std::span<float> x, std::span<float> y, std::span<float> z,
+                          std::size_t first) const noexcept {
+  SQPOSE_ASSERT(first <= count_);
+  const std::size_t m = std::min(x.size(), count_ - first);
+  SQPOSE_ASSERT(y.size() >= m && z.size() >= m);
+  for (std::size_t i = 0; i < m; ++i) {
+    const double inv = 1.0 / points_[first + i];
+    x[i] = static_cast<float>(sum_x_[first + i] * inv);
+    y[i] = static_cast<float>(sum_y_[first + i] * inv);
+    z[i] = static_cast<float>(sum_z_[first + i] * inv);
   }
 }
 

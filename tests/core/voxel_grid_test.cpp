@@ -105,6 +105,53 @@ TEST(VoxelGrid, CoarseFromFineKeepsEveryPointAndApproximatesCentroids) {
   EXPECT_EQ(total, 20000u);
 }
 
+TEST(VoxelGrid, FastPathsEqualTheCheckedPathsOnScanOrderedPoints) {
+  // Points in scan order (sorted along rows, like an organised depth image) make runs of
+  // consecutive points in one voxel, which the fast build adds without hashing; the
+  // coarse grid built from a boxed fine grid takes the vectorised keys too.
+  std::mt19937 g(6);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<Vec3f> pts;
+  for (int row = 0; row < 60; ++row)
+    for (int col = 0; col < 200; ++col)
+      pts.emplace_back(col / 200.0f, row / 60.0f, 0.5f + 0.05f * u(g));
+  std::vector<float> x, y, z;
+  for (const auto& p : pts) {
+    x.push_back(p.x());
+    y.push_back(p.y());
+    z.push_back(p.z());
+  }
+  const VoxelGrid::Box box{Vec3f::Zero(), Vec3f::Ones()};
+  auto checked = std::make_unique<VoxelGrid>();
+  auto fast = std::make_unique<VoxelGrid>();
+  ASSERT_TRUE(checked->build(pts, 0.02f, Vec3f::Zero()).ok());
+  ASSERT_TRUE(fast->build(x, y, z, 0.02f, Vec3f::Zero(), &box).ok());
+  ASSERT_EQ(checked->size(), fast->size());
+  for (std::size_t i = 0; i < checked->size(); ++i) {
+    EXPECT_EQ(checked->points_in(i), fast->points_in(i));
+    EXPECT_LT((checked->centroid(i) - fast->centroid(i)).norm(), 1e-6f);
+  }
+  auto coarse_checked = std::make_unique<VoxelGrid>();
+  auto coarse_fast = std::make_unique<VoxelGrid>();
+  for (float leaf : {0.05f, 0.13f, 0.3f}) {
+    ASSERT_TRUE(coarse_checked->build_from(*checked, leaf, Vec3f::Zero()).ok());
+    ASSERT_TRUE(coarse_fast->build_from(*fast, leaf, Vec3f::Zero()).ok());
+    ASSERT_EQ(coarse_checked->size(), coarse_fast->size()) << leaf;
+    std::uint32_t total = 0;
+    for (std::size_t i = 0; i < coarse_fast->size(); ++i) {
+      EXPECT_EQ(coarse_checked->points_in(i), coarse_fast->points_in(i));
+      EXPECT_LT((coarse_checked->centroid(i) - coarse_fast->centroid(i)).norm(), 1e-6f);
+      total += coarse_fast->points_in(i);
+    }
+    EXPECT_EQ(total, pts.size());
+  }
+  // A partial centroid read starts where asked.
+  float cx[3], cy[3], cz[3];
+  fast->centroids(cx, cy, cz, 5);
+  EXPECT_EQ(Vec3f(cx[0], cy[0], cz[0]), fast->centroid(5));
+  EXPECT_EQ(Vec3f(cx[2], cy[2], cz[2]), fast->centroid(7));
+}
+
 TEST(VoxelGrid, ReportsCapacityAndBadLeaves) {
   auto grid = std::make_unique<VoxelGrid>();
   std::vector<Vec3f> pts;

@@ -24,10 +24,34 @@ inline constexpr std::size_t kMaxScales = 16;
 /// Points sampled (evenly, deterministically) to measure a cloud's robust extent.
 inline constexpr std::size_t kQuantileSamples = 1024;
 
+/// Points of the multi-scale fit's evaluation set (the eq. 4 error after each scale):
+/// the finest voxel centroids, evenly subsampled down to this many when there are more.
+inline constexpr std::size_t kMaxEvalPoints = 1024;
+
 /// Levenberg-Marquardt iterations per solve (a hard cap: no fit can hang).
 inline constexpr int kMaxLmIterations = 200;
 
 static_assert((kVoxelHashSlots & (kVoxelHashSlots - 1)) == 0, "slots must be a power of two");
 static_assert(kVoxelHashSlots >= 2 * kMaxVoxels, "keep the hash load factor at most 0.5");
+
+// ---- Scene (core/scene: depth frame -> support plane -> object clusters -> fits) ----
+
+/// Pixels of one depth frame (640 x 480 Kinect v1; any width x height up to this).
+inline constexpr std::size_t kMaxFramePixels = 307'200;
+
+/// Points of the support-plane search: valid pixels on a regular lattice, at most this many.
+inline constexpr std::size_t kMaxPlaneSamples = 4096;
+
+/// Connected components one frame may produce before the size filter (most are specks).
+inline constexpr std::size_t kMaxSceneComponents = 8192;
+
+/// Objects (accepted clusters, each fitted) reported per frame; the largest are kept.
+inline constexpr std::size_t kMaxSceneObjects = 32;
+
+/// Points of one object cluster; larger clusters are not graspable and are rejected.
+inline constexpr std::size_t kMaxClusterPoints = 120'000;
+
+static_assert(kMaxClusterPoints <= kMaxCloudPoints, "a cluster must fit the fit's workspace");
+static_assert(kMaxPlaneSamples <= kMaxFramePixels, "plane samples come from the frame");
 
 }  // namespace sqpose::capacity

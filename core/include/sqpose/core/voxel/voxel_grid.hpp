@@ -50,15 +50,17 @@ class VoxelGrid {
   float leaf() const noexcept { return leaf_; }
   /// Centroid of voxel i (i < size()), in insertion order.
   Vec3f centroid(std::size_t i) const noexcept {
-    const float inv = 1.0f / static_cast<float>(points_[i]);
+    const double inv = 1.0 / points_[i];  // as centroids(): the same values
     return Vec3f(static_cast<float>(sum_x_[i] * inv), static_cast<float>(sum_y_[i] * inv),
                  static_cast<float>(sum_z_[i] * inv));
   }
   /// Number of input points in voxel i.
   std::uint32_t points_in(std::size_t i) const noexcept { return points_[i]; }
-  /// Writes the centroids as three coordinate arrays (structure of arrays, for the
-  /// fit kernels). Each span must hold size() values. Allocation: none.
-  void centroids(std::span<float> x, std::span<float> y, std::span<float> z) const noexcept;
+  /// Writes the centroids of voxels first, first + 1, ... as three coordinate arrays
+  /// (structure of arrays, for the fit kernels): as many as the spans hold, up to
+  /// size(). Allocation: none.
+  void centroids(std::span<float> x, std::span<float> y, std::span<float> z,
+                 std::size_t first = 0) const noexcept;
 
  private:
   Status begin(float leaf, const Vec3f& origin);
@@ -68,7 +70,9 @@ class VoxelGrid {
   Status insert(const Vec3f& c, double sx, double sy, double sz, std::uint32_t weight);
   // Adds `weight` points with coordinate sums (sx, sy, sz) at centroid c. False when full.
   bool add(const Vec3f& c, double sx, double sy, double sz, std::uint32_t weight);
-  bool add_key(std::uint64_t key, double sx, double sy, double sz, std::uint32_t weight);
+  // The voxel's index, or kFull when a new voxel does not fit.
+  std::size_t add_key(std::uint64_t key, double sx, double sy, double sz, std::uint32_t weight);
+  static constexpr std::size_t kFull = ~std::size_t{0};
 
   struct Slot {
     std::uint64_t key;
@@ -85,6 +89,8 @@ class VoxelGrid {
   float leaf_ = 0.0f;
   float inv_leaf_ = 0.0f;
   Vec3f origin_ = Vec3f::Zero();
+  bool boxed_ = false;  ///< built through a vouched-for box (build_from may reuse it)
+  Box box_{};
 };
 
 }  // namespace sqpose
