@@ -19,6 +19,7 @@ endfunction()
 
 add_subdirectory(support)
 add_subdirectory(core)
+add_subdirectory(hal)
 add_subdirectory(tools)
 if(SQPOSE_BUILD_BENCHMARKS)
   add_subdirectory(bench)

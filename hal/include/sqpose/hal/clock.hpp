@@ -1,0 +1,41 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// The one time base of the HAL: CLOCK_MONOTONIC nanoseconds. Backends that wait or back
+// off read a Clock so tests can drive them on simulated time (ManualClock).
+#pragma once
+
+#include <cstdint>
+
+namespace sqpose::hal {
+
+/// Monotonic nanoseconds (CLOCK_MONOTONIC on Linux). Never goes backwards.
+using MonoNs = std::int64_t;
+
+inline constexpr MonoNs kNsPerMs = 1'000'000;
+
+class Clock {
+ public:
+  virtual ~Clock() = default;
+  virtual MonoNs now_ns() const noexcept = 0;
+};
+
+/// CLOCK_MONOTONIC (defined in hal/src/clock.cpp).
+class SteadyClock final : public Clock {
+ public:
+  MonoNs now_ns() const noexcept override;
+  /// The process-wide instance backends use when no clock is given.
+  static const SteadyClock& instance() noexcept;
+};
+
+/// A clock that moves only when told to. For tests and the simulated board.
+class ManualClock final : public Clock {
+ public:
+  explicit ManualClock(MonoNs start = 0) noexcept : now_(start) {}
+  MonoNs now_ns() const noexcept override { return now_; }
+  void advance_ns(MonoNs d) noexcept { now_ += d; }
+  void advance_ms(std::int64_t ms) noexcept { now_ += ms * kNsPerMs; }
+
+ private:
+  MonoNs now_;
+};
+
+}  // namespace sqpose::hal

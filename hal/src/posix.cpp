@@ -1,0 +1,38 @@
+// SPDX-License-Identifier: BSD-3-Clause
+#include "sqpose/hal/clock.hpp"
+
+#include <time.h>
+
+#include "sqpose/hal/camera_source.hpp"
+
+namespace sqpose::hal {
+
+MonoNs SteadyClock::now_ns() const noexcept {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<MonoNs>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+const SteadyClock& SteadyClock::instance() noexcept {
+  static const SteadyClock clock;
+  return clock;
+}
+
+const char* to_string(PixelFormat f) noexcept {
+  switch (f) {
+    case PixelFormat::yuyv: return "YUYV";
+    case PixelFormat::grey: return "GREY";
+  }
+  return "unknown";
+}
+
+}  // namespace sqpose::hal
+
+#include <unistd.h>
+
+#include "sqpose/hal/unique_fd.hpp"
+
+void sqpose::hal::UniqueFd::reset(int fd) noexcept {
+  if (fd_ >= 0 && fd_ != fd) ::close(fd_);
+  fd_ = fd;
+}
