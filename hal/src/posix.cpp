@@ -13,6 +13,13 @@ MonoNs SteadyClock::now_ns() const noexcept {
   return static_cast<MonoNs>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 
+void SteadyClock::sleep_ns(MonoNs d) const noexcept {
+  if (d <= 0) return;
+  timespec ts{static_cast<time_t>(d / 1'000'000'000), static_cast<long>(d % 1'000'000'000)};
+  while (clock_nanosleep(CLOCK_MONOTONIC, 0, &ts, &ts) != 0) {
+  }
+}
+
 const SteadyClock& SteadyClock::instance() noexcept {
   static const SteadyClock clock;
   return clock;

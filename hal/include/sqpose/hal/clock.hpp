@@ -16,12 +16,15 @@ class Clock {
  public:
   virtual ~Clock() = default;
   virtual MonoNs now_ns() const noexcept = 0;
+  /// Waits `d` ns (a simulated clock just moves on). Used for pacing and back-off only.
+  virtual void sleep_ns(MonoNs d) const noexcept = 0;
 };
 
 /// CLOCK_MONOTONIC (defined in hal/src/clock.cpp).
 class SteadyClock final : public Clock {
  public:
   MonoNs now_ns() const noexcept override;
+  void sleep_ns(MonoNs d) const noexcept override;
   /// The process-wide instance backends use when no clock is given.
   static const SteadyClock& instance() noexcept;
 };
@@ -31,11 +34,14 @@ class ManualClock final : public Clock {
  public:
   explicit ManualClock(MonoNs start = 0) noexcept : now_(start) {}
   MonoNs now_ns() const noexcept override { return now_; }
+  void sleep_ns(MonoNs d) const noexcept override {
+    if (d > 0) now_ += d;
+  }
   void advance_ns(MonoNs d) noexcept { now_ += d; }
   void advance_ms(std::int64_t ms) noexcept { now_ += ms * kNsPerMs; }
 
  private:
-  MonoNs now_;
+  mutable MonoNs now_;
 };
 
 }  // namespace sqpose::hal
