@@ -14,3 +14,4 @@ sqpose_warnings(sqpose_core)
 # The per-point kernels: -O3 so they vectorise (see cmake/SqposeOptions.cmake).
 set_source_files_properties(src/superquadric_fit.cpp src/voxel_grid.cpp src/pca.cpp PROPERTIES
   COMPILE_OPTIONS "-O3;${SQPOSE_KERNEL_FLAGS}")
+add_subdirectory(scene)

@@ -13,3 +13,4 @@ sqpose_add_test(sqpose_core_tests
 sqpose_add_test(sqpose_core_alloc_tests
   SOURCES alloc_test.cpp
   LIBS sqpose::core sqpose_alloc_counter)
+add_subdirectory(scene)

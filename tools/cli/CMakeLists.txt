@@ -1,8 +1,8 @@
 # SPDX-License-Identifier: BSD-3-Clause
 # The `sqpose` command-line tool. The command logic is a library so tests can call it.
-add_library(sqpose_cli_lib STATIC src/commands.cpp src/json.cpp)
+add_library(sqpose_cli_lib STATIC src/commands.cpp src/json.cpp src/scene_command.cpp)
 target_include_directories(sqpose_cli_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(sqpose_cli_lib PUBLIC sqpose::core sqpose::io sqpose::synth)
+target_link_libraries(sqpose_cli_lib PUBLIC sqpose::core sqpose::scene sqpose::io sqpose::synth)
 target_compile_definitions(sqpose_cli_lib PRIVATE SQPOSE_VERSION="${PROJECT_VERSION}")
 sqpose_warnings(sqpose_cli_lib)
 

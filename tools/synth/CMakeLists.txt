@@ -5,6 +5,7 @@ add_library(sqpose_synth STATIC
   src/kinect.cpp
   src/sample.cpp
   src/metrics.cpp
+  src/table_scene.cpp
 )
 add_library(sqpose::synth ALIAS sqpose_synth)
 target_include_directories(sqpose_synth PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// `sqpose fit | demo | synth | version | help`.
+// `sqpose fit | scene | demo | synth | version | help`.
 #include "commands.hpp"
 
 #include <charconv>
@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "json.hpp"
+#include "scene_command.hpp"
 #include "sqpose/core/fit/superquadric_fit.hpp"
 #include "sqpose/io/cloud_io.hpp"
 #include "sqpose/synth/metrics.hpp"
@@ -30,6 +31,8 @@ constexpr const char* kUsage =
     "usage: sqpose fit CLOUD.{pcd,ply} [--method multiscale|paper|classic] [--smax M] [--smin M]\n"
     "                  [--scales N] [--tau T] [--robust C] [--surface-out FILE.ply]\n"
     "                  [--time-limit-ms MS]\n"
+    "       sqpose scene FRAME.{pcd,png,pgm} [--intrinsics fx,fy,cx,cy] [--depth-scale N]\n"
+    "                    [--png-out FILE.png]\n"
     "       sqpose demo [--method multiscale|paper|classic] [--robust C]\n"
     "       sqpose synth OUT.{pcd,ply} [--seed N]\n"
     "       sqpose version\n";
@@ -276,6 +279,7 @@ int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err)
   if (cmd == "fit") return cmd_fit(a, out, err);
   if (cmd == "demo") return cmd_demo(a, out, err);
   if (cmd == "synth") return cmd_synth(a, out, err);
+  if (cmd == "scene") return cmd_scene(a.positional, a.flags, out, err);
   err << "sqpose: unknown command '" << cmd << "'\n" << kUsage;
   return 2;
 }

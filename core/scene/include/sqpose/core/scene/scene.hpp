@@ -1,0 +1,249 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// One depth frame -> the support plane -> the objects standing on it -> a superquadric per
+// object. The stages, each usable alone (the benchmark times them one by one):
+//
+//   depth_to_points     a 16-bit (mm, TUM x5000, raw Kinect 11-bit disparity) or float
+//                       depth image and pinhole intrinsics -> an organised cloud (the pixel
+//                       grid is kept; invalid pixels are NaN)
+//   find_support_plane  RANSAC (deterministic, adaptive stop) on a regular lattice of the
+//                       valid pixels, restricted to planes whose normal is within
+//                       max_tilt_deg of an "up" hint and faces the camera, then two
+//                       least-squares refinements on the inliers (Fischler & Bolles 1981;
+//                       the tabletop recipe of Rusu et al., "Close-range scene segmentation
+//                       and reconstruction of 3D point cloud maps for mobile manipulation in
+//                       domestic environments", IROS 2009)
+//   segment_objects     pixels above the plane, connected on the organised grid (4-
+//                       neighbours, no depth discontinuity, no concave crease between them)
+//                       into clusters; the graspable ones (size limits, centre over the
+//                       plane's inliers) become objects
+//   fit_objects         fit_multiscale on each object's points
+//
+// Everything runs over a SceneWorkspace created once (about 18 MB at the default
+// capacities: static storage or one allocation at start-up); after that nothing is
+// allocated (proven by tests/core/scene/scene_alloc_test.cpp). Errors are values; a frame
+// in which nothing can be found is a valid result with a reason, not an error.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+
+#include "sqpose/core/capacity.hpp"
+#include "sqpose/core/fit/superquadric_fit.hpp"
+#include "sqpose/core/fixed_vector.hpp"
+#include "sqpose/core/status.hpp"
+#include "sqpose/core/types.hpp"
+
+namespace sqpose::scene {
+
+/// Pinhole intrinsics of the depth camera: pixel (u, v) at depth z is the point
+/// (z (u - cx) / fx, z (v - cy) / fy, z) (x right, y down, z forward, metres).
+struct Intrinsics {
+  double fx = 525.0, fy = 525.0;  ///< focal lengths (px)
+  double cx = 319.5, cy = 239.5;  ///< principal point (px)
+};
+
+/// Ok, or Errc::invalid_argument ("absurd intrinsics") unless fx, fy are finite and in
+/// [10, 100000] px and cx, cy finite and within one image size of the image.
+Status validate(const Intrinsics& k, int width, int height);
+
+/// How the 16-bit samples of a depth image encode depth.
+enum class DepthEncoding : std::uint8_t {
+  linear,            ///< z = sample * metres_per_count; 0 = no reading
+  kinect_disparity,  ///< raw Kinect v1 11-bit disparity d: z = 351.3 / (1092.5 - d) m
+                     ///< (the NYU toolbox / Open3D conversion); 2047 = no reading
+};
+
+/// A view of a row-major 16-bit depth image (not owned).
+struct DepthImage {
+  std::span<const std::uint16_t> samples;
+  int width = 0;
+  int height = 0;
+  DepthEncoding encoding = DepthEncoding::linear;
+  double metres_per_count = 0.001;  ///< linear only: 0.001 for mm, 0.0002 for TUM (x5000)
+};
+
+/// A view of an organised cloud: row-major, index v * width + u, NaN = invalid.
+struct OrganisedCloud {
+  PointSpan points;
+  int width = 0;
+  int height = 0;
+};
+
+/// The support plane n.p + d = 0, n unit and towards the camera (d > 0: the camera is on
+/// its positive side, so signed_distance > 0 means "above the plane").
+struct ScenePlane {
+  Vec3d n{0.0, -1.0, 0.0};
+  double d = 0.0;
+  std::size_t inliers = 0;  ///< pixels of the frame within the inlier band
+  double signed_distance(const Vec3d& p) const { return n.dot(p) + d; }
+};
+
+struct SceneOptions {
+  // Depth validity.
+  double min_depth = 0.3;  ///< readings nearer than this are invalid (m)
+  double max_depth = 8.0;  ///< readings farther than this are invalid (m)
+
+  // Support plane. Distance bands grow as a + b z^2, like Kinect depth noise and
+  // disparity quantisation (Khoshelham & Elberink 2012).
+  Vec3d up_hint{0.0, -1.0, 0.0};  ///< "up" in the camera frame (camera y points down)
+  double max_tilt_deg = 75.0;     ///< the plane normal is within this angle of up_hint
+  double plane_band_a = 0.006;    ///< inlier if |distance| < a + b z^2 (m)
+  double plane_band_b = 0.006;    ///< (m^-1)
+  int ransac_iterations = 300;    ///< hypotheses at most (the adaptive stop ends earlier)
+  double ransac_confidence = 0.999;
+  std::uint64_t seed = 0x5eedu;   ///< of RANSAC's deterministic sampler
+  double min_plane_fraction = 0.05;  ///< the plane holds at least this of the valid pixels
+  std::size_t min_plane_inliers = 500;
+
+  // Object clusters.
+  double object_height_a = 0.004;  ///< an object pixel lies more than a + b z^2 above ...
+  double object_height_b = 0.003;  ///< ... the plane (m, m^-1)
+  double max_height = 0.6;         ///< ... and less than this (m)
+  double jump_a = 0.01;            ///< neighbours join if |z_i - z_j| < a + b z^2 (m)
+  double jump_b = 0.01;
+  /// Split at concave creases (a box standing on a box, a can beside a box): a pixel
+  /// whose point lies behind the chord of its neighbours `crease_step` pixels away (in u
+  /// or v) by more than crease_a + crease_b z^2 starts no connection. 0 turns it off.
+  /// (8 px, 2.5 mm + 2.5 mm z^2: chosen on the 9 OSD scenes, see docs/scene.md.)
+  int crease_step = 8;
+  double crease_a = 0.0025;
+  double crease_b = 0.0025;
+  std::size_t min_cluster_points = 150;
+  std::size_t max_cluster_points = capacity::kMaxClusterPoints;
+  double max_object_extent = 0.5;  ///< the largest box side of a graspable object (m)
+  bool require_support = true;     ///< the object's centre projects inside the plane's inliers
+
+  MultiscaleOptions fit{};  ///< the fit of each object
+};
+
+/// Ok, or Errc::invalid_argument naming the first option out of its domain.
+Status validate(const SceneOptions& o);
+
+/// Why a frame has the objects it has.
+enum class SceneOutcome : std::uint8_t {
+  objects_found,     ///< at least one object was fitted
+  no_valid_points,   ///< no pixel has a valid depth
+  no_plane,          ///< no plane satisfies the orientation and size conditions
+  nothing_on_plane,  ///< a plane, but no graspable cluster on it (see the reject counts)
+};
+const char* to_string(SceneOutcome o) noexcept;
+
+/// One object: its cluster and its fit.
+struct SceneObject {
+  FitResult fit{};
+  bool fitted = false;      ///< false: the fit failed with fit_error (the cluster is kept)
+  Error fit_error{};
+  std::size_t points = 0;   ///< pixels of the cluster
+  int u0 = 0, v0 = 0, u1 = 0, v1 = 0;  ///< pixel bounding box, inclusive
+  std::size_t first = 0;    ///< its points are SceneWorkspace::cluster_points[first, first + points)
+  double base_height = 0;   ///< height of its lowest point above the plane (m)
+  double top_height = 0;    ///< height of its highest point above the plane (m)
+};
+
+/// Pixel labels of SceneWorkspace::label (>= 0: the index of the object in the result).
+inline constexpr std::int32_t kLabelInvalid = -1;     ///< no valid depth
+inline constexpr std::int32_t kLabelPlane = -2;       ///< support-plane inlier
+inline constexpr std::int32_t kLabelBackground = -3;  ///< valid, not part of an object
+inline constexpr std::int32_t kLabelRejected = -4;    ///< in a cluster that was rejected
+
+struct SceneResult {
+  SceneOutcome outcome = SceneOutcome::no_valid_points;
+  bool has_plane = false;
+  ScenePlane plane{};
+  FixedVector<SceneObject, capacity::kMaxSceneObjects> objects;
+  std::size_t valid_points = 0;     ///< pixels with a valid depth
+  std::size_t clusters = 0;         ///< connected components above the plane
+  std::size_t rejected_small = 0;   ///< fewer than min_cluster_points
+  std::size_t rejected_large = 0;   ///< more than max_cluster_points or wider than max_object_extent
+  std::size_t rejected_unsupported = 0;  ///< centre not over the plane's inliers
+  std::size_t dropped_capacity = 0;  ///< graspable, beyond kMaxSceneObjects or kMaxSceneComponents
+  void reset() {
+    outcome = SceneOutcome::no_valid_points;
+    has_plane = false;
+    plane = ScenePlane{};
+    objects.clear();
+    valid_points = clusters = rejected_small = rejected_large = rejected_unsupported =
+        dropped_capacity = 0;
+  }
+};
+
+/// Scratch memory of the pipeline. Create once (large); reuse for every frame.
+struct SceneWorkspace {
+  Vec3f points[capacity::kMaxFramePixels];          ///< depth_to_points' output
+  float height[capacity::kMaxFramePixels];          ///< signed distance to the plane (NaN: invalid)
+  std::int32_t label[capacity::kMaxFramePixels];    ///< kLabel* or object index, per pixel
+  std::uint32_t queue[capacity::kMaxFramePixels];   ///< flood-fill queue
+  std::uint8_t crease[capacity::kMaxFramePixels];   ///< 1: on a concave crease
+  Vec3f cluster_points[capacity::kMaxFramePixels];  ///< objects' points, object after object
+  Vec3f samples[capacity::kMaxPlaneSamples];        ///< plane search lattice
+  float sample_band[capacity::kMaxPlaneSamples];
+  std::uint8_t sample_inlier[capacity::kMaxPlaneSamples];
+  Eigen::Vector2f hull_in[capacity::kMaxPlaneSamples];  ///< inliers in plane coordinates
+  Eigen::Vector2f hull[capacity::kMaxPlaneSamples + 1]; ///< their convex hull, counter-clockwise
+  std::size_t hull_size = 0;
+  Vec3d plane_origin = Vec3d::Zero();  ///< plane coordinates: (p - origin) . (e1, e2)
+  Vec3d plane_e1 = Vec3d::UnitX(), plane_e2 = Vec3d::UnitY();
+  struct Component {
+    std::uint32_t count;
+    std::int32_t u0, v0, u1, v1;
+    Vec3f lo, hi;      ///< camera-frame box
+    Vec3d sum;         ///< of the points
+    float min_height, max_height;
+    std::int32_t object;  ///< object index or a kLabel* when rejected
+  };
+  Component components[capacity::kMaxSceneComponents];
+  std::size_t component_count = 0;
+  FitWorkspace fit;
+};
+
+static_assert(sizeof(SceneWorkspace) < 24u * 1024u * 1024u, "SceneWorkspace grew: update the docs");
+
+/// Converts a depth image into an organised cloud in ws.points. Samples outside
+/// [min_depth, max_depth], zero, or 2047 (raw Kinect) become NaN.
+/// \return the view of ws.points, or Errc::invalid_argument for an empty image, a sample
+///   count other than width * height or absurd intrinsics, Errc::capacity_exceeded above
+///   kMaxFramePixels. Allocation: none.
+Result<OrganisedCloud> depth_to_points(const DepthImage& image, const Intrinsics& k,
+                                       const SceneOptions& options, SceneWorkspace& ws);
+/// The same for a float image in metres (0 or NaN = no reading).
+Result<OrganisedCloud> depth_to_points(std::span<const float> depth_m, int width, int height,
+                                       const Intrinsics& k, const SceneOptions& options,
+                                       SceneWorkspace& ws);
+
+/// Finds the support plane and fills ws.height, ws.label (invalid / plane / background)
+/// and the plane's inlier hull. \return Errc::not_found when no valid pixel or no plane
+/// meets the conditions (the labels are still filled), Errc::invalid_argument for a
+/// malformed view. Allocation: none.
+Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOptions& options,
+                                      SceneWorkspace& ws);
+
+/// Clusters the pixels above `plane` (after find_support_plane on the same cloud) and
+/// fills out.objects (unfitted, largest first), their points in ws.cluster_points, ws.label
+/// and the reject counts. Allocation: none.
+Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
+                       const SceneOptions& options, SceneWorkspace& ws, SceneResult& out);
+
+/// Fits one object of a segment_objects result. A failed fit is recorded in the object
+/// (fitted = false, fit_error), never an error of the frame. Allocation: none.
+void fit_object(const ScenePlane& plane, const SceneOptions& options, SceneWorkspace& ws,
+                SceneObject& object);
+
+/// fit_object for every object of `out`. Allocation: none.
+void fit_objects(const ScenePlane& plane, const SceneOptions& options, SceneWorkspace& ws,
+                 SceneResult& out);
+
+/// Sets out.outcome from its plane and objects (after the stages run one by one).
+void conclude(SceneResult& out);
+
+/// All stages. \return Errc::invalid_argument / capacity_exceeded for malformed input or
+///   options; otherwise ok, with out.outcome saying what was found. Allocation: none.
+Status analyse_scene(const OrganisedCloud& cloud, const SceneOptions& options,
+                     SceneWorkspace& ws, SceneResult& out);
+
+/// Estimates pinhole intrinsics from an organised cloud by least squares on
+/// u = fx x/z + cx, v = fy y/z + cy over its valid pixels. \return Errc::too_few_points
+///   with fewer than 100 valid pixels, Errc::degenerate when a fit is singular.
+Result<Intrinsics> estimate_intrinsics(const OrganisedCloud& cloud);
+
+}  // namespace sqpose::scene

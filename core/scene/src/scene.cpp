@@ -1,0 +1,699 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// The scene pipeline (scene.hpp): depth -> points, support plane by RANSAC, clusters by
+// flood fill on the organised grid, a multi-scale superquadric fit per cluster. Every
+// buffer is in the SceneWorkspace; nothing here allocates.
+#include "sqpose/core/scene/scene.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+namespace sqpose::scene {
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+/// SplitMix64 (Steele, Lea & Flood 2014): a tiny deterministic generator for RANSAC.
+class SplitMix {
+ public:
+  explicit SplitMix(std::uint64_t seed) : s_(seed) {}
+  std::uint64_t next() {
+    std::uint64_t x = (s_ += 0x9E3779B97F4A7C15ull);
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+    return x ^ (x >> 31);
+  }
+  /// Uniform in [0, n) (n small: the modulo bias is below 2^-40).
+  std::size_t below(std::size_t n) { return static_cast<std::size_t>(next() % n); }
+
+ private:
+  std::uint64_t s_;
+};
+
+inline float band(double a, double b, float z) { return static_cast<float>(a + b * double(z) * double(z)); }
+
+Status validate_view(const OrganisedCloud& c) {
+  if (c.width <= 0 || c.height <= 0) return Status(Errc::invalid_argument, "empty frame");
+  const std::size_t n = static_cast<std::size_t>(c.width) * static_cast<std::size_t>(c.height);
+  if (n > capacity::kMaxFramePixels)
+    return Status(Errc::capacity_exceeded, "frame larger than kMaxFramePixels");
+  if (c.points.size() != n) return Status(Errc::invalid_argument, "point count is not width * height");
+  return {};
+}
+
+/// The least-squares plane of the flagged samples: n (towards the camera), d.
+bool refine_plane(const SceneWorkspace& ws, std::size_t count, Vec3d& n, double& d) {
+  Vec3d mean = Vec3d::Zero();
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < count; ++i)
+    if (ws.sample_inlier[i]) {
+      mean += ws.samples[i].cast<double>();
+      ++m;
+    }
+  if (m < 3) return false;
+  mean /= static_cast<double>(m);
+  Mat3d cov = Mat3d::Zero();
+  for (std::size_t i = 0; i < count; ++i)
+    if (ws.sample_inlier[i]) {
+      const Vec3d q = ws.samples[i].cast<double>() - mean;
+      cov += q * q.transpose();
+    }
+  Eigen::SelfAdjointEigenSolver<Mat3d> es(cov);
+  if (es.info() != Eigen::Success) return false;
+  Vec3d nn = es.eigenvectors().col(0);  // smallest eigenvalue
+  if (!nn.allFinite() || nn.norm() < 0.5) return false;
+  nn.normalize();
+  double dd = -nn.dot(mean);
+  if (dd < 0) {
+    nn = -nn;
+    dd = -dd;
+  }
+  n = nn;
+  d = dd;
+  return true;
+}
+
+/// Counts (and flags) the samples within their band of the plane.
+std::size_t score(SceneWorkspace& ws, std::size_t count, const Vec3f& n, float d, bool flag) {
+  std::size_t c = 0;
+  for (std::size_t i = 0; i < count; ++i) {
+    const float r = std::abs(n.dot(ws.samples[i]) + d);
+    const bool in = r < ws.sample_band[i];
+    c += in;
+    if (flag) ws.sample_inlier[i] = in;
+  }
+  return c;
+}
+
+double cross2(const Eigen::Vector2f& o, const Eigen::Vector2f& a, const Eigen::Vector2f& b) {
+  return double(a.x() - o.x()) * double(b.y() - o.y()) - double(a.y() - o.y()) * double(b.x() - o.x());
+}
+
+/// Andrew's monotone chain over ws.hull_in[0, m) into ws.hull (counter-clockwise).
+void convex_hull(SceneWorkspace& ws, std::size_t m) {
+  ws.hull_size = 0;
+  if (m < 3) return;
+  auto* p = ws.hull_in;
+  std::sort(p, p + m, [](const Eigen::Vector2f& a, const Eigen::Vector2f& b) {
+    return a.x() < b.x() || (a.x() == b.x() && a.y() < b.y());
+  });
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < m; ++i) {
+    while (k >= 2 && cross2(ws.hull[k - 2], ws.hull[k - 1], p[i]) <= 0) --k;
+    ws.hull[k++] = p[i];
+  }
+  for (std::size_t i = m - 1, t = k + 1; i-- > 0;) {
+    while (k >= t && cross2(ws.hull[k - 2], ws.hull[k - 1], p[i]) <= 0) --k;
+    ws.hull[k++] = p[i];
+  }
+  ws.hull_size = k > 1 ? k - 1 : k;
+}
+
+bool inside_hull(const SceneWorkspace& ws, const Eigen::Vector2f& q) {
+  if (ws.hull_size < 3) return false;
+  for (std::size_t i = 0; i < ws.hull_size; ++i) {
+    const Eigen::Vector2f& a = ws.hull[i];
+    const Eigen::Vector2f& b = ws.hull[(i + 1) % ws.hull_size];
+    if (cross2(a, b, q) < 0) return false;
+  }
+  return true;
+}
+
+/// Fills ws.points from any sample type; `to_z` maps a sample to metres (<= 0 or NaN:
+/// no reading).
+template <typename Sample, typename ToZ>
+Result<OrganisedCloud> convert(std::span<const Sample> s, int w, int h, const Intrinsics& k,
+                               const SceneOptions& o, SceneWorkspace& ws, ToZ to_z) {
+  if (w <= 0 || h <= 0) return unexpected(Errc::invalid_argument, "empty depth image");
+  const std::size_t n = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+  if (n > capacity::kMaxFramePixels)
+    return unexpected(Errc::capacity_exceeded, "depth image larger than kMaxFramePixels");
+  if (s.size() != n) return unexpected(Errc::invalid_argument, "sample count is not width * height");
+  if (Status st = validate(k, w, h); !st) return unexpected(st.error());
+  const float ifx = static_cast<float>(1.0 / k.fx), ify = static_cast<float>(1.0 / k.fy);
+  const float cx = static_cast<float>(k.cx), cy = static_cast<float>(k.cy);
+  const float zlo = static_cast<float>(o.min_depth), zhi = static_cast<float>(o.max_depth);
+  for (int v = 0; v < h; ++v) {
+    const float yv = (static_cast<float>(v) - cy) * ify;
+    for (int u = 0; u < w; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u);
+      const float z = to_z(s[i]);
+      if (!(z >= zlo && z <= zhi)) {
+        ws.points[i] = Vec3f(kNaN, kNaN, kNaN);
+        continue;
+      }
+      ws.points[i] = Vec3f(z * (static_cast<float>(u) - cx) * ifx, z * yv, z);
+    }
+  }
+  return OrganisedCloud{PointSpan(ws.points, n), w, h};
+}
+
+}  // namespace
+
+const char* to_string(SceneOutcome o) noexcept {
+  switch (o) {
+    case SceneOutcome::objects_found: return "objects found";
+    case SceneOutcome::no_valid_points: return "no pixel has a valid depth";
+    case SceneOutcome::no_plane: return "no support plane";
+    case SceneOutcome::nothing_on_plane: return "nothing graspable on the support plane";
+  }
+  return "unknown";
+}
+
+Status validate(const Intrinsics& k, int width, int height) {
+  auto ok_f = [](double f) { return std::isfinite(f) && f >= 10.0 && f <= 1e5; };
+  if (!ok_f(k.fx) || !ok_f(k.fy))
+    return Status(Errc::invalid_argument, "absurd intrinsics: fx, fy must be in [10, 100000] px");
+  if (!std::isfinite(k.cx) || !std::isfinite(k.cy) || k.cx < -width || k.cx > 2.0 * width ||
+      k.cy < -height || k.cy > 2.0 * height)
+    return Status(Errc::invalid_argument, "absurd intrinsics: principal point far outside the image");
+  return {};
+}
+
+Status validate(const SceneOptions& o) {
+  auto pos = [](double v) { return std::isfinite(v) && v > 0.0; };
+  auto nonneg = [](double v) { return std::isfinite(v) && v >= 0.0; };
+  if (!nonneg(o.min_depth) || !pos(o.max_depth) || o.max_depth <= o.min_depth)
+    return Status(Errc::invalid_argument, "depth range: 0 <= min_depth < max_depth");
+  if (!o.up_hint.allFinite() || o.up_hint.norm() < 1e-6)
+    return Status(Errc::invalid_argument, "up_hint must be a finite non-zero vector");
+  if (!(o.max_tilt_deg > 0.0 && o.max_tilt_deg <= 90.0))
+    return Status(Errc::invalid_argument, "max_tilt_deg must be in (0, 90]");
+  if (!pos(o.plane_band_a) || !nonneg(o.plane_band_b) || !pos(o.object_height_a) ||
+      !nonneg(o.object_height_b) || !pos(o.jump_a) || !nonneg(o.jump_b) || !pos(o.max_height) ||
+      !nonneg(o.crease_a) || !nonneg(o.crease_b))
+    return Status(Errc::invalid_argument, "distance bands must be finite, a > 0, b >= 0");
+  if (o.ransac_iterations < 1 || o.ransac_iterations > 100000)
+    return Status(Errc::invalid_argument, "ransac_iterations must be in 1..100000");
+  if (!(o.ransac_confidence > 0.0 && o.ransac_confidence < 1.0))
+    return Status(Errc::invalid_argument, "ransac_confidence must be in (0, 1)");
+  if (!(o.min_plane_fraction >= 0.0 && o.min_plane_fraction <= 1.0))
+    return Status(Errc::invalid_argument, "min_plane_fraction must be in [0, 1]");
+  if (o.crease_step < 0 || o.crease_step > 64)
+    return Status(Errc::invalid_argument, "crease_step must be in 0..64");
+  if (o.min_cluster_points < 11 || o.max_cluster_points > capacity::kMaxClusterPoints ||
+      o.min_cluster_points > o.max_cluster_points)
+    return Status(Errc::invalid_argument,
+                  "cluster sizes: 11 <= min_cluster_points <= max_cluster_points <= kMaxClusterPoints");
+  if (!pos(o.max_object_extent)) return Status(Errc::invalid_argument, "max_object_extent must be > 0");
+  return {};
+}
+
+Result<OrganisedCloud> depth_to_points(const DepthImage& image, const Intrinsics& k,
+                                       const SceneOptions& options, SceneWorkspace& ws) {
+  if (image.encoding == DepthEncoding::linear) {
+    if (!(std::isfinite(image.metres_per_count) && image.metres_per_count > 0.0))
+      return unexpected(Errc::invalid_argument, "metres_per_count must be > 0");
+    const float scale = static_cast<float>(image.metres_per_count);
+    return convert(image.samples, image.width, image.height, k, options, ws,
+                   [scale](std::uint16_t s) { return static_cast<float>(s) * scale; });
+  }
+  return convert(image.samples, image.width, image.height, k, options, ws, [](std::uint16_t d) {
+    // 2047 = no reading; d >= 1092 lies beyond infinity.
+    if (d >= 1092) return 0.0f;
+    return static_cast<float>(351.3 / (1092.5 - static_cast<double>(d)));
+  });
+}
+
+Result<OrganisedCloud> depth_to_points(std::span<const float> depth_m, int width, int height,
+                                       const Intrinsics& k, const SceneOptions& options,
+                                       SceneWorkspace& ws) {
+  return convert(depth_m, width, height, k, options, ws, [](float z) { return z; });
+}
+
+Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOptions& o,
+                                      SceneWorkspace& ws) {
+  SQPOSE_TRY(validate_view(cloud));
+  SQPOSE_TRY(validate(o));
+  const int w = cloud.width, h = cloud.height;
+  const std::size_t n = cloud.points.size();
+  const Vec3f* p = cloud.points.data();
+
+  // Labels: invalid or background; count the valid pixels.
+  std::size_t valid = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool ok = is_finite(p[i]) && p[i].z() > 0.0f;
+    ws.label[i] = ok ? kLabelBackground : kLabelInvalid;
+    ws.height[i] = kNaN;
+    valid += ok;
+  }
+  ws.hull_size = 0;
+  if (valid == 0) return unexpected(Errc::not_found, "no valid pixel");
+
+  // The lattice of samples: the smallest stride giving at most kMaxPlaneSamples cells.
+  int stride = 1;
+  while ((static_cast<std::size_t>((w + stride - 1) / stride) *
+          static_cast<std::size_t>((h + stride - 1) / stride)) > capacity::kMaxPlaneSamples)
+    ++stride;
+  std::size_t m = 0;
+  for (int v = stride / 2; v < h; v += stride)
+    for (int u = stride / 2; u < w; u += stride) {
+      const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u);
+      if (ws.label[i] == kLabelInvalid) continue;
+      ws.samples[m] = p[i];
+      ws.sample_band[m] = band(o.plane_band_a, o.plane_band_b, p[i].z());
+      ++m;
+    }
+  if (m < 3) return unexpected(Errc::not_found, "too few valid pixels for a plane");
+
+  const Vec3d up = o.up_hint.normalized();
+  const double cos_tilt = std::cos(o.max_tilt_deg * std::numbers::pi / 180.0);
+  SplitMix rng(o.seed);
+  std::size_t best = 0;
+  Vec3f best_n = Vec3f::Zero();
+  float best_d = 0;
+  int needed = o.ransac_iterations;
+  for (int it = 0; it < needed && it < o.ransac_iterations; ++it) {
+    const Vec3f& a = ws.samples[rng.below(m)];
+    const Vec3f& b = ws.samples[rng.below(m)];
+    const Vec3f& c = ws.samples[rng.below(m)];
+    Vec3f nn = (b - a).cross(c - a);
+    const float len = nn.norm();
+    // Degenerate triples: coincident or collinear (relative to their spread).
+    if (!(len > 1e-3f * (b - a).squaredNorm() + 1e-12f)) continue;
+    nn /= len;
+    float d = -nn.dot(a);
+    if (d < 0) {
+      nn = -nn;
+      d = -d;
+    }
+    if (nn.cast<double>().dot(up) < cos_tilt) continue;  // not horizontal-ish
+    const std::size_t s = score(ws, m, nn, d, false);
+    if (s > best) {
+      best = s;
+      best_n = nn;
+      best_d = d;
+      // Adaptive stop: enough draws that an all-inlier triple was drawn with the
+      // requested confidence (Fischler & Bolles).
+      const double wr = static_cast<double>(s) / static_cast<double>(m);
+      const double denom = std::log(std::max(1e-12, 1.0 - wr * wr * wr));
+      const double k = std::log(1.0 - o.ransac_confidence) / denom;
+      needed = static_cast<int>(std::min<double>(o.ransac_iterations, std::ceil(k)));
+    }
+  }
+  if (best < 3) return unexpected(Errc::not_found, "no plane within max_tilt_deg of up_hint");
+
+  // Least-squares refinement on the inliers (twice: the band moves with the plane).
+  Vec3d nd = best_n.cast<double>();
+  double dd = best_d;
+  score(ws, m, best_n, best_d, true);
+  for (int r = 0; r < 2; ++r) {
+    Vec3d n2;
+    double d2;
+    if (!refine_plane(ws, m, n2, d2) || n2.dot(up) < cos_tilt) break;
+    const std::size_t s = score(ws, m, n2.cast<float>(), static_cast<float>(d2), false);
+    if (s < best) break;
+    nd = n2;
+    dd = d2;
+    best = s;
+    score(ws, m, nd.cast<float>(), static_cast<float>(dd), true);
+  }
+
+  // A last least-squares fit on the inliers among all pixels (the lattice alone leaves
+  // about half a degree of tilt on a noisy, quantised frame), relative to a point near
+  // the plane so the float moments keep their precision.
+  {
+    const Vec3f nf0 = nd.cast<float>();
+    const float df0 = static_cast<float>(dd);
+    const Vec3f ref = (-dd * nd).cast<float>();
+    Vec3d s1 = Vec3d::Zero();
+    Mat3d s2 = Mat3d::Zero();
+    std::size_t cnt = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (ws.label[i] == kLabelInvalid) continue;
+      if (!(std::abs(nf0.dot(p[i]) + df0) < band(o.plane_band_a, o.plane_band_b, p[i].z()))) continue;
+      const Vec3d q = (p[i] - ref).cast<double>();
+      s1 += q;
+      s2 += q * q.transpose();
+      ++cnt;
+    }
+    if (cnt >= 3) {
+      const Vec3d mean = s1 / static_cast<double>(cnt);
+      const Mat3d cov = s2 / static_cast<double>(cnt) - mean * mean.transpose();
+      Eigen::SelfAdjointEigenSolver<Mat3d> es(cov);
+      Vec3d n2 = es.eigenvectors().col(0);
+      if (es.info() == Eigen::Success && n2.allFinite() && n2.norm() > 0.5) {
+        n2.normalize();
+        if (n2.dot(nd) < 0) n2 = -n2;
+        if (n2.dot(up) >= cos_tilt) {
+          nd = n2;
+          dd = -nd.dot(mean + ref.cast<double>());
+        }
+      }
+    }
+  }
+
+  // Every pixel: height above the plane, plane inliers.
+  const Vec3f nf = nd.cast<float>();
+  const float df = static_cast<float>(dd);
+  std::size_t inliers = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (ws.label[i] == kLabelInvalid) continue;
+    const float hgt = nf.dot(p[i]) + df;
+    ws.height[i] = hgt;
+    if (std::abs(hgt) < band(o.plane_band_a, o.plane_band_b, p[i].z())) {
+      ws.label[i] = kLabelPlane;
+      ++inliers;
+    }
+  }
+  const double need = std::max<double>(static_cast<double>(o.min_plane_inliers),
+                                       o.min_plane_fraction * static_cast<double>(valid));
+  if (static_cast<double>(inliers) < need) {
+    for (std::size_t i = 0; i < n; ++i)
+      if (ws.label[i] == kLabelPlane) ws.label[i] = kLabelBackground;
+    return unexpected(Errc::not_found, "the best plane holds too few pixels");
+  }
+
+  // The plane's extent: the convex hull of the inlier samples in plane coordinates.
+  ws.plane_origin = -dd * nd;
+  ws.plane_e1 = (std::abs(nd.x()) < 0.9 ? Vec3d::UnitX() : Vec3d::UnitY()).cross(nd).normalized();
+  ws.plane_e2 = nd.cross(ws.plane_e1);
+  std::size_t hm = 0;
+  for (std::size_t i = 0; i < m; ++i) {
+    if (!ws.sample_inlier[i]) continue;
+    const Vec3d q = ws.samples[i].cast<double>() - ws.plane_origin;
+    ws.hull_in[hm++] = Eigen::Vector2f(static_cast<float>(q.dot(ws.plane_e1)),
+                                       static_cast<float>(q.dot(ws.plane_e2)));
+  }
+  convex_hull(ws, hm);
+
+  ScenePlane plane;
+  plane.n = nd;
+  plane.d = dd;
+  plane.inliers = inliers;
+  return plane;
+}
+
+Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
+                       const SceneOptions& o, SceneWorkspace& ws, SceneResult& out) {
+  SQPOSE_TRY(validate_view(cloud));
+  SQPOSE_TRY(validate(o));
+  (void)plane;  // ws.height holds the distances to it (find_support_plane)
+  const int w = cloud.width, h = cloud.height;
+  const std::size_t n = cloud.points.size();
+  const Vec3f* p = cloud.points.data();
+  constexpr std::int32_t kCandidate = -5;  // above the plane, not yet in a component
+  const float max_h = static_cast<float>(o.max_height);
+
+  // 1. Candidates: valid pixels in the object height band.
+  for (std::size_t i = 0; i < n; ++i) {
+    ws.crease[i] = 0;
+    // Plane inliers too: the object band starts below the (wider) plane band, so an
+    // object keeps its lowest centimetre.
+    if (ws.label[i] != kLabelBackground && ws.label[i] != kLabelPlane) continue;
+    const float hgt = ws.height[i];
+    if (hgt > band(o.object_height_a, o.object_height_b, p[i].z()) && hgt < max_h)
+      ws.label[i] = kCandidate;
+  }
+  auto jump_ok = [&](std::size_t i, std::size_t j) {
+    const float zi = p[i].z(), zj = p[j].z();
+    return std::abs(zi - zj) < band(o.jump_a, o.jump_b, std::min(zi, zj));
+  };
+
+  // 2. Concave creases: the point lies behind the chord of its neighbours k pixels away
+  // (1/z is affine along a 3D line's image, so the chord's depth here is the harmonic
+  // mean of the ends').
+  const int k = o.crease_step;
+  if (k > 0) {
+    const std::size_t su = 1, sv = static_cast<std::size_t>(w);
+    for (int v = 0; v < h; ++v)
+      for (int u = 0; u < w; ++u) {
+        const std::size_t i = static_cast<std::size_t>(v) * sv + static_cast<std::size_t>(u);
+        if (ws.label[i] != kCandidate) continue;
+        const float zi = p[i].z();
+        const float thr = band(o.crease_a, o.crease_b, zi);
+        auto behind = [&](std::size_t a, std::size_t b) {
+          if (ws.label[a] == kLabelInvalid || ws.label[b] == kLabelInvalid) return false;
+          const float za = p[a].z(), zb = p[b].z();
+          // Both ends on the same surface as i (no depth edge in between).
+          const float jmp = band(o.jump_a, o.jump_b, zi) * static_cast<float>(k);
+          if (std::abs(za - zi) > jmp || std::abs(zb - zi) > jmp) return false;
+          const float zc = 2.0f / (1.0f / za + 1.0f / zb);
+          return zi - zc > thr;
+        };
+        bool c = false;
+        if (u >= k && u + k < w) c = behind(i - k * su, i + k * su);
+        if (!c && v >= k && v + k < h) c = behind(i - static_cast<std::size_t>(k) * sv, i + static_cast<std::size_t>(k) * sv);
+        ws.crease[i] = c;
+      }
+  }
+
+  // 3. Flood fill the non-crease candidates into components.
+  ws.component_count = 0;
+  out.clusters = 0;
+  std::size_t over_capacity = 0;
+  for (std::size_t seed = 0; seed < n; ++seed) {
+    if (ws.label[seed] != kCandidate || ws.crease[seed]) continue;
+    const bool keep = ws.component_count < capacity::kMaxSceneComponents;
+    const std::int32_t id = keep ? static_cast<std::int32_t>(ws.component_count) : kLabelRejected;
+    SceneWorkspace::Component c{};
+    c.u0 = w;
+    c.v0 = h;
+    c.u1 = c.v1 = -1;
+    c.lo = Vec3f::Constant(std::numeric_limits<float>::infinity());
+    c.hi = -c.lo;
+    c.sum = Vec3d::Zero();
+    c.min_height = std::numeric_limits<float>::infinity();
+    c.max_height = -c.min_height;
+    std::size_t head = 0, tail = 0;
+    ws.queue[tail++] = static_cast<std::uint32_t>(seed);
+    ws.label[seed] = id;
+    while (head < tail) {
+      const std::size_t i = ws.queue[head++];
+      const int u = static_cast<int>(i % static_cast<std::size_t>(w)), v = static_cast<int>(i / static_cast<std::size_t>(w));
+      ++c.count;
+      c.u0 = std::min(c.u0, u);
+      c.u1 = std::max(c.u1, u);
+      c.v0 = std::min(c.v0, v);
+      c.v1 = std::max(c.v1, v);
+      c.lo = c.lo.cwiseMin(p[i]);
+      c.hi = c.hi.cwiseMax(p[i]);
+      c.sum += p[i].cast<double>();
+      c.min_height = std::min(c.min_height, ws.height[i]);
+      c.max_height = std::max(c.max_height, ws.height[i]);
+      auto visit = [&](std::size_t j) {
+        if (ws.label[j] == kCandidate && !ws.crease[j] && jump_ok(i, j)) {
+          ws.label[j] = id;
+          ws.queue[tail++] = static_cast<std::uint32_t>(j);
+        }
+      };
+      if (u > 0) visit(i - 1);
+      if (u + 1 < w) visit(i + 1);
+      if (v > 0) visit(i - static_cast<std::size_t>(w));
+      if (v + 1 < h) visit(i + static_cast<std::size_t>(w));
+    }
+    if (keep) {
+      ws.components[ws.component_count++] = c;
+    } else {
+      ++over_capacity;
+    }
+    ++out.clusters;
+  }
+
+  // 4. Crease pixels join the component that reaches them first (multi-source BFS from
+  // every component pixel next to one), so creases cut connections but lose no points.
+  {
+    std::size_t head = 0, tail = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!(ws.label[i] >= 0)) continue;
+      const int u = static_cast<int>(i % static_cast<std::size_t>(w)), v = static_cast<int>(i / static_cast<std::size_t>(w));
+      const bool next_to_crease =
+          (u > 0 && ws.crease[i - 1] && ws.label[i - 1] == kCandidate) ||
+          (u + 1 < w && ws.crease[i + 1] && ws.label[i + 1] == kCandidate) ||
+          (v > 0 && ws.crease[i - static_cast<std::size_t>(w)] && ws.label[i - static_cast<std::size_t>(w)] == kCandidate) ||
+          (v + 1 < h && ws.crease[i + static_cast<std::size_t>(w)] && ws.label[i + static_cast<std::size_t>(w)] == kCandidate);
+      if (next_to_crease) ws.queue[tail++] = static_cast<std::uint32_t>(i);
+    }
+    while (head < tail) {
+      const std::size_t i = ws.queue[head++];
+      const int u = static_cast<int>(i % static_cast<std::size_t>(w)), v = static_cast<int>(i / static_cast<std::size_t>(w));
+      const std::int32_t id = ws.label[i];
+      auto visit = [&](std::size_t j) {
+        if (ws.label[j] == kCandidate && jump_ok(i, j)) {
+          ws.label[j] = id;
+          ws.queue[tail++] = static_cast<std::uint32_t>(j);
+          SceneWorkspace::Component& c = ws.components[static_cast<std::size_t>(id)];
+          const int uj = static_cast<int>(j % static_cast<std::size_t>(w)), vj = static_cast<int>(j / static_cast<std::size_t>(w));
+          ++c.count;
+          c.u0 = std::min(c.u0, uj);
+          c.u1 = std::max(c.u1, uj);
+          c.v0 = std::min(c.v0, vj);
+          c.v1 = std::max(c.v1, vj);
+          c.lo = c.lo.cwiseMin(p[j]);
+          c.hi = c.hi.cwiseMax(p[j]);
+          c.sum += p[j].cast<double>();
+          c.min_height = std::min(c.min_height, ws.height[j]);
+          c.max_height = std::max(c.max_height, ws.height[j]);
+        }
+      };
+      if (u > 0) visit(i - 1);
+      if (u + 1 < w) visit(i + 1);
+      if (v > 0) visit(i - static_cast<std::size_t>(w));
+      if (v + 1 < h) visit(i + static_cast<std::size_t>(w));
+    }
+  }
+
+  // 5. Which components are graspable objects.
+  out.objects.clear();
+  out.rejected_small = out.rejected_large = out.rejected_unsupported = 0;
+  out.dropped_capacity = over_capacity;
+  std::uint32_t order[capacity::kMaxSceneObjects];
+  std::size_t kept = 0;
+  for (std::size_t ci = 0; ci < ws.component_count; ++ci) {
+    SceneWorkspace::Component& c = ws.components[ci];
+    c.object = kLabelRejected;
+    if (c.count < o.min_cluster_points) {
+      ++out.rejected_small;
+      continue;
+    }
+    if (c.count > o.max_cluster_points || (c.hi - c.lo).maxCoeff() > o.max_object_extent) {
+      ++out.rejected_large;
+      continue;
+    }
+    if (o.require_support) {
+      const Vec3d q = c.sum / static_cast<double>(c.count) - ws.plane_origin;
+      const Eigen::Vector2f q2(static_cast<float>(q.dot(ws.plane_e1)), static_cast<float>(q.dot(ws.plane_e2)));
+      if (!inside_hull(ws, q2)) {
+        ++out.rejected_unsupported;
+        continue;
+      }
+    }
+    // Keep the kMaxSceneObjects largest (insertion into `order`, largest first).
+    std::size_t pos = kept;
+    while (pos > 0 && ws.components[order[pos - 1]].count < c.count) --pos;
+    if (pos >= capacity::kMaxSceneObjects) {
+      ++out.dropped_capacity;
+      continue;
+    }
+    if (kept == capacity::kMaxSceneObjects) {
+      ++out.dropped_capacity;  // the smallest kept one falls out
+      --kept;
+    }
+    for (std::size_t j = kept; j > pos; --j) order[j] = order[j - 1];
+    order[pos] = static_cast<std::uint32_t>(ci);
+    ++kept;
+  }
+  std::size_t first = 0;
+  for (std::size_t k2 = 0; k2 < kept; ++k2) {
+    SceneWorkspace::Component& c = ws.components[order[k2]];
+    c.object = static_cast<std::int32_t>(k2);
+    SceneObject obj;
+    obj.points = c.count;
+    obj.u0 = c.u0;
+    obj.v0 = c.v0;
+    obj.u1 = c.u1;
+    obj.v1 = c.v1;
+    obj.first = first;
+    obj.base_height = c.min_height;
+    obj.top_height = c.max_height;
+    first += c.count;
+    out.objects.push_back(obj);
+  }
+
+  // 6. Final labels and the objects' points, object after object (a counting sort).
+  std::size_t fill[capacity::kMaxSceneObjects] = {};
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::int32_t l = ws.label[i];
+    if (l == kCandidate) {
+      ws.label[i] = std::abs(ws.height[i]) < band(o.plane_band_a, o.plane_band_b, p[i].z()) ? kLabelPlane
+                                                                                         : kLabelBackground;
+    } else if (l >= 0) {
+      const std::int32_t obj = ws.components[static_cast<std::size_t>(l)].object;
+      ws.label[i] = obj;
+      if (obj >= 0) {
+        const std::size_t oi = static_cast<std::size_t>(obj);
+        ws.cluster_points[out.objects[oi].first + fill[oi]++] = p[i];
+      }
+    }
+  }
+  return {};
+}
+
+void fit_object(const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
+                SceneObject& obj) {
+  (void)plane;  // no support-plane prior in the fit yet; the plane is passed for it
+  const PointSpan pts(ws.cluster_points + obj.first, obj.points);
+  auto r = fit_multiscale(pts, o.fit, ws.fit);
+  obj.fitted = r.has_value() && is_finite(*r);
+  if (obj.fitted) {
+    obj.fit = *r;
+  } else {
+    obj.fit_error = r ? Error{Errc::numerical_failure, 0, "non-finite fit"} : r.error();
+  }
+}
+
+void fit_objects(const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
+                 SceneResult& out) {
+  for (SceneObject& obj : out.objects) fit_object(plane, o, ws, obj);
+}
+
+void conclude(SceneResult& out) {
+  std::size_t fitted = 0;
+  for (const SceneObject& obj : out.objects) fitted += obj.fitted;
+  if (fitted > 0) {
+    out.outcome = SceneOutcome::objects_found;
+  } else if (out.has_plane) {
+    out.outcome = SceneOutcome::nothing_on_plane;
+  } else {
+    out.outcome = out.valid_points == 0 ? SceneOutcome::no_valid_points : SceneOutcome::no_plane;
+  }
+}
+
+Status analyse_scene(const OrganisedCloud& cloud, const SceneOptions& o, SceneWorkspace& ws,
+                     SceneResult& out) {
+  out.reset();
+  SQPOSE_TRY(validate_view(cloud));
+  SQPOSE_TRY(validate(o));
+  auto plane = find_support_plane(cloud, o, ws);
+  for (std::size_t i = 0; i < cloud.points.size(); ++i) out.valid_points += ws.label[i] != kLabelInvalid;
+  if (!plane) {
+    if (plane.error().code != Errc::not_found) return plane.error();
+    conclude(out);
+    return {};
+  }
+  out.has_plane = true;
+  out.plane = *plane;
+  SQPOSE_TRY(segment_objects(cloud, *plane, o, ws, out));
+  fit_objects(*plane, o, ws, out);
+  conclude(out);
+  return {};
+}
+
+Result<Intrinsics> estimate_intrinsics(const OrganisedCloud& cloud) {
+  SQPOSE_TRY(validate_view(cloud));
+  // u = fx a + cx with a = x / z: ordinary least squares, likewise v.
+  double su = 0, sa = 0, saa = 0, sau = 0, sv = 0, sb = 0, sbb = 0, sbv = 0;
+  std::size_t m = 0;
+  for (int v = 0; v < cloud.height; ++v)
+    for (int u = 0; u < cloud.width; ++u) {
+      const Vec3f& q = cloud.points[static_cast<std::size_t>(v) * static_cast<std::size_t>(cloud.width) + static_cast<std::size_t>(u)];
+      if (!is_finite(q) || !(q.z() > 0.0f)) continue;
+      const double a = double(q.x()) / q.z(), b = double(q.y()) / q.z();
+      su += u;
+      sa += a;
+      saa += a * a;
+      sau += a * u;
+      sv += v;
+      sb += b;
+      sbb += b * b;
+      sbv += b * v;
+      ++m;
+    }
+  if (m < 100) return unexpected(Errc::too_few_points, "fewer than 100 valid pixels");
+  const double dm = static_cast<double>(m);
+  const double da = dm * saa - sa * sa, db = dm * sbb - sb * sb;
+  if (!(da > 1e-12 * dm * dm) || !(db > 1e-12 * dm * dm))
+    return unexpected(Errc::degenerate, "the pixels do not span the image");
+  Intrinsics k;
+  k.fx = (dm * sau - sa * su) / da;
+  k.cx = (su - k.fx * sa) / dm;
+  k.fy = (dm * sbv - sb * sv) / db;
+  k.cy = (sv - k.fy * sb) / dm;
+  if (Status st = validate(k, cloud.width, cloud.height); !st) return unexpected(st.error());
+  return k;
+}
+
+}  // namespace sqpose::scene

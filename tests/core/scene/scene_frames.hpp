@@ -1,0 +1,50 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// Rendered test frames for the scene tests: a table seen at 45 degrees with objects on it.
+#pragma once
+
+#include <cmath>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "sqpose/core/scene/scene.hpp"
+#include "sqpose/synth/kinect.hpp"
+
+namespace sqpose::test {
+
+inline scene::Intrinsics intrinsics_of(const synth::KinectModel& m) { return {m.fx, m.fy, m.cx, m.cy}; }
+
+/// The table plane of a camera looking down at `elevation_deg`, through (0, 0, dist).
+inline synth::Plane table_plane(double elevation_deg = 45.0, double dist = 1.0) {
+  const double el = elevation_deg * 3.14159265358979 / 180.0;
+  const Vec3d n(0.0, -std::cos(el), -std::sin(el));
+  return {n, -n.dot(Vec3d(0, 0, dist))};
+}
+
+/// A box-like superquadric standing on `table` with its foot at `foot` (on the table).
+inline Superquadric standing(const synth::Plane& table, const Vec3d& foot, const Vec3d& a,
+                             double e1 = 0.2, double e2 = 0.3) {
+  Superquadric s;
+  s.a = a;
+  s.e1 = e1;
+  s.e2 = e2;
+  const Vec3d z = table.n, x = (Vec3d::UnitX() - z.x() * z).normalized();
+  s.R.col(0) = x;
+  s.R.col(1) = z.cross(x);
+  s.R.col(2) = z;
+  s.t = foot + a.z() * z;
+  return s;
+}
+
+/// Two objects a metre away on a 45-degree table: a box and a cylinder.
+inline synth::Scene two_objects() {
+  synth::Scene sc;
+  sc.table = table_plane();
+  const Vec3d c(0, 0, 1.0);
+  const Vec3d h = (Vec3d::UnitX() - sc.table.n.x() * sc.table.n).normalized();
+  sc.objects.push_back(standing(sc.table, c - 0.12 * h, Vec3d(0.04, 0.05, 0.08)));
+  sc.objects.push_back(standing(sc.table, c + 0.12 * h, Vec3d(0.035, 0.035, 0.06), 0.1, 1.0));
+  return sc;
+}
+
+}  // namespace sqpose::test

@@ -1,0 +1,252 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// The scene pipeline on rendered frames: depth conversion (every encoding, invalid
+// pixels), the support plane, clusters and fits of known objects, and every kind of bad
+// input (all invalid, no plane, an empty table, a giant object, absurd intrinsics,
+// malformed views and options): a clear result or error, never a crash or a hang.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <vector>
+
+#include "scene_frames.hpp"
+#include "sqpose/core/scene/scene.hpp"
+#include "sqpose/synth/kinect.hpp"
+
+namespace sqpose {
+namespace {
+
+using scene::SceneOutcome;
+
+scene::SceneWorkspace& ws() {
+  static auto w = std::make_unique<scene::SceneWorkspace>();
+  return *w;
+}
+
+struct Run {
+  Status status;
+  scene::SceneResult result;
+};
+
+// Depth in metres -> points -> the whole pipeline.
+std::unique_ptr<Run> analyse(const std::vector<float>& depth, int w, int h, const scene::Intrinsics& k,
+                             const scene::SceneOptions& o = {}) {
+  auto run = std::make_unique<Run>();
+  auto cloud = scene::depth_to_points(depth, w, h, k, o, ws());
+  if (!cloud) {
+    run->status = cloud.error();
+    return run;
+  }
+  run->status = scene::analyse_scene(*cloud, o, ws(), run->result);
+  return run;
+}
+
+std::unique_ptr<Run> analyse(const synth::Scene& sc, std::uint64_t seed = 7) {
+  const synth::KinectModel cam;
+  const synth::DepthFrame f = synth::render(sc, cam, seed);
+  return analyse(f.depth, f.width, f.height, test::intrinsics_of(cam));
+}
+
+TEST(SceneDepth, EncodingsAndInvalidPixels) {
+  const scene::Intrinsics k{500, 500, 1.5, 0.5};
+  scene::SceneOptions o;
+  // mm: 0 invalid, 1000 = 1 m; raw Kinect: 2047 invalid; TUM: 5000 = 1 m.
+  const std::vector<std::uint16_t> mm = {0, 1000, 2000, 60000, 1000, 1000, 1000, 1000};
+  auto c = scene::depth_to_points({mm, 4, 2}, k, o, ws());
+  ASSERT_TRUE(c);
+  EXPECT_FALSE(is_finite(c->points[0]));
+  EXPECT_FLOAT_EQ(c->points[1].z(), 1.0f);
+  EXPECT_FLOAT_EQ(c->points[2].z(), 2.0f);
+  EXPECT_FALSE(is_finite(c->points[3])) << "60 m is beyond max_depth";
+  EXPECT_NEAR(c->points[1].x(), 1.0 * (1 - 1.5) / 500, 1e-7);
+  EXPECT_NEAR(c->points[5].y(), 1.0 * (1 - 0.5) / 500, 1e-7);
+  const std::vector<std::uint16_t> tum = {5000, 0, 10000, 5000};
+  scene::DepthImage ti{tum, 2, 2, scene::DepthEncoding::linear, 1.0 / 5000};
+  c = scene::depth_to_points(ti, k, o, ws());
+  ASSERT_TRUE(c);
+  EXPECT_FLOAT_EQ(c->points[0].z(), 1.0f);
+  EXPECT_FLOAT_EQ(c->points[2].z(), 2.0f);
+  const std::vector<std::uint16_t> raw = {2047, 900, 1092, 700};
+  c = scene::depth_to_points({raw, 2, 2, scene::DepthEncoding::kinect_disparity}, k, o, ws());
+  ASSERT_TRUE(c);
+  EXPECT_FALSE(is_finite(c->points[0]));
+  EXPECT_NEAR(c->points[1].z(), 351.3 / (1092.5 - 900), 1e-5);
+  EXPECT_FALSE(is_finite(c->points[2]));
+  EXPECT_NEAR(c->points[3].z(), 351.3 / (1092.5 - 700), 1e-5);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const std::vector<float> m = {nan, 0.0f, -1.0f, 1.5f};
+  c = scene::depth_to_points(m, 2, 2, k, o, ws());
+  ASSERT_TRUE(c);
+  EXPECT_FALSE(is_finite(c->points[0]));
+  EXPECT_FALSE(is_finite(c->points[1]));
+  EXPECT_FALSE(is_finite(c->points[2]));
+  EXPECT_FLOAT_EQ(c->points[3].z(), 1.5f);
+}
+
+TEST(SceneDepth, MalformedImagesAndAbsurdIntrinsicsAreErrors) {
+  const scene::SceneOptions o;
+  const std::vector<float> d(12, 1.0f);
+  const scene::Intrinsics good{525, 525, 319.5, 239.5};
+  EXPECT_EQ(scene::depth_to_points(d, 4, 4, good, o, ws()).error().code, Errc::invalid_argument);
+  EXPECT_EQ(scene::depth_to_points(d, 0, 12, good, o, ws()).error().code, Errc::invalid_argument);
+  const std::vector<float> big(640 * 481, 1.0f);
+  EXPECT_EQ(scene::depth_to_points(big, 640, 481, good, o, ws()).error().code, Errc::capacity_exceeded);
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::nan("");
+  for (const scene::Intrinsics& k : {scene::Intrinsics{0, 525, 2, 1}, scene::Intrinsics{-525, 525, 2, 1},
+                                     scene::Intrinsics{nan, 525, 2, 1}, scene::Intrinsics{525, inf, 2, 1},
+                                     scene::Intrinsics{1e9, 1e9, 2, 1}, scene::Intrinsics{525, 525, 1e6, 1},
+                                     scene::Intrinsics{525, 525, 2, nan}}) {
+    auto r = scene::depth_to_points(d, 4, 3, k, o, ws());
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().code, Errc::invalid_argument);
+  }
+  const std::vector<std::uint16_t> s(12, 1000);
+  scene::DepthImage bad{s, 4, 3, scene::DepthEncoding::linear, 0.0};
+  EXPECT_EQ(scene::depth_to_points(bad, good, o, ws()).error().code, Errc::invalid_argument);
+}
+
+TEST(SceneDepth, IntrinsicsAreRecoveredFromAnOrganisedCloud) {
+  const synth::KinectModel cam;
+  const synth::DepthFrame f = synth::render(test::two_objects(), cam, 3);
+  const std::vector<Vec3f> pts = synth::back_project(f, cam);
+  auto k = scene::estimate_intrinsics({pts, f.width, f.height});
+  ASSERT_TRUE(k);
+  EXPECT_NEAR(k->fx, cam.fx, 0.01);
+  EXPECT_NEAR(k->fy, cam.fy, 0.01);
+  EXPECT_NEAR(k->cx, cam.cx, 0.01);
+  EXPECT_NEAR(k->cy, cam.cy, 0.01);
+  const std::vector<Vec3f> none(640 * 480, Vec3f::Constant(NAN));
+  EXPECT_EQ(scene::estimate_intrinsics({none, 640, 480}).error().code, Errc::too_few_points);
+}
+
+TEST(Scene, TwoObjectsOnATableAreFoundAndFitted) {
+  const synth::Scene sc = test::two_objects();
+  auto run = analyse(sc);
+  ASSERT_TRUE(run->status.ok()) << run->status.detail();
+  const scene::SceneResult& r = run->result;
+  EXPECT_EQ(r.outcome, SceneOutcome::objects_found);
+  ASSERT_TRUE(r.has_plane);
+  EXPECT_GT(r.plane.n.dot(sc.table.n), std::cos(0.5 * 3.14159 / 180));
+  EXPECT_NEAR(r.plane.d, sc.table.d, 0.003);
+  EXPECT_GT(r.plane.inliers, 100000u);
+  ASSERT_EQ(r.objects.size(), 2u);
+  for (const scene::SceneObject& o : r.objects) {
+    ASSERT_TRUE(o.fitted);
+    // Each fit lies at one of the true objects.
+    double best = 1e9;
+    for (const Superquadric& s : sc.objects) best = std::min(best, (o.fit.superquadric.t - s.t).norm());
+    EXPECT_LT(best, 0.01);
+    EXPECT_LT(o.base_height, 0.03);
+    EXPECT_GT(o.top_height, 0.1);
+    EXPECT_LE(o.u0, o.u1);
+    EXPECT_LE(o.v0, o.v1);
+    // Every point of the object's pixels is in its box and carries its label.
+    std::size_t labelled = 0;
+    for (int v = o.v0; v <= o.v1; ++v)
+      for (int u = o.u0; u <= o.u1; ++u)
+        labelled += ws().label[static_cast<std::size_t>(v) * 640 + static_cast<std::size_t>(u)] ==
+                    static_cast<std::int32_t>(&o - r.objects.begin());
+    EXPECT_EQ(labelled, o.points);
+  }
+  EXPECT_GE(r.objects[0].points, r.objects[1].points) << "largest first";
+  // Deterministic: the same frame gives the same result.
+  auto again = analyse(sc);
+  ASSERT_EQ(again->result.objects.size(), 2u);
+  EXPECT_EQ(again->result.plane.inliers, r.plane.inliers);
+  EXPECT_EQ(again->result.objects[0].fit.superquadric.t, r.objects[0].fit.superquadric.t);
+}
+
+TEST(Scene, StackedBoxesAreSplitAtTheConcaveCrease) {
+  synth::Scene sc;
+  sc.table = test::table_plane();
+  const Superquadric low = test::standing(sc.table, Vec3d(0, 0, 1.0), Vec3d(0.09, 0.09, 0.03), 0.1, 0.1);
+  sc.objects.push_back(low);
+  // A smaller box standing on the top face of the first.
+  sc.objects.push_back(test::standing(sc.table, low.t + low.a.z() * sc.table.n, Vec3d(0.04, 0.04, 0.06), 0.1, 0.1));
+  auto with = analyse(sc);
+  ASSERT_TRUE(with->status.ok());
+  EXPECT_EQ(with->result.objects.size(), 2u);
+  scene::SceneOptions off;
+  off.crease_step = 0;
+  const synth::KinectModel cam;
+  const synth::DepthFrame f = synth::render(sc, cam, 7);
+  auto without = analyse(f.depth, f.width, f.height, test::intrinsics_of(cam), off);
+  ASSERT_TRUE(without->status.ok());
+  EXPECT_EQ(without->result.objects.size(), 1u) << "without creases the stack is one cluster";
+}
+
+TEST(SceneBadInput, EverythingInvalidIsNoValidPoints) {
+  const std::vector<float> zero(640 * 480, 0.0f);
+  auto run = analyse(zero, 640, 480, {525, 525, 319.5, 239.5});
+  ASSERT_TRUE(run->status.ok());
+  EXPECT_EQ(run->result.outcome, SceneOutcome::no_valid_points);
+  EXPECT_FALSE(run->result.has_plane);
+  EXPECT_TRUE(run->result.objects.empty());
+}
+
+TEST(SceneBadInput, AWallFacingTheCameraIsNoPlane) {
+  // A wall 1.5 m ahead: a plane, but vertical (its normal is the viewing direction).
+  std::vector<float> wall(640 * 480, 1.5f);
+  auto run = analyse(wall, 640, 480, {525, 525, 319.5, 239.5});
+  ASSERT_TRUE(run->status.ok());
+  EXPECT_EQ(run->result.outcome, SceneOutcome::no_plane);
+  EXPECT_TRUE(run->result.objects.empty());
+  // Random depths: no plane at all.
+  std::vector<float> noise(640 * 480);
+  std::uint64_t x = 1;
+  for (float& z : noise) {
+    x = x * 6364136223846793005ull + 1442695040888963407ull;
+    z = 0.5f + 3.0f * static_cast<float>(x >> 40) / float(1 << 24);
+  }
+  run = analyse(noise, 640, 480, {525, 525, 319.5, 239.5});
+  ASSERT_TRUE(run->status.ok());
+  EXPECT_EQ(run->result.outcome, SceneOutcome::no_plane);
+}
+
+TEST(SceneBadInput, AnEmptyTableIsNothingOnThePlane) {
+  synth::Scene sc;
+  sc.table = test::table_plane();
+  auto run = analyse(sc);
+  ASSERT_TRUE(run->status.ok());
+  EXPECT_EQ(run->result.outcome, SceneOutcome::nothing_on_plane);
+  EXPECT_TRUE(run->result.has_plane);
+  EXPECT_TRUE(run->result.objects.empty());
+}
+
+TEST(SceneBadInput, AGiantObjectIsRejectedNotFitted) {
+  synth::Scene sc;
+  sc.table = test::table_plane(45.0, 1.2);
+  // A 1.2 m wide box standing in front of the camera, filling most of the frame.
+  sc.objects.push_back(test::standing(sc.table, Vec3d(0, 0, 1.2), Vec3d(0.6, 0.3, 0.4), 0.1, 0.1));
+  auto run = analyse(sc);
+  ASSERT_TRUE(run->status.ok());
+  EXPECT_TRUE(run->result.objects.empty());
+  EXPECT_NE(run->result.outcome, SceneOutcome::objects_found);
+  if (run->result.has_plane) {
+    EXPECT_GE(run->result.rejected_large, 1u);
+  }
+}
+
+TEST(SceneBadInput, MalformedViewsAndOptionsAreErrors) {
+  scene::SceneResult r;
+  const std::vector<Vec3f> pts(100, Vec3f(0, 0, 1));
+  EXPECT_EQ(scene::analyse_scene({pts, 10, 11}, {}, ws(), r).code(), Errc::invalid_argument);
+  EXPECT_EQ(scene::analyse_scene({pts, 0, 0}, {}, ws(), r).code(), Errc::invalid_argument);
+  scene::SceneOptions o;
+  o.max_tilt_deg = 0;
+  EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
+  o = {};
+  o.min_cluster_points = 5;
+  EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
+  o = {};
+  o.jump_a = std::nan("");
+  EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
+  o = {};
+  o.up_hint = Vec3d::Zero();
+  EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
+}
+
+}  // namespace
+}  // namespace sqpose

@@ -1,0 +1,207 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// How well the scene pipeline finds and fits objects, measured against ground truth:
+//  - synthetic table scenes (2-6 superquadrics, touching and occluding, full Kinect-like
+//    frames): segmentation score and per-object fit accuracy of the scene pipeline against
+//    the object-only fit of the same frame's true object pixels;
+//  - the OSD scenes in ../shared (per-point labels): objects found, over/under-segmentation;
+//  - the PCL milk/Clorox scene: the carton (milk.pcd is its exact segmentation) is found.
+// The numbers are printed and recorded (RecordProperty); the thresholds are what the
+// pipeline reaches today with a margin, not targets (docs/scene.md has both).
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <unordered_set>
+#include <vector>
+
+#include "sqpose/core/scene/scene.hpp"
+#include "sqpose/io/cloud_io.hpp"
+#include "sqpose/synth/metrics.hpp"
+#include "sqpose/synth/table_scene.hpp"
+
+namespace sqpose {
+namespace {
+
+std::unique_ptr<scene::SceneWorkspace> g_ws;
+scene::SceneWorkspace& ws() {
+  if (!g_ws) g_ws = std::make_unique<scene::SceneWorkspace>();
+  return *g_ws;
+}
+
+std::vector<int> cluster_labels(std::size_t n) {
+  std::vector<int> c(n);
+  for (std::size_t i = 0; i < n; ++i) c[i] = ws().label[i] >= 0 ? ws().label[i] : -1;
+  return c;
+}
+
+scene::Intrinsics intrinsics_of(const synth::KinectModel& m) { return {m.fx, m.fy, m.cx, m.cy}; }
+
+TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
+  constexpr int kScenes = 12;
+  std::size_t objects = 0, found = 0, over = 0, under = 0, spurious = 0;
+  std::vector<eval::ObjectError> scene_err, alone_err;
+  auto fit_ws = std::make_unique<FitWorkspace>();
+  for (int s = 0; s < kScenes; ++s) {
+    const synth::TableScene ts = synth::make_table_scene(1000 + static_cast<std::uint64_t>(s));
+    const scene::SceneOptions opt;
+    auto cloud = scene::depth_to_points(ts.frame.depth, ts.frame.width, ts.frame.height,
+                                        intrinsics_of(ts.camera), opt, ws());
+    ASSERT_TRUE(cloud);
+    scene::SceneResult res;
+    ASSERT_TRUE(scene::analyse_scene(*cloud, opt, ws(), res).ok());
+    ASSERT_TRUE(res.has_plane) << "scene " << s;
+    // The plane found is the table.
+    EXPECT_GT(res.plane.n.dot(ts.scene.table.n), std::cos(2.0 * 3.14159 / 180)) << "scene " << s;
+    EXPECT_NEAR(res.plane.d, ts.scene.table.d, 0.01) << "scene " << s;
+
+    const std::size_t n = ts.frame.depth.size();
+    std::vector<int> truth(n);
+    for (std::size_t i = 0; i < n; ++i)
+      truth[i] = ts.frame.label[i] >= synth::object_label(0) ? ts.frame.label[i] - synth::object_label(0) : -1;
+    const int no = static_cast<int>(ts.scene.objects.size());
+    const synth::SegmentationScore sc = synth::score_segmentation(
+        truth, no, cluster_labels(n), static_cast<int>(res.objects.size()), opt.min_cluster_points);
+    objects += sc.objects;
+    found += sc.found;
+    over += sc.over_segmented;
+    under += sc.under_segmented;
+    spurious += sc.spurious;
+    const std::vector<Vec3f> pts = synth::back_project(ts.frame, ts.camera);
+    for (int k = 0; k < no; ++k) {
+      const int c = sc.match[static_cast<std::size_t>(k)];
+      if (c < 0) continue;
+      const scene::SceneObject& obj = res.objects[static_cast<std::size_t>(c)];
+      if (!obj.fitted) continue;
+      // The object-only fit: the true pixels of the same object in the same frame.
+      std::vector<Vec3f> alone;
+      for (std::size_t i = 0; i < n; ++i)
+        if (truth[i] == k) alone.push_back(pts[i]);
+      auto r = fit_multiscale(alone, opt.fit, *fit_ws);
+      if (!r) continue;
+      const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];
+      scene_err.push_back(eval::evaluate(obj.fit.superquadric, gt));
+      alone_err.push_back(eval::evaluate(r->superquadric, gt));
+    }
+  }
+  const eval::Summary sc = eval::summarise(scene_err), al = eval::summarise(alone_err);
+  std::printf("synthetic: %zu objects in %d scenes, found %zu (%.1f %%), over %zu, under %zu, spurious %zu\n",
+              objects, kScenes, found, 100.0 * double(found) / double(objects), over, under, spurious);
+  std::printf("  scene fit:  centroid %.2f mm, axis %.2f deg, IoU %.3f\n", sc.median_centroid_mm,
+              sc.median_axis_deg, sc.median_iou);
+  std::printf("  alone fit:  centroid %.2f mm, axis %.2f deg, IoU %.3f\n", al.median_centroid_mm,
+              al.median_axis_deg, al.median_iou);
+  RecordProperty("found_fraction", std::to_string(double(found) / double(objects)));
+  RecordProperty("scene_centroid_mm", std::to_string(sc.median_centroid_mm));
+  RecordProperty("scene_iou", std::to_string(sc.median_iou));
+  RecordProperty("alone_centroid_mm", std::to_string(al.median_centroid_mm));
+  RecordProperty("alone_iou", std::to_string(al.median_iou));
+  // Measured: 50 of 50 found; scene 0.91 mm / IoU 0.966, alone 0.69 mm / IoU 0.970 (the
+  // scene loses each object's lowest ~7 mm to the height band above the plane).
+  EXPECT_GE(double(found) / double(objects), 0.95);
+  EXPECT_EQ(under, 0u);
+  EXPECT_LE(sc.median_centroid_mm, al.median_centroid_mm + 0.5);
+  EXPECT_LT(sc.median_axis_deg, 1.0);
+  EXPECT_GE(sc.median_iou, al.median_iou - 0.01);
+  EXPECT_EQ(scene_err.size(), found);  // every found object was fitted
+}
+
+std::string shared(const char* rel) { return std::string(SQPOSE_SHARED_DATA) + "/" + rel; }
+
+TEST(SceneReal, OsdObjectsAreFound) {
+  const char* files[] = {"learn0", "test0", "test16", "test20", "test31", "test36", "test40", "learn33", "test50"};
+  if (!std::filesystem::exists(shared("mosd/test0.pcd")))
+    GTEST_SKIP() << "../shared/data/real/mosd not present: " << shared("mosd");
+  std::size_t objects = 0, found = 0, over = 0, under = 0, spurious = 0;
+  for (const char* f : files) {
+    const std::string path = shared("mosd/") + f + ".pcd";
+    auto c = io::read_cloud(path);
+    ASSERT_TRUE(c) << c.error();
+    ASSERT_TRUE(c->organised());
+    const scene::OrganisedCloud cloud{c->points, static_cast<int>(c->width), static_cast<int>(c->height)};
+    scene::SceneResult res;
+    ASSERT_TRUE(scene::analyse_scene(cloud, scene::SceneOptions{}, ws(), res).ok());
+    ASSERT_TRUE(res.has_plane) << f;
+    const std::size_t n = c->points.size();
+    std::vector<int> truth(n, -1);
+    int no = 0;
+    for (std::size_t i = 0; i < n; ++i)
+      if (c->labels[i] >= 20) {
+        truth[i] = static_cast<int>(c->labels[i] / 10) - 2;
+        no = std::max(no, truth[i] + 1);
+      }
+    const synth::SegmentationScore sc =
+        synth::score_segmentation(truth, no, cluster_labels(n), static_cast<int>(res.objects.size()), 1);
+    std::printf("  %-8s objects %zu found %zu over %zu under %zu spurious %zu (clusters %zu)\n", f, sc.objects,
+                sc.found, sc.over_segmented, sc.under_segmented, sc.spurious, res.objects.size());
+    objects += sc.objects;
+    found += sc.found;
+    over += sc.over_segmented;
+    under += sc.under_segmented;
+    spurious += sc.spurious;
+  }
+  std::printf("OSD: %zu objects, found %zu (%.1f %%), over-segmented %zu, under-segmented %zu, spurious %zu\n",
+              objects, found, 100.0 * double(found) / double(objects), over, under, spurious);
+  RecordProperty("osd_found_fraction", std::to_string(double(found) / double(objects)));
+  RecordProperty("osd_over", std::to_string(over));
+  RecordProperty("osd_under", std::to_string(under));
+  // Measured: 30 of 30 found, 3 over-segmented (learn33: a mug's handle, a bowl's inside;
+  // test50: a part of the lying can), 0 under-segmented. The crease parameters were
+  // chosen on these same scenes.
+  EXPECT_GE(double(found) / double(objects), 0.95);
+  EXPECT_LE(under, 1u);
+  EXPECT_LE(over, 4u);
+}
+
+TEST(SceneReal, MilkCloroxSceneFindsTheCartonAndTheTwoBottles) {
+  const std::string scene_path = shared("pcl_test/milk_cartoon_all_small_clorox.pcd");
+  const std::string milk_path = shared("pcl_test/milk.pcd");
+  if (!std::filesystem::exists(scene_path) || !std::filesystem::exists(milk_path))
+    GTEST_SKIP() << "../shared/data/real/pcl_test not present: " << scene_path;
+  auto c = io::read_cloud(scene_path);
+  auto milk = io::read_cloud(milk_path);
+  ASSERT_TRUE(c) << c.error();
+  ASSERT_TRUE(milk) << milk.error();
+  const scene::OrganisedCloud cloud{c->points, static_cast<int>(c->width), static_cast<int>(c->height)};
+  scene::SceneResult res;
+  ASSERT_TRUE(scene::analyse_scene(cloud, scene::SceneOptions{}, ws(), res).ok());
+  ASSERT_TRUE(res.has_plane);
+  EXPECT_GT(res.plane.inliers, 150000u);  // the carpet fills most of the frame
+  // milk.pcd is the carton cut out of this very frame: its points mark the truth.
+  auto key = [](const Vec3f& p) {
+    std::uint32_t b[3];
+    std::memcpy(b, p.data(), sizeof b);
+    return (std::uint64_t{b[0]} * 0x9E3779B97F4A7C15ull) ^ (std::uint64_t{b[1]} * 0xC2B2AE3D27D4EB4Full) ^ b[2];
+  };
+  std::unordered_set<std::uint64_t> carton;
+  for (const Vec3f& p : milk->points) carton.insert(key(p));
+  std::vector<int> truth(c->points.size(), -1);
+  std::size_t marked = 0;
+  for (std::size_t i = 0; i < truth.size(); ++i)
+    if (is_finite(c->points[i]) && carton.count(key(c->points[i]))) {
+      truth[i] = 0;
+      ++marked;
+    }
+  EXPECT_GT(marked, milk->points.size() * 9 / 10);
+  const synth::SegmentationScore sc = synth::score_segmentation(
+      truth, 1, cluster_labels(c->points.size()), static_cast<int>(res.objects.size()), 1);
+  EXPECT_EQ(sc.found, 1u) << "the milk carton";
+  // The carton, the detergent and the Clorox bottle: three clusters of > 8000 points, all
+  // fitted, each standing on the carpet (lowest point within 3 cm of the plane).
+  std::size_t big = 0;
+  for (const scene::SceneObject& o : res.objects)
+    if (o.points > 8000) {
+      ++big;
+      EXPECT_TRUE(o.fitted);
+      EXPECT_LT(o.base_height, 0.03);
+      EXPECT_GT(o.top_height, 0.15);
+    }
+  EXPECT_EQ(big, 3u);
+  std::printf("milk scene: %zu objects (%zu of > 8000 points), carton found: %s\n", res.objects.size(), big,
+              sc.found ? "yes" : "no");
+}
+
+}  // namespace
+}  // namespace sqpose
