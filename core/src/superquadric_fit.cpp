@@ -143,6 +143,14 @@ struct PointSet {
   const float* w = nullptr;  ///< per-point weights (voxel point counts), or none (all 1)
 };
 
+/// The support-plane prior in normalised units: the residual lambda * support_gap.
+struct PlaneTerm {
+  SupportPlane plane;
+  double lambda = 0.0;
+};
+
+Superquadric unpack_superquadric(const Vector& x);
+
 /// sum_i a[i] b[i] over one block, in float over 8 independent lanes: vectorises without
 /// reassociating anything, so results are the same on every target.
 [[gnu::always_inline]] inline double lane_dot(const float* a, const float* b) {
@@ -222,8 +230,9 @@ class SolinaProblem {
   using Vector = sqpose::Vector;
   using Matrix = sqpose::Matrix;
 
-  SolinaProblem(const PointSet& set, const Vector& lower, const Vector& upper, float cauchy = 0.0f)
-      : set_(set), lower_(lower), upper_(upper), c2_(cauchy * cauchy) {}
+  SolinaProblem(const PointSet& set, const Vector& lower, const Vector& upper, float cauchy = 0.0f,
+                const PlaneTerm* plane = nullptr)
+      : set_(set), lower_(lower), upper_(upper), c2_(cauchy * cauchy), plane_(plane) {}
 
   bool linearize(const Vector& x, Matrix& jtj, Vector& jtr, double& cost) const {
     double acc[12][12];
@@ -231,6 +240,14 @@ class SolinaProblem {
     for (int r = 0; r < kParams; ++r) {
       for (int c = r; c < kParams; ++c) jtj(r, c) = jtj(c, r) = acc[r][c];
       jtr[r] = acc[r][11];
+    }
+    if (plane_ != nullptr) {  // one more residual: lambda * gap
+      FitGradient g;
+      const double gap = support_gap(unpack_superquadric(x), plane_->plane, g);
+      const double l2 = plane_->lambda * plane_->lambda;
+      jtj.noalias() += l2 * g * g.transpose();
+      jtr += (l2 * gap) * g;
+      cost += 0.5 * l2 * gap * gap;
     }
     return std::isfinite(cost) && jtj.allFinite() && jtr.allFinite();
   }
@@ -253,6 +270,7 @@ class SolinaProblem {
   PointSet set_;
   Vector lower_, upper_;
   float c2_;
+  const PlaneTerm* plane_;
 };
 
 // --- set-up shared by the fits ------------------------------------------------------------
@@ -496,24 +514,45 @@ double mean_algebraic(const Vector& x, const PointSet& s) {
   return loss_sum(unpack(x, false), s, 0.0f) / static_cast<double>(s.n);
 }
 
-/// The robust loss of a fit: Cauchy with scale c on the algebraic residual
-/// u = F^e1 - 1 (0: Solina's least squares).
-struct Robust {
+/// What a fit minimises beyond Solina's residuals: the robust loss (Cauchy with scale c
+/// on the algebraic residual u = F^e1 - 1; 0: least squares) and the support-plane prior
+/// (normalised units).
+struct Objective {
   double c = 0.0;
+  bool plane = false;
+  SupportPlane support{};
+  double plane_weight = 0.0;
 };
 
-/// The score that compares starts, free of the volume factor so that it compares
-/// solids of different sizes: sum w rho(u).
-double score(const Vector& x, const PointSet& set, const Robust& rb) {
-  return loss_sum(unpack(x, false), set, static_cast<float>(rb.c * rb.c));
+/// A point lying delta off the surface of a solid with mean semi-axis abar has
+/// u ~ 2 delta / abar: the prior's gap, in those units, for one point.
+double plane_u(const Vector& x, const Objective& ob, double gap) {
+  const double abar = (x[kA] + x[kA + 1] + x[kA + 2]) / 3.0;
+  return ob.plane_weight * 2.0 * gap / abar;
 }
 
-/// One LM solve on `set` from x within [lower, upper]. The Cauchy scale on r = vol u is
-/// fixed for the solve at vol(x start) * c, so the cost LM sees is consistent.
+/// The score that compares starts, free of the volume factor so that it compares
+/// solids of different sizes: sum w rho(u), plus the prior as set.n points with the
+/// gap's u (see PlanePrior).
+double score(const Vector& x, const PointSet& set, const Objective& ob) {
+  double sc = loss_sum(unpack(x, false), set, static_cast<float>(ob.c * ob.c));
+  if (ob.plane) {
+    const double u = plane_u(x, ob, support_gap(unpack_superquadric(x), ob.support));
+    sc += static_cast<double>(set.n) * u * u;
+  }
+  return sc;
+}
+
+/// One LM solve on `set` from x within [lower, upper]. The Cauchy scale on r = vol u and
+/// the prior's weight are fixed for the solve at the start's vol and size, so the cost LM
+/// sees is consistent.
 lm::Summary solve_set(const PointSet& set, const Vector& lower, const Vector& upper, Vector& x,
-                      const lm::Options& lmo, const Robust& rb, int& iterations) {
-  const float cauchy = static_cast<float>(rb.c * std::sqrt(x[kA] * x[kA + 1] * x[kA + 2]));
-  SolinaProblem problem(set, lower, upper, cauchy);
+                      const lm::Options& lmo, const Objective& ob, int& iterations) {
+  const double vol = std::sqrt(x[kA] * x[kA + 1] * x[kA + 2]);
+  const float cauchy = static_cast<float>(ob.c * vol);
+  // r = lambda gap with lambda^2 gap^2 = set.n (vol u)^2 (each weight has mean 1).
+  const PlaneTerm plane{ob.support, std::sqrt(static_cast<double>(set.n)) * vol * plane_u(x, ob, 1.0)};
+  SolinaProblem problem(set, lower, upper, cauchy, ob.plane ? &plane : nullptr);
   Vector y = x;
   lm::Summary sum = lm::solve(problem, y, lmo);
   iterations += sum.iterations;
@@ -527,7 +566,7 @@ lm::Summary solve_set(const PointSet& set, const Vector& lower, const Vector& up
 
 /// Runs the solve from each start on `set`; returns the best parameters (lowest score)
 /// and sets `which` to the start they came from.
-Vector best_of_starts(const Start& st, const PointSet& set, const lm::Options& lmo, const Robust& rb,
+Vector best_of_starts(const Start& st, const PointSet& set, const lm::Options& lmo, const Objective& rb,
                       int& iterations, lm::Termination& termination, bool& any_solved, int& which) {
   Vector best = st.starts[0];
   double best_score = kInf;
@@ -586,7 +625,7 @@ Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, Fi
   lm::Termination term = lm::Termination::evaluation_failed;
   bool solved = false;
   int which = 0;
-  const Robust rb{options.robust_scale};
+  const Objective rb{options.robust_scale};
   const Vector x = best_of_starts(*st, all, options.lm, rb, iterations, term, solved, which);
   if (!solved) return unexpected(Errc::numerical_failure, "no start could be evaluated");
   FitResult r = finish(x, ws);
@@ -604,11 +643,24 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   if (!(o.s_min > 0.0) || !(o.s_max >= o.s_min) || o.scales < 1 ||
       o.scales > static_cast<int>(capacity::kMaxScales) || !(o.tau >= 0.0))
     return unexpected(Errc::invalid_argument, "need 0 < s_min <= s_max, 1 <= scales <= kMaxScales, tau >= 0");
+  const PlanePrior& prior = o.support;
+  const double normal_length = prior.plane.normal.norm();
+  if (prior.enabled && (!(normal_length > 0.0) || !std::isfinite(normal_length) ||
+                        !std::isfinite(prior.plane.d) || !(prior.weight >= 0.0) || !std::isfinite(prior.weight)))
+    return unexpected(Errc::invalid_argument, "support plane needs a finite non-zero normal, finite d and weight >= 0");
   std::size_t finite = 0;
   SQPOSE_TRY(load_cloud(cloud, ws, finite));
   auto st = make_starts(ws, o.bounds);
   if (!st) return unexpected(st.error());
-  const Robust rb{o.robust_scale};
+  Objective rb{o.robust_scale};
+  // The plane in cloud units (unit normal) and in normalised ones: p = offset + scale p'.
+  SupportPlane plane{};
+  if (prior.enabled) {
+    plane = {prior.plane.normal / normal_length, prior.plane.d / normal_length};
+    rb.plane = true;
+    rb.support = {plane.normal, plane.height(ws.offset) / ws.scale};
+    rb.plane_weight = prior.weight;
+  }
 
   // Voxel sizes in normalised units. The normalised cloud lies in [-1, 1]^3 (up to
   // rounding, hence the margin of the lattice origin).
@@ -710,6 +762,11 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     e_prev = mean_algebraic(x, eval_set);
   }
   FitResult r = finish(x, ws);
+  if (prior.enabled) {
+    // Never below the support: a solid that passes below it is lifted onto it.
+    const double gap = support_gap(r.superquadric, plane);
+    if (gap < 0.0) r.superquadric.t -= gap * plane.normal;
+  }
   r.error = e_prev;
   r.points_in = cloud.size();
   r.points_finite = finite;

@@ -7,6 +7,7 @@ sqpose_add_test(sqpose_core_tests
     voxel_grid_test.cpp
     superquadric_test.cpp
     fit_test.cpp
+    support_plane_test.cpp
   LIBS sqpose::core)
 
 # Allocation counting: its own executable, since it replaces the global allocator.

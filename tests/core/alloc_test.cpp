@@ -65,6 +65,14 @@ TEST(Allocation, WholeFitsAllocateNothing) {
       EXPECT_EQ(scope.count(), 0) << "multiscale, seed " << seed;
     }
     {
+      MultiscaleOptions o;
+      o.support = {true, {Vec3d(0.0, -1.0, -0.2), 0.5}, 1.0};
+      test::AllocationScope scope;
+      auto r = fit_multiscale(cloud, o, *ws);
+      ASSERT_TRUE(r);
+      EXPECT_EQ(scope.count(), 0) << "multiscale with a support plane, seed " << seed;
+    }
+    {
       test::AllocationScope scope;
       auto r = fit_classic(cloud, ClassicOptions{}, *ws);
       ASSERT_TRUE(r);

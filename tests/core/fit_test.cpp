@@ -153,6 +153,49 @@ TEST_F(FitTest, RejectsBadOptionsAndOversizedClouds) {
   EXPECT_EQ(fit_multiscale(cloud, o, *ws_).error().code, Errc::invalid_argument);
   std::vector<Vec3f> big(capacity::kMaxCloudPoints + 1, Vec3f(0, 0, 1));
   EXPECT_EQ(fit_classic(big, {}, *ws_).error().code, Errc::capacity_exceeded);
+  // A support prior needs a usable plane.
+  for (const PlanePrior& bad : {PlanePrior{true, {Vec3d::Zero(), 0.0}, 1.0},
+                                PlanePrior{true, {Vec3d(NAN, 0, 1), 0.0}, 1.0},
+                                PlanePrior{true, {Vec3d::UnitZ(), INFINITY}, 1.0},
+                                PlanePrior{true, {Vec3d::UnitZ(), 0.0}, -1.0}}) {
+    o = {};
+    o.support = bad;
+    EXPECT_EQ(fit_multiscale(cloud, o, *ws_).error().code, Errc::invalid_argument);
+  }
+}
+
+TEST_F(FitTest, SupportPriorRestsTheSolidOnThePlaneAndNeverBelowIt) {
+  // The upper, camera-facing part of a box standing on the plane z = 0 (the camera looks
+  // down from above): the bottom is not seen, so without the prior nothing says where
+  // it is.
+  Superquadric truth;
+  truth.a = Vec3d(0.04, 0.03, 0.08);
+  truth.e1 = truth.e2 = 0.2;
+  truth.t = Vec3d(0.1, 0.2, 0.08);
+  const Vec3d view(0.3, 0.5, 1.0);
+  auto cloud = test::sample_cloud(truth, 4000, 0.001, 21, &view);
+  std::erase_if(cloud, [](const Vec3f& p) { return p.z() < 0.06f; });  // bottom part hidden
+  const SupportPlane table{Vec3d::UnitZ(), 0.0};
+  auto free = fit_multiscale(cloud, {}, *ws_);
+  ASSERT_TRUE(free);
+  MultiscaleOptions o;
+  o.support = {true, table, 1.0};
+  auto rest = fit_multiscale(cloud, o, *ws_);
+  ASSERT_TRUE(rest);
+  EXPECT_TRUE(is_finite(*rest));
+  EXPECT_NEAR(support_gap(rest->superquadric, table), 0.0, 1e-3);
+  EXPECT_LT(std::abs(support_gap(rest->superquadric, table)), std::abs(support_gap(free->superquadric, table)));
+  EXPECT_LT((rest->superquadric.t - truth.t).norm(), (free->superquadric.t - truth.t).norm());
+  // A plane the cloud passes through: the result is lifted, never left below it.
+  o.support = {true, {Vec3d::UnitZ(), -0.1}, 1.0};  // z = 0.1, through the box
+  auto lifted = fit_multiscale(cloud, o, *ws_);
+  ASSERT_TRUE(lifted);
+  EXPECT_GE(support_gap(lifted->superquadric, o.support.plane), -1e-9);
+  // The normal need not be unit length.
+  o.support = {true, {Vec3d(0, 0, 2), 0.0}, 1.0};
+  auto scaled = fit_multiscale(cloud, o, *ws_);
+  ASSERT_TRUE(scaled);
+  EXPECT_LT((scaled->superquadric.t - rest->superquadric.t).norm(), 1e-6);
 }
 
 TEST_F(FitTest, AlgebraicErrorIsZeroOnTheSurface) {

@@ -25,6 +25,7 @@
 #include <cstdint>
 
 #include "sqpose/core/capacity.hpp"
+#include "sqpose/core/fit/support_plane.hpp"
 #include "sqpose/core/lm/levenberg_marquardt.hpp"
 #include "sqpose/core/status.hpp"
 #include "sqpose/core/superquadric/superquadric.hpp"
@@ -56,6 +57,17 @@ struct ClassicOptions {
   lm::Options lm{};      ///< per start
 };
 
+/// A support-plane prior (not in the paper): the object stands on `plane`. The fit is
+/// pulled to rest on it by one more residual, the plane gap (support_gap), weighted so
+/// that a gap of delta costs `weight` times what every point lying delta off the surface
+/// would; and it never ends below it (a result that passes below is lifted onto the
+/// plane). Pass it only for objects that do stand on the plane.
+struct PlanePrior {
+  bool enabled = false;
+  SupportPlane plane{};  ///< cloud units; the normal points to the object's side
+  double weight = 1.0;
+};
+
 struct MultiscaleOptions {
   double s_max = 0.03;   ///< coarsest voxel edge (cloud units; 3 cm for Kinect objects)
   double s_min = 0.005;  ///< finest voxel edge; also the evaluation set of the error
@@ -74,6 +86,7 @@ struct MultiscaleOptions {
   /// dense patch of surface.
   bool count_weights = true;
   FitBounds bounds{};
+  PlanePrior support{};  ///< off by default
   /// Per scale. Each scale only needs to bring the next one close: looser tolerances
   /// than a single full fit (measured: 1e-3 costs no accuracy on the rendered set and
   /// halves the iterations; docs/fitting.md).
@@ -132,7 +145,9 @@ inline bool is_finite(const FitResult& r) {
 Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, FitWorkspace& ws);
 
 /// The multi-scale fit of Duncan et al. Same errors as fit_classic, plus
-/// Errc::invalid_argument for s_min <= 0, s_max < s_min, scales < 1 or > kMaxScales.
+/// Errc::invalid_argument for s_min <= 0, s_max < s_min, scales < 1 or > kMaxScales, or
+/// an enabled support prior with a zero or non-finite normal, non-finite d or a negative
+/// weight.
 Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& options, FitWorkspace& ws);
 
 /// The eq. 4 error of `sq` over the finite points: mean (F^e1 - 1)^2. Uses the fits'

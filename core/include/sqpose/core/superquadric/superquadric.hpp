@@ -23,6 +23,27 @@
 
 namespace sqpose {
 
+/// The support function of a superquadric in its own frame: the largest u . q over the
+/// solid, for a direction u (unit or not). F <= 1 is the unit ball of the nested norm
+/// ||( ||(x/a1, y/a2)||_(2/e2), z/a3 )||_(2/e1), so h is the dual nested norm:
+///   h(u) = ||( ||(a1 u1, a2 u2)||_p, a3 u3 )||_q,  p = 2/(2 - e2), q = 2/(2 - e1).
+/// Exact for convex shapes (e1, e2 <= 1, the fits' default bounds); for 1 < e < 2 it is
+/// the support of a slightly larger convex solid. T is double or Dual<N> (derivatives).
+template <typename T>
+T support_local(const T& a1, const T& a2, const T& a3, const T& e1, const T& e2, const T& u1,
+                const T& u2, const T& u3) {
+  using std::abs;
+  using std::exp;
+  using std::log;
+  using std::max;
+  constexpr double kFloor = 1e-150;  // a component this small contributes nothing
+  const T p = 2.0 / (2.0 - e2), q = 2.0 / (2.0 - e1);
+  const T l1 = log(max(abs(a1 * u1), kFloor)), l2 = log(max(abs(a2 * u2), kFloor));
+  const T l3 = log(max(abs(a3 * u3), kFloor));
+  const T lr = log(max(exp(p * l1) + exp(p * l2), kFloor)) / p;  // log ||(a1 u1, a2 u2)||_p
+  return exp(log(max(exp(q * lr) + exp(q * l3), kFloor)) / q);
+}
+
 struct Superquadric {
   Vec3d a{1.0, 1.0, 1.0};        ///< semi-axes a1, a2, a3 (cloud units, > 0)
   double e1 = 1.0;               ///< north-south (z) exponent, > 0
@@ -52,6 +73,13 @@ struct Superquadric {
     const double n = q.norm();
     if (n == 0.0) return a.minCoeff();  // the centre: distance to the nearest surface point
     return n * std::abs(1.0 - std::pow(inside_outside_local(q), -e1 / 2.0));
+  }
+
+  /// The support function in the cloud frame: max over the solid of dir . p (for a unit
+  /// dir, the signed distance of the farthest supporting plane). See support_local.
+  double support(const Vec3d& dir) const {
+    const Vec3d u = R.transpose() * dir;
+    return dir.dot(t) + support_local(a.x(), a.y(), a.z(), e1, e2, u.x(), u.y(), u.z());
   }
 
   /// Volume: 2 a1 a2 a3 e1 e2 B(e1/2 + 1, e1) B(e2/2, e2/2) (Jaklic et al., eq. 2.60).

@@ -1,0 +1,36 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// The support-plane prior: an object standing on a table rests on it and does not pass
+// below it. The scene pipeline finds the plane; the multi-scale fit takes it as a prior
+// (MultiscaleOptions::support) through the gap below, the signed height of the
+// superquadric's lowest point above the plane.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "sqpose/core/superquadric/superquadric.hpp"
+#include "sqpose/core/types.hpp"
+
+namespace sqpose {
+
+/// The plane n . p + d = 0 (cloud units), n the unit normal pointing to the side the
+/// object stands on.
+struct SupportPlane {
+  Vec3d normal = Vec3d::UnitZ();
+  double d = 0.0;
+  /// Signed distance of p above the plane.
+  double height(const Vec3d& p) const { return normal.dot(p) + d; }
+};
+
+/// The tangent-space gradient the fits use: d/d(a1, a2, a3, e1, e2, w, t) with the
+/// rotation perturbed as R <- R Exp(w) and the translation as t <- t + dt.
+using FitGradient = Eigen::Matrix<double, 11, 1>;
+
+/// The height of the superquadric's lowest point above the plane,
+/// n . t + d - h(R^T n) with h its support function (support_local): 0 when it rests on
+/// the plane, negative when it passes below. Exact for e1, e2 <= 1.
+double support_gap(const Superquadric& sq, const SupportPlane& plane);
+
+/// The same, and its gradient (forward-mode, Dual<8>).
+double support_gap(const Superquadric& sq, const SupportPlane& plane, FitGradient& gradient);
+
+}  // namespace sqpose

@@ -1,0 +1,29 @@
+// SPDX-License-Identifier: BSD-3-Clause
+#include "sqpose/core/fit/support_plane.hpp"
+
+#include <Eigen/Geometry>
+
+#include "sqpose/core/math/dual.hpp"
+
+namespace sqpose {
+
+double support_gap(const Superquadric& sq, const SupportPlane& plane) {
+  const Vec3d u = sq.R.transpose() * plane.normal;
+  return plane.height(sq.t) - support_local(sq.a.x(), sq.a.y(), sq.a.z(), sq.e1, sq.e2, u.x(), u.y(), u.z());
+}
+
+double support_gap(const Superquadric& sq, const SupportPlane& plane, FitGradient& gradient) {
+  using D = Dual<8>;  // inputs: a1 a2 a3 e1 e2 u1 u2 u3
+  const Vec3d u = sq.R.transpose() * plane.normal;
+  const D h = support_local(D::variable(sq.a.x(), 0), D::variable(sq.a.y(), 1), D::variable(sq.a.z(), 2),
+                            D::variable(sq.e1, 3), D::variable(sq.e2, 4), D::variable(u.x(), 5),
+                            D::variable(u.y(), 6), D::variable(u.z(), 7));
+  // R <- R Exp(w) turns u = R^T n into Exp(-w) u ~ u + u x w, so dh/dw = (dh/du) x u.
+  const Vec3d dh_du = h.g.segment<3>(5);
+  gradient.segment<5>(0) = -h.g.segment<5>(0);
+  gradient.segment<3>(5) = -dh_du.cross(u);
+  gradient.segment<3>(8) = plane.normal;
+  return plane.height(sq.t) - h.v;
+}
+
+}  // namespace sqpose
