@@ -5,3 +5,7 @@ find_package(benchmark REQUIRED)
 add_executable(sqpose_fit_benchmark fit_benchmark.cpp)
 target_link_libraries(sqpose_fit_benchmark PRIVATE sqpose::core sqpose::synth benchmark::benchmark)
 sqpose_warnings(sqpose_fit_benchmark)
+
+add_executable(sqpose_scene_benchmark scene_benchmark.cpp)
+target_link_libraries(sqpose_scene_benchmark PRIVATE sqpose::scene sqpose::synth benchmark::benchmark)
+sqpose_warnings(sqpose_scene_benchmark)

@@ -322,13 +322,25 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
     Vec3d s1 = Vec3d::Zero();
     Mat3d s2 = Mat3d::Zero();
     std::size_t cnt = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      if (ws.label[i] == kLabelInvalid) continue;
-      if (!(std::abs(nf0.dot(p[i]) + df0) < band(o.plane_band_a, o.plane_band_b, p[i].z()))) continue;
-      const Vec3d q = (p[i] - ref).cast<double>();
-      s1 += q;
-      s2 += q * q.transpose();
-      ++cnt;
+    // Every other row and column: a quarter of the pixels is plenty for three numbers.
+    for (int v = 0; v < h; v += 2) {
+      float m[9] = {};  // per row in float (centred on `ref`, so a row's sums stay exact enough)
+      std::size_t row = 0;
+      for (int u = 0; u < w; u += 2) {
+        const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u);
+        if (ws.label[i] == kLabelInvalid) continue;
+        if (!(std::abs(nf0.dot(p[i]) + df0) < band(o.plane_band_a, o.plane_band_b, p[i].z()))) continue;
+        const Vec3f q = p[i] - ref;
+        m[0] += q.x(); m[1] += q.y(); m[2] += q.z();
+        m[3] += q.x() * q.x(); m[4] += q.x() * q.y(); m[5] += q.x() * q.z();
+        m[6] += q.y() * q.y(); m[7] += q.y() * q.z(); m[8] += q.z() * q.z();
+        ++row;
+      }
+      s1 += Vec3d(m[0], m[1], m[2]);
+      Mat3d r;
+      r << m[3], m[4], m[5], m[4], m[6], m[7], m[5], m[7], m[8];
+      s2 += r;
+      cnt += row;
     }
     if (cnt >= 3) {
       const Vec3d mean = s1 / static_cast<double>(cnt);

@@ -1,0 +1,265 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// Depth-image readers (16-bit PNG, libfreenect PGM) on good, malformed and real files, and
+// `sqpose scene` on rendered frames and bad input: JSON shape, picture, exit codes.
+#include <gtest/gtest.h>
+#include <png.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "commands.hpp"
+#include "sqpose/io/cloud_io.hpp"
+#include "sqpose/io/image_io.hpp"
+#include "sqpose/synth/kinect.hpp"
+#include "sqpose/synth/table_scene.hpp"
+
+namespace sqpose {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() / ("sqpose_scene_test_" + std::to_string(::getpid()));
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+  std::string file(const char* name) const { return (path / name).string(); }
+};
+
+// A 16-bit greyscale PNG written with libpng's simplified API (big-endian in the file).
+void write_png16(const std::string& path, int w, int h, const std::vector<std::uint16_t>& s) {
+  png_image img{};
+  img.version = PNG_IMAGE_VERSION;
+  img.width = static_cast<png_uint_32>(w);
+  img.height = static_cast<png_uint_32>(h);
+  img.format = PNG_FORMAT_LINEAR_Y;
+  ASSERT_TRUE(png_image_write_to_file(&img, path.c_str(), 0, s.data(), 0, nullptr)) << img.message;
+}
+
+void write_bytes(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary) << bytes;
+}
+
+std::string pgm(int w, int h, int maxval, const std::vector<std::uint16_t>& s, bool little) {
+  std::string b = "P5\n" + std::to_string(w) + " " + std::to_string(h) + "\n" + std::to_string(maxval) + "\n";
+  for (std::uint16_t v : s) {
+    const char lo = static_cast<char>(v & 0xff), hi = static_cast<char>(v >> 8);
+    b += little ? lo : hi;
+    b += little ? hi : lo;
+  }
+  return b;
+}
+
+TEST(DepthPng, RoundTripAndRefusals) {
+  TempDir t;
+  const std::vector<std::uint16_t> s = {0, 1, 1000, 65535, 300, 4000};
+  write_png16(t.file("d.png"), 3, 2, s);
+  auto r = io::read_depth_png(t.file("d.png"));
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_EQ(r->width, 3u);
+  EXPECT_EQ(r->height, 2u);
+  EXPECT_EQ(r->samples, s);
+  // An 8-bit RGB PNG holds no depth.
+  const std::vector<std::uint8_t> rgb(4 * 3 * 3, 7);
+  ASSERT_EQ(io::write_png_rgb(t.file("c.png"), 4, 3, rgb), "");
+  r = io::read_depth_png(t.file("c.png"));
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().find("greyscale"), std::string::npos) << r.error();
+  // Truncated at every length: an error, never a crash.
+  std::ifstream in(t.file("d.png"), std::ios::binary);
+  const std::string whole((std::istreambuf_iterator<char>(in)), {});
+  for (std::size_t n = 0; n < whole.size(); n += 3) {
+    write_bytes(t.file("cut.png"), whole.substr(0, n));
+    EXPECT_FALSE(io::read_depth_png(t.file("cut.png"))) << n;
+  }
+  write_bytes(t.file("junk.png"), "this is not a png at all");
+  r = io::read_depth_png(t.file("junk.png"));
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().find("signature"), std::string::npos);
+  EXPECT_FALSE(io::read_depth_png(t.file("missing.png")));
+  EXPECT_NE(io::write_png_rgb(t.file("x.png"), 4, 3, std::vector<std::uint8_t>(5)), "");
+}
+
+TEST(DepthPgm, ByteOrderFromTheDataAndRefusals) {
+  TempDir t;
+  const std::vector<std::uint16_t> raw = {2047, 839, 1040, 900, 2047, 563};
+  write_bytes(t.file("le.pgm"), pgm(3, 2, 65535, raw, true));
+  auto r = io::read_depth_pgm(t.file("le.pgm"));
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_TRUE(r->little_endian);
+  EXPECT_EQ(r->samples, raw);
+  const std::vector<std::uint16_t> mm = {5000, 1200, 0, 3000, 2500, 800};
+  write_bytes(t.file("be.pgm"), pgm(3, 2, 65535, mm, false));
+  r = io::read_depth_pgm(t.file("be.pgm"));
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_FALSE(r->little_endian);
+  EXPECT_EQ(r->samples, mm);
+  struct Bad {
+    std::string bytes;
+    const char* why;
+  };
+  const std::string good = pgm(3, 2, 65535, raw, true);
+  for (const Bad& b : {Bad{"P2\n3 2\n65535\n", "P5"}, Bad{"P5\n3\n", "width, height"},
+                       Bad{pgm(3, 2, 255, {1, 2, 3, 4, 5, 6}, true), "maxval"},
+                       Bad{pgm(3, 2, 2000, raw, true), "above maxval"},
+                       Bad{good.substr(0, good.size() - 1), "truncated"},
+                       Bad{"P5\n0 2\n65535\n", "size"}, Bad{"", "P5"}}) {
+    write_bytes(t.file("bad.pgm"), b.bytes);
+    auto e = io::read_depth_pgm(t.file("bad.pgm"));
+    ASSERT_FALSE(e) << b.why;
+    EXPECT_NE(e.error().find(b.why), std::string::npos) << e.error();
+  }
+  EXPECT_FALSE(io::read_depth_image(t.file("le.txt")));
+}
+
+std::string shared(const char* rel) { return std::string(SQPOSE_SHARED_DATA) + "/" + rel; }
+
+TEST(DepthReal, NyuTumAndFakenectFramesRead) {
+  if (!fs::exists(shared("open3d_test_data/NYU_depth.pgm")))
+    GTEST_SKIP() << "../shared/data/real not present: " << shared("open3d_test_data");
+  auto nyu = io::read_depth_image(shared("open3d_test_data/NYU_depth.pgm"));
+  ASSERT_TRUE(nyu) << nyu.error();
+  EXPECT_TRUE(nyu->little_endian);
+  EXPECT_EQ(nyu->width, 640u);
+  EXPECT_EQ(std::count(nyu->samples.begin(), nyu->samples.end(), 2047), 22199);
+  std::uint16_t lo = 65535, hi = 0;
+  for (std::uint16_t s : nyu->samples)
+    if (s != 2047) lo = std::min(lo, s), hi = std::max(hi, s);
+  EXPECT_EQ(lo, 839);
+  EXPECT_EQ(hi, 1040);
+  auto tum = io::read_depth_image(shared("open3d_test_data/TUM_depth.png"));
+  ASSERT_TRUE(tum) << tum.error();
+  EXPECT_EQ(tum->height, 480u);
+  lo = 65535;
+  hi = 0;
+  for (std::uint16_t s : tum->samples)
+    if (s) lo = std::min(lo, s), hi = std::max(hi, s);
+  EXPECT_EQ(lo, 7320);
+  EXPECT_EQ(hi, 46655);
+  for (const auto& e : fs::directory_iterator(shared("fakenect_openiss"))) {
+    if (e.path().extension() != ".pgm") continue;
+    auto f = io::read_depth_pgm(e.path().string());
+    ASSERT_TRUE(f) << f.error();
+    EXPECT_TRUE(f->little_endian);
+    EXPECT_GT(std::count(f->samples.begin(), f->samples.end(), 2047), 10000);
+  }
+}
+
+int run(std::vector<std::string> args, std::string& out, std::string& err) {
+  args.insert(args.begin(), "sqpose");
+  std::vector<const char*> argv;
+  for (const auto& a : args) argv.push_back(a.c_str());
+  std::ostringstream o, e;
+  const int rc = cli::run(static_cast<int>(argv.size()), argv.data(), o, e);
+  out = o.str();
+  err = e.str();
+  return rc;
+}
+
+TEST(SceneCli, RenderedFramesGiveTheIssuesJson) {
+  TempDir t;
+  const synth::TableScene ts = synth::make_table_scene(1003);
+  // As an organised PCD ...
+  io::Cloud c;
+  c.points = synth::back_project(ts.frame, ts.camera);
+  c.width = static_cast<std::uint32_t>(ts.frame.width);
+  c.height = static_cast<std::uint32_t>(ts.frame.height);
+  ASSERT_EQ(io::write_pcd(t.file("frame.pcd"), c, "binary"), "");
+  std::string out, err;
+  ASSERT_EQ(run({"scene", t.file("frame.pcd"), "--png-out", t.file("pic.png")}, out, err), 0) << err;
+  EXPECT_EQ(out.rfind("{\"plane\":{\"normal\":[", 0), 0u) << out;
+  EXPECT_NE(out.find("\"inliers\":"), std::string::npos);
+  const std::size_t n_objects = [&] {
+    std::size_t k = 0, pos = 0;
+    while ((pos = out.find("\"pixel_bbox\":[", pos)) != std::string::npos) ++k, ++pos;
+    return k;
+  }();
+  EXPECT_EQ(n_objects, ts.scene.objects.size()) << out;
+  EXPECT_NE(out.find("\"shape\":{\"a\":["), std::string::npos);
+  EXPECT_NE(out.find("\"fit\":{\"method\":\"multiscale\""), std::string::npos);
+  EXPECT_NE(out.find("\"points\":"), std::string::npos);
+  EXPECT_EQ(out.find("reason"), std::string::npos);
+  EXPECT_NE(out.find("],\"time_ms\":"), std::string::npos);
+  EXPECT_EQ(out.find("nan"), std::string::npos);
+  auto pic = io::read_depth_png(t.file("pic.png"));  // a PNG, but RGB: refused as depth
+  ASSERT_FALSE(pic);
+  EXPECT_NE(pic.error().find("greyscale"), std::string::npos);
+  // ... and as a 16-bit millimetre PNG with the renderer's intrinsics.
+  std::vector<std::uint16_t> mm(ts.frame.depth.size());
+  for (std::size_t i = 0; i < mm.size(); ++i) mm[i] = static_cast<std::uint16_t>(ts.frame.depth[i] * 1000.0f + 0.5f);
+  write_png16(t.file("frame.png"), ts.frame.width, ts.frame.height, mm);
+  const std::string k = std::to_string(ts.camera.fx) + "," + std::to_string(ts.camera.fy) + "," +
+                        std::to_string(ts.camera.cx) + "," + std::to_string(ts.camera.cy);
+  std::string out2;
+  ASSERT_EQ(run({"scene", t.file("frame.png"), "--intrinsics", k}, out2, err), 0) << err;
+  std::size_t k2 = 0;
+  for (std::size_t pos = 0; (pos = out2.find("\"pixel_bbox\":[", pos)) != std::string::npos; ++pos) ++k2;
+  EXPECT_EQ(k2, n_objects) << out2;
+}
+
+TEST(SceneCli, BadInputGivesAReasonOrAnError) {
+  TempDir t;
+  std::string out, err;
+  EXPECT_EQ(run({"scene"}, out, err), 2);
+  EXPECT_EQ(run({"scene", t.file("missing.pcd")}, out, err), 1);
+  EXPECT_FALSE(err.empty());
+  // Everything invalid: a valid answer with a reason.
+  write_png16(t.file("zero.png"), 640, 480, std::vector<std::uint16_t>(640 * 480, 0));
+  ASSERT_EQ(run({"scene", t.file("zero.png")}, out, err), 0) << err;
+  EXPECT_EQ(out.rfind("{\"plane\":null,\"objects\":[],\"reason\":\"no pixel has a valid depth\",\"time_ms\":", 0), 0u) << out;
+  // A wall facing the camera: no plane.
+  write_png16(t.file("wall.png"), 640, 480, std::vector<std::uint16_t>(640 * 480, 1500));
+  ASSERT_EQ(run({"scene", t.file("wall.png")}, out, err), 0) << err;
+  EXPECT_NE(out.find("\"reason\":\"no support plane\""), std::string::npos) << out;
+  // An empty table: a plane and nothing on it.
+  synth::Scene empty;
+  const double el = 45.0 * 3.14159265 / 180.0;
+  empty.table = {Vec3d(0, -std::cos(el), -std::sin(el)), std::sin(el)};
+  const synth::DepthFrame f = synth::render(empty, synth::KinectModel{}, 1);
+  std::vector<std::uint16_t> mm(f.depth.size());
+  for (std::size_t i = 0; i < mm.size(); ++i) mm[i] = static_cast<std::uint16_t>(f.depth[i] * 1000.0f + 0.5f);
+  write_png16(t.file("table.png"), f.width, f.height, mm);
+  ASSERT_EQ(run({"scene", t.file("table.png")}, out, err), 0) << err;
+  EXPECT_NE(out.find("\"objects\":[],\"reason\":\"nothing graspable on the support plane"), std::string::npos) << out;
+  EXPECT_EQ(out.find("\"plane\":null"), std::string::npos);
+  // Absurd and malformed intrinsics.
+  EXPECT_EQ(run({"scene", t.file("table.png"), "--intrinsics", "0,525,320,240"}, out, err), 1);
+  EXPECT_NE(err.find("absurd intrinsics"), std::string::npos) << err;
+  EXPECT_EQ(run({"scene", t.file("table.png"), "--intrinsics", "525,525,320"}, out, err), 2);
+  EXPECT_EQ(run({"scene", t.file("table.png"), "--depth-scale", "-3"}, out, err), 2);
+  EXPECT_EQ(run({"scene", t.file("table.png"), "--bogus", "1"}, out, err), 2);
+  // An unorganised cloud has no grid.
+  io::Cloud c;
+  c.points.assign(100, Vec3f(0, 0, 1));
+  c.width = 100;
+  ASSERT_EQ(io::write_pcd(t.file("flat.pcd"), c, "ascii"), "");
+  EXPECT_EQ(run({"scene", t.file("flat.pcd")}, out, err), 1);
+  EXPECT_NE(err.find("organised"), std::string::npos) << err;
+  // A malformed depth file.
+  write_bytes(t.file("bad.pgm"), "P5\n640 480\n65535\nxx");
+  EXPECT_EQ(run({"scene", t.file("bad.pgm")}, out, err), 1);
+  EXPECT_NE(err.find("truncated"), std::string::npos) << err;
+}
+
+TEST(SceneCli, RealFramesOfEveryFormat) {
+  if (!fs::exists(shared("open3d_test_data/TUM_depth.png")))
+    GTEST_SKIP() << "../shared/data/real not present: " << shared("open3d_test_data");
+  std::string out, err;
+  for (const char* f : {"open3d_test_data/TUM_depth.png", "open3d_test_data/NYU_depth.pgm",
+                        "fakenect_openiss/d-1483969349.177955-1349758830.pgm", "mosd/test0.pcd"}) {
+    ASSERT_EQ(run({"scene", shared(f)}, out, err), 0) << f << ": " << err;
+    EXPECT_EQ(out.rfind("{\"plane\":", 0), 0u) << f;
+    EXPECT_EQ(out.find("nan"), std::string::npos) << f;
+  }
+}
+
+}  // namespace
+}  // namespace sqpose
