@@ -1,0 +1,77 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// CameraSource over a V4L2 capture node (a UVC camera): opens by path (prefer the stable
+// /dev/v4l/by-id/... link), checks it streams video capture, negotiates YUYV or GREY and
+// reads back what the driver chose, maps 4 buffers (MMAP), then polls with a timeout and
+// dequeues. Errored buffers (V4L2_BUF_FLAG_ERROR) and short ones are requeued and counted,
+// sequence gaps are counted as dropped frames, timestamps are CLOCK_MONOTONIC. ENODEV, EIO
+// or POLLERR/POLLHUP mean the camera is gone: the stream is torn down, Errc::no_device is
+// reported, and later calls reopen it with exponential back-off. Buffers a consumer still
+// holds at an unplug stay mapped until released, so a frame view never dangles.
+// After libcamera's V4L2VideoDevice and v4l2-ctl's streaming loop (read, not copied).
+// Allocation: none after start(); the buffers are the driver's. Thread-safety: one thread.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+
+#include "sqpose/hal/camera_source.hpp"
+#include "sqpose/hal/capacity.hpp"
+#include "sqpose/hal/clock.hpp"
+#include "sqpose/hal/v4l2_syscalls.hpp"
+
+namespace sqpose::hal {
+
+class V4l2Camera final : public CameraSource {
+ public:
+  struct Options {
+    std::string path = "/dev/video0";
+    ImageFormat requested{};  ///< Width, height and pixel format to ask for.
+    MonoNs reopen_backoff_min_ns = 100 * kNsPerMs;
+    MonoNs reopen_backoff_max_ns = 3'200 * kNsPerMs;
+  };
+
+  explicit V4l2Camera(Options options, V4l2Syscalls& sys = V4l2Syscalls::system(),
+                      const Clock& clock = SteadyClock::instance());
+  ~V4l2Camera() override;
+
+  Status start() override;
+  void stop() noexcept override;
+  Result<CameraFrame> next_frame(int timeout_ms) override;
+  Status release(const CameraFrame& frame) override;
+  ImageFormat format() const noexcept override { return format_; }
+  CameraStats stats() const noexcept override { return stats_; }
+  SourceState state() const noexcept override { return state_; }
+  std::uint32_t buffer_count() const noexcept { return buffer_count_; }
+
+ private:
+  struct Buffer {
+    void* data = nullptr;
+    std::size_t length = 0;
+    bool held = false;
+  };
+  Status open_device();
+  void teardown() noexcept;
+  Error device_lost(int err) noexcept;
+  Status queue(std::uint32_t index) noexcept;
+  int xioctl(unsigned long request, void* arg) noexcept;
+
+  Options options_;
+  V4l2Syscalls& sys_;
+  const Clock& clock_;
+  int fd_ = -1;
+  ImageFormat format_{};
+  std::array<Buffer, capacity::kCameraBuffers> buffers_{};
+  std::uint32_t buffer_count_ = 0;
+  std::array<Buffer, capacity::kCameraBuffers> orphans_{};  // held across an unplug
+  SourceState state_ = SourceState::stopped;
+  CameraStats stats_{};
+  bool have_sequence_ = false;
+  std::uint32_t first_sequence_ = 0;
+  std::uint32_t last_sequence_ = 0;
+  std::uint32_t pending_dropped_ = 0;
+  MonoNs next_reopen_ns_ = 0;
+  MonoNs backoff_ns_ = 0;
+};
+
+}  // namespace sqpose::hal

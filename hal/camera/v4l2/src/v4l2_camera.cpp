@@ -1,0 +1,303 @@
+// SPDX-License-Identifier: BSD-3-Clause
+#include "sqpose/hal/v4l2_camera.hpp"
+
+#include <fcntl.h>
+#include <linux/videodev2.h>
+#include <poll.h>
+
+#include <cerrno>
+#include <cstring>
+
+namespace sqpose::hal {
+
+namespace {
+
+std::uint32_t fourcc(PixelFormat f) noexcept {
+  return f == PixelFormat::yuyv ? V4L2_PIX_FMT_YUYV : V4L2_PIX_FMT_GREY;
+}
+
+bool is_unplug(int err) noexcept { return err == ENODEV || err == EIO || err == ENXIO; }
+
+int remaining_ms(const Clock& clock, MonoNs deadline) noexcept {
+  const MonoNs left = deadline - clock.now_ns();
+  if (left <= 0) return 0;
+  const MonoNs ms = (left + kNsPerMs - 1) / kNsPerMs;
+  return ms > 60'000 ? 60'000 : static_cast<int>(ms);
+}
+
+}  // namespace
+
+V4l2Camera::V4l2Camera(Options options, V4l2Syscalls& sys, const Clock& clock)
+    : options_(std::move(options)), sys_(sys), clock_(clock) {}
+
+V4l2Camera::~V4l2Camera() {
+  stop();
+  for (Buffer& o : orphans_) {
+    if (o.data) sys_.munmap(o.data, o.length);
+  }
+}
+
+int V4l2Camera::xioctl(unsigned long request, void* arg) noexcept {
+  int r;
+  do {
+    r = sys_.ioctl(fd_, request, arg);
+  } while (r == -EINTR);
+  return r;
+}
+
+Status V4l2Camera::open_device() {
+  const int fd = sys_.open(options_.path.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) {
+    if (fd == -ENOENT || fd == -ENODEV || fd == -ENXIO) {
+      return Error{Errc::not_found, -fd, "no such video device node"};
+    }
+    if (fd == -EACCES || fd == -EPERM) return Error{Errc::unavailable, -fd, "no permission on video node"};
+    if (fd == -EBUSY) return Error{Errc::busy, -fd, "video node busy"};
+    return Error{Errc::io, -fd, "cannot open video node"};
+  }
+  fd_ = fd;
+  auto fail = [this](Error e) {
+    teardown();
+    return Status(e);
+  };
+
+  v4l2_capability cap{};
+  int r = xioctl(VIDIOC_QUERYCAP, &cap);
+  if (r < 0) return fail({Errc::unavailable, -r, "not a V4L2 device (QUERYCAP)"});
+  const std::uint32_t caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
+  if (!(caps & V4L2_CAP_VIDEO_CAPTURE) || !(caps & V4L2_CAP_STREAMING)) {
+    return fail({Errc::unavailable, 0, "node is not a streaming video capture device"});
+  }
+
+  v4l2_format fmt{};
+  fmt.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+  fmt.fmt.pix.width = options_.requested.width;
+  fmt.fmt.pix.height = options_.requested.height;
+  fmt.fmt.pix.pixelformat = fourcc(options_.requested.pixel_format);
+  fmt.fmt.pix.field = V4L2_FIELD_NONE;
+  r = xioctl(VIDIOC_S_FMT, &fmt);
+  if (r < 0) return fail({is_unplug(-r) ? Errc::no_device : Errc::io, -r, "S_FMT failed"});
+  // Drivers adjust what they cannot do: what counts is what they read back.
+  if (fmt.fmt.pix.pixelformat != fourcc(options_.requested.pixel_format)) {
+    return fail({Errc::unavailable, 0, "camera does not offer the requested pixel format"});
+  }
+  const std::uint32_t bpp = bytes_per_pixel(options_.requested.pixel_format);
+  if (fmt.fmt.pix.width == 0 || fmt.fmt.pix.height == 0 ||
+      fmt.fmt.pix.bytesperline < fmt.fmt.pix.width * bpp ||
+      fmt.fmt.pix.sizeimage < fmt.fmt.pix.bytesperline * fmt.fmt.pix.height) {
+    return fail({Errc::unavailable, 0, "driver reported an inconsistent format"});
+  }
+  format_.width = fmt.fmt.pix.width;
+  format_.height = fmt.fmt.pix.height;
+  format_.pixel_format = options_.requested.pixel_format;
+  format_.bytes_per_line = fmt.fmt.pix.bytesperline;
+  format_.size_image = fmt.fmt.pix.sizeimage;
+
+  v4l2_requestbuffers req{};
+  req.count = capacity::kCameraBuffers;
+  req.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+  req.memory = V4L2_MEMORY_MMAP;
+  r = xioctl(VIDIOC_REQBUFS, &req);
+  if (r < 0) return fail({Errc::io, -r, "REQBUFS failed"});
+  if (req.count < 2) return fail({Errc::unavailable, 0, "driver granted fewer than 2 buffers"});
+  const std::uint32_t count = req.count < capacity::kCameraBuffers ? req.count : capacity::kCameraBuffers;
+
+  for (std::uint32_t i = 0; i < count; ++i) {
+    v4l2_buffer b{};
+    b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    b.memory = V4L2_MEMORY_MMAP;
+    b.index = i;
+    r = xioctl(VIDIOC_QUERYBUF, &b);
+    if (r < 0) return fail({Errc::io, -r, "QUERYBUF failed"});
+    if (b.length < format_.size_image) return fail({Errc::unavailable, 0, "driver buffer smaller than an image"});
+    int err = 0;
+    void* p = sys_.mmap(b.length, fd_, b.m.offset, &err);
+    if (!p) return fail({Errc::io, err, "mmap of a video buffer failed"});
+    buffers_[i] = Buffer{p, b.length, false};
+    buffer_count_ = i + 1;
+  }
+  for (std::uint32_t i = 0; i < buffer_count_; ++i) {
+    const Status s = queue(i);
+    if (!s.ok()) return fail(s.error());
+  }
+  int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+  r = xioctl(VIDIOC_STREAMON, &type);
+  if (r < 0) return fail({is_unplug(-r) ? Errc::no_device : Errc::io, -r, "STREAMON failed"});
+  have_sequence_ = false;
+  state_ = SourceState::streaming;
+  return Status();
+}
+
+Status V4l2Camera::queue(std::uint32_t index) noexcept {
+  v4l2_buffer b{};
+  b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+  b.memory = V4L2_MEMORY_MMAP;
+  b.index = index;
+  const int r = xioctl(VIDIOC_QBUF, &b);
+  if (r < 0) return Error{is_unplug(-r) ? Errc::no_device : Errc::io, -r, "QBUF failed"};
+  buffers_[index].held = false;
+  return Status();
+}
+
+void V4l2Camera::teardown() noexcept {
+  if (fd_ >= 0) {
+    int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    (void)sys_.ioctl(fd_, VIDIOC_STREAMOFF, &type);  // fails after an unplug: fine
+  }
+  for (std::uint32_t i = 0; i < buffer_count_; ++i) {
+    Buffer& b = buffers_[i];
+    if (!b.data) continue;
+    if (b.held) {
+      // The consumer still reads it: unmap when it is released.
+      for (Buffer& o : orphans_) {
+        if (!o.data) {
+          o = b;
+          break;
+        }
+      }
+    } else {
+      sys_.munmap(b.data, b.length);
+    }
+    b = Buffer{};
+  }
+  buffer_count_ = 0;
+  if (fd_ >= 0) {
+    sys_.close(fd_);
+    fd_ = -1;
+  }
+}
+
+Error V4l2Camera::device_lost(int err) noexcept {
+  teardown();
+  ++stats_.disconnects;
+  state_ = SourceState::disconnected;
+  backoff_ns_ = options_.reopen_backoff_min_ns;
+  next_reopen_ns_ = clock_.now_ns() + backoff_ns_;
+  return Error{Errc::no_device, err, "camera unplugged"};
+}
+
+Status V4l2Camera::start() {
+  if (state_ == SourceState::streaming) return Status();
+  return open_device();
+}
+
+void V4l2Camera::stop() noexcept {
+  teardown();
+  state_ = SourceState::stopped;
+}
+
+Result<CameraFrame> V4l2Camera::next_frame(int timeout_ms) {
+  const MonoNs deadline = clock_.now_ns() + MonoNs{timeout_ms < 0 ? 0 : timeout_ms} * kNsPerMs;
+  if (state_ == SourceState::stopped) return unexpected(Errc::unavailable, "camera not started");
+  if (state_ == SourceState::disconnected) {
+    if (clock_.now_ns() < next_reopen_ns_) return unexpected(Errc::no_device, "camera unplugged");
+    const Status s = open_device();
+    if (!s.ok()) {
+      backoff_ns_ = backoff_ns_ * 2 > options_.reopen_backoff_max_ns ? options_.reopen_backoff_max_ns
+                                                                     : backoff_ns_ * 2;
+      next_reopen_ns_ = clock_.now_ns() + backoff_ns_;
+      return unexpected(Error{Errc::no_device, s.error().sys_errno, "camera unplugged; reopen failed"});
+    }
+    ++stats_.reopens;
+  }
+
+  for (;;) {
+    std::uint32_t queued = 0;
+    for (std::uint32_t i = 0; i < buffer_count_; ++i) queued += !buffers_[i].held;
+    // vb2 reports POLLERR when nothing is queued: never poll with every buffer held.
+    if (queued == 0) return unexpected(Errc::busy, "every camera buffer is held; release frames");
+
+    short revents = 0;
+    const int p = sys_.poll(fd_, POLLIN, remaining_ms(clock_, deadline), &revents);
+    if (p == -EINTR) continue;
+    if (p < 0) return unexpected(Error{Errc::io, -p, "poll on video node failed"});
+    if (p == 0) {
+      ++stats_.timeouts;
+      return unexpected(Errc::timeout, "no camera frame within the timeout");
+    }
+    if (revents & (POLLERR | POLLHUP | POLLNVAL)) return unexpected(device_lost(ENODEV));
+
+    v4l2_buffer b{};
+    b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    b.memory = V4L2_MEMORY_MMAP;
+    const int r = xioctl(VIDIOC_DQBUF, &b);
+    if (r == -EAGAIN) {
+      if (remaining_ms(clock_, deadline) == 0) {
+        ++stats_.timeouts;
+        return unexpected(Errc::timeout, "no camera frame within the timeout");
+      }
+      continue;
+    }
+    if (r < 0) {
+      if (is_unplug(-r)) return unexpected(device_lost(-r));
+      return unexpected(Error{Errc::io, -r, "DQBUF failed"});
+    }
+    if (b.index >= buffer_count_ || buffers_[b.index].held) {
+      ++stats_.errored;  // a buffer we never queued (old vb2 bug): ignore it
+      continue;
+    }
+
+    // Sequence bookkeeping covers every dequeued buffer, good or not.
+    std::uint32_t gap = 0;
+    if (!have_sequence_) {
+      have_sequence_ = true;
+      first_sequence_ = b.sequence;  // some drivers do not restart at 0 on STREAMON
+    } else {
+      gap = b.sequence - last_sequence_ - 1;
+      if (gap > 0x7FFFFFFFu) gap = 0;  // went backwards (driver reset): not a loss
+    }
+    last_sequence_ = b.sequence;
+    stats_.dropped += gap;
+    pending_dropped_ += gap;
+
+    const bool errored = (b.flags & V4L2_BUF_FLAG_ERROR) != 0;
+    const bool short_buffer = b.bytesused < format_.size_image;
+    if (errored || short_buffer) {
+      errored ? ++stats_.errored : ++stats_.short_buffers;
+      ++pending_dropped_;
+      const Status q = queue(b.index);
+      if (!q.ok()) {
+        if (q.code() == Errc::no_device) return unexpected(device_lost(q.error().sys_errno));
+        return unexpected(q.error());
+      }
+      continue;
+    }
+
+    Buffer& buf = buffers_[b.index];
+    buf.held = true;
+    CameraFrame f;
+    f.data = {static_cast<const std::byte*>(buf.data), format_.size_image};
+    f.format = format_;
+    f.sequence = b.sequence - first_sequence_;
+    f.slot = b.index;
+    f.dropped_before = pending_dropped_;
+    pending_dropped_ = 0;
+    if ((b.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC) {
+      f.timestamp_ns = static_cast<MonoNs>(b.timestamp.tv_sec) * 1'000'000'000 +
+                       static_cast<MonoNs>(b.timestamp.tv_usec) * 1'000;
+    } else {
+      f.timestamp_ns = clock_.now_ns();  // the driver's stamp is not monotonic: ours is
+    }
+    ++stats_.frames;
+    return f;
+  }
+}
+
+Status V4l2Camera::release(const CameraFrame& frame) {
+  const void* p = frame.data.data();
+  for (Buffer& o : orphans_) {
+    if (o.data && o.data == p) {
+      sys_.munmap(o.data, o.length);
+      o = Buffer{};
+      return Status();
+    }
+  }
+  if (frame.slot >= buffer_count_ || buffers_[frame.slot].data != p || !buffers_[frame.slot].held) {
+    return Status(Errc::invalid_argument, "frame is not held");
+  }
+  const Status s = queue(frame.slot);
+  if (s.code() == Errc::no_device) return device_lost(s.error().sys_errno);
+  return s;
+}
+
+}  // namespace sqpose::hal
