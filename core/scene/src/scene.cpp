@@ -324,21 +324,21 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
     std::size_t cnt = 0;
     // Every other row and column: a quarter of the pixels is plenty for three numbers.
     for (int v = 0; v < h; v += 2) {
-      float m[9] = {};  // per row in float (centred on `ref`, so a row's sums stay exact enough)
+      float mo[9] = {};  // per row in float (centred on `ref`, so a row's sums stay exact enough)
       std::size_t row = 0;
       for (int u = 0; u < w; u += 2) {
         const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u);
         if (ws.label[i] == kLabelInvalid) continue;
         if (!(std::abs(nf0.dot(p[i]) + df0) < band(o.plane_band_a, o.plane_band_b, p[i].z()))) continue;
         const Vec3f q = p[i] - ref;
-        m[0] += q.x(); m[1] += q.y(); m[2] += q.z();
-        m[3] += q.x() * q.x(); m[4] += q.x() * q.y(); m[5] += q.x() * q.z();
-        m[6] += q.y() * q.y(); m[7] += q.y() * q.z(); m[8] += q.z() * q.z();
+        mo[0] += q.x(); mo[1] += q.y(); mo[2] += q.z();
+        mo[3] += q.x() * q.x(); mo[4] += q.x() * q.y(); mo[5] += q.x() * q.z();
+        mo[6] += q.y() * q.y(); mo[7] += q.y() * q.z(); mo[8] += q.z() * q.z();
         ++row;
       }
-      s1 += Vec3d(m[0], m[1], m[2]);
+      s1 += Vec3d(mo[0], mo[1], mo[2]);
       Mat3d r;
-      r << m[3], m[4], m[5], m[4], m[6], m[7], m[5], m[7], m[8];
+      r << mo[3], mo[4], mo[5], mo[4], mo[6], mo[7], mo[5], mo[7], mo[8];
       s2 += r;
       cnt += row;
     }
@@ -626,9 +626,16 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
 
 void fit_object(const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
                 SceneObject& obj) {
-  (void)plane;  // no support-plane prior in the fit yet; the plane is passed for it
   const PointSpan pts(ws.cluster_points + obj.first, obj.points);
-  auto r = fit_multiscale(pts, o.fit, ws.fit);
+  MultiscaleOptions fo = o.fit;
+  // The object stands on the plane (its lowest point lies within the height band) or on
+  // another object (higher): only the first gets the support-plane prior.
+  if (o.use_support_prior && obj.base_height < o.support_contact) {
+    fo.support.enabled = true;
+    fo.support.plane.normal = plane.n;
+    fo.support.plane.d = plane.d;
+  }
+  auto r = fit_multiscale(pts, fo, ws.fit);
   obj.fitted = r.has_value() && is_finite(*r);
   if (obj.fitted) {
     obj.fit = *r;

@@ -115,6 +115,12 @@ struct SceneOptions {
   bool require_support = true;     ///< the object's centre projects inside the plane's inliers
 
   MultiscaleOptions fit{};  ///< the fit of each object
+  /// Objects whose lowest point is within support_contact of the plane are fitted with
+  /// the support-plane prior (MultiscaleOptions::support); stacked ones are not. Off by
+  /// default: on the synthetic scenes it measured 1.02 mm / IoU 0.963 against 0.91 mm /
+  /// 0.966 without (docs/scene.md).
+  bool use_support_prior = false;
+  double support_contact = 0.02;
 };
 
 /// Ok, or Errc::invalid_argument naming the first option out of its domain.
