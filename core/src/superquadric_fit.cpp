@@ -660,6 +660,22 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     rb.plane = true;
     rb.support = {plane.normal, plane.height(ws.offset) / ws.scale};
     rb.plane_weight = prior.weight;
+    // The object must stand on the plane: its lowest points (the 2 % quantile of the
+    // heights, on an even subsample) at most a quarter of its largest extent below the
+    // plane and at most one extent above it (its bottom may be hidden). A plane elsewhere
+    // would pull the solid to it and wreck the fit.
+    const std::size_t m = std::min(ws.n, capacity::kQuantileSamples);
+    float* h = ws.sample[0];
+    for (std::size_t j = 0; j < m; ++j) {
+      const std::size_t i = j * ws.n / m;
+      h[j] = static_cast<float>(rb.support.height(Vec3d(ws.x[i], ws.y[i], ws.z[i])));
+    }
+    const std::size_t lo_i = static_cast<std::size_t>(0.02 * static_cast<double>(m - 1));
+    std::nth_element(h, h + lo_i, h + m);
+    const double lowest = h[lo_i] / st->max_extent;
+    if (!(lowest >= -0.25 && lowest <= 1.0))
+      return unexpected(Errc::invalid_argument, lowest < 0.0 ? "the object's points lie below the support plane"
+                                                             : "the support plane is too far below the object");
   }
 
   // Voxel sizes in normalised units. The normalised cloud lies in [-1, 1]^3 (up to

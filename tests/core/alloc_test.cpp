@@ -65,11 +65,15 @@ TEST(Allocation, WholeFitsAllocateNothing) {
       EXPECT_EQ(scope.count(), 0) << "multiscale, seed " << seed;
     }
     {
+      // A plane under the object, at its lowest point along its own z axis.
+      const Vec3d up = sq.R.col(2);
+      double lowest = 1e9;
+      for (const Vec3f& p : cloud) lowest = std::min(lowest, up.dot(p.cast<double>()));
       MultiscaleOptions o;
-      o.support = {true, {Vec3d(0.0, -1.0, -0.2), 0.5}, 1.0};
+      o.support = {true, {up, -lowest}, 1.0};
       test::AllocationScope scope;
       auto r = fit_multiscale(cloud, o, *ws);
-      ASSERT_TRUE(r);
+      ASSERT_TRUE(r) << r.error().detail;
       EXPECT_EQ(scope.count(), 0) << "multiscale with a support plane, seed " << seed;
     }
     {

@@ -174,23 +174,31 @@ TEST_F(FitTest, SupportPriorRestsTheSolidOnThePlaneAndNeverBelowIt) {
   truth.t = Vec3d(0.1, 0.2, 0.08);
   const Vec3d view(0.3, 0.5, 1.0);
   auto cloud = test::sample_cloud(truth, 4000, 0.001, 21, &view);
-  std::erase_if(cloud, [](const Vec3f& p) { return p.z() < 0.06f; });  // bottom part hidden
+  std::erase_if(cloud, [](const Vec3f& p) { return p.z() < 0.03f; });  // bottom part hidden
   const SupportPlane table{Vec3d::UnitZ(), 0.0};
   auto free = fit_multiscale(cloud, {}, *ws_);
   ASSERT_TRUE(free);
   MultiscaleOptions o;
   o.support = {true, table, 1.0};
   auto rest = fit_multiscale(cloud, o, *ws_);
-  ASSERT_TRUE(rest);
+  ASSERT_TRUE(rest) << rest.error().detail;
   EXPECT_TRUE(is_finite(*rest));
   EXPECT_NEAR(support_gap(rest->superquadric, table), 0.0, 1e-3);
   EXPECT_LT(std::abs(support_gap(rest->superquadric, table)), std::abs(support_gap(free->superquadric, table)));
   EXPECT_LT((rest->superquadric.t - truth.t).norm(), (free->superquadric.t - truth.t).norm());
-  // A plane the cloud passes through: the result is lifted, never left below it.
-  o.support = {true, {Vec3d::UnitZ(), -0.1}, 1.0};  // z = 0.1, through the box
+  // A plane a little above the lowest points (a table estimate off by 1 cm): the result
+  // is lifted, never left below it.
+  o.support = {true, {Vec3d::UnitZ(), -0.04}, 1.0};
   auto lifted = fit_multiscale(cloud, o, *ws_);
-  ASSERT_TRUE(lifted);
+  ASSERT_TRUE(lifted) << lifted.error().detail;
   EXPECT_GE(support_gap(lifted->superquadric, o.support.plane), -1e-9);
+  // A plane that is not under the object is refused, not fitted to.
+  for (double d : {-0.12, 0.3, -0.5}) {  // through its middle, far below, far above
+    o.support = {true, {Vec3d::UnitZ(), d}, 1.0};
+    auto r = fit_multiscale(cloud, o, *ws_);
+    ASSERT_FALSE(r) << d;
+    EXPECT_EQ(r.error().code, Errc::invalid_argument);
+  }
   // The normal need not be unit length.
   o.support = {true, {Vec3d(0, 0, 2), 0.0}, 1.0};
   auto scaled = fit_multiscale(cloud, o, *ws_);

@@ -129,6 +129,32 @@ TEST_F(CliTest, UsageErrorsExitTwo) {
   }
 }
 
+TEST_F(CliTest, PlaneOptionRestsTheFitOnTheTableOrRefusesAWrongPlane) {
+  const auto sample = synth::demo_sample();
+  ASSERT_EQ(io::write_ply(path("d.ply"), sample.points), "");
+  char table[160];
+  std::snprintf(table, sizeof table, "%.9g,%.9g,%.9g,%.9g", sample.table.n.x(), sample.table.n.y(),
+                sample.table.n.z(), sample.table.d);
+  const CliRun with = run_cli({"fit", path("d.ply"), "--plane", table});
+  ASSERT_EQ(with.code, 0) << with.err;
+  const CliRun without = run_cli({"fit", path("d.ply")});
+  ASSERT_EQ(without.code, 0) << without.err;
+  EXPECT_NE(with.out.substr(0, with.out.find("\"time_ms\"")), without.out.substr(0, without.out.find("\"time_ms\"")));
+  // A plane half a metre off is not under the object: exit 1, one line.
+  char off[160];
+  std::snprintf(off, sizeof off, "%.9g,%.9g,%.9g,%.9g", sample.table.n.x(), sample.table.n.y(),
+                sample.table.n.z(), sample.table.d + 0.5);
+  const CliRun wrong = run_cli({"fit", path("d.ply"), "--plane", off});
+  EXPECT_EQ(wrong.code, 1);
+  EXPECT_EQ(lines(wrong.err), 1) << wrong.err;
+  EXPECT_NE(wrong.err.find("support plane"), std::string::npos) << wrong.err;
+  for (const char* bad : {"1,2,3", "0,0,0,1", "a,b,c,d", "1,2,3,4,5", "1,2,3,", ",1,2,3"}) {
+    const CliRun r = run_cli({"fit", path("d.ply"), "--plane", bad});
+    EXPECT_EQ(r.code, 2) << bad;
+    EXPECT_TRUE(r.out.empty()) << bad;
+  }
+}
+
 TEST_F(CliTest, DemoPrintsTruthResultAndErrors) {
   const CliRun r = run_cli({"demo"});
   ASSERT_EQ(r.code, 0) << r.err;

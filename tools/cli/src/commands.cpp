@@ -30,7 +30,7 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kUsage =
     "usage: sqpose fit CLOUD.{pcd,ply} [--method multiscale|paper|classic] [--smax M] [--smin M]\n"
     "                  [--scales N] [--tau T] [--robust C] [--surface-out FILE.ply]\n"
-    "                  [--time-limit-ms MS]\n"
+    "                  [--time-limit-ms MS] [--plane nx,ny,nz,d]\n"
     "       sqpose scene FRAME.{pcd,png,pgm} [--intrinsics fx,fy,cx,cy] [--depth-scale N]\n"
     "                    [--png-out FILE.png]\n"
     "       sqpose demo [--method multiscale|paper|classic] [--robust C]\n"
@@ -115,6 +115,19 @@ std::string apply_fit_flags(const Args& a, FitSettings& s, bool allow_surface) {
     } else if (flag == "--tau") {
       if (!parse_double(value, d) || d < 0) return "--tau must be a number >= 0";
       s.multiscale.tau = d;
+    } else if (flag == "--plane") {
+      // The support plane n . p + d = 0, n towards the object (cloud units).
+      double v[4];
+      std::size_t k = 0, start = 0;
+      for (; k < 4 && start <= value.size(); ++k) {
+        const std::size_t comma = value.find(',', start);
+        const std::string_view part = value.substr(start, comma == std::string_view::npos ? value.npos : comma - start);
+        if (!parse_double(part, v[k])) break;
+        start = comma == std::string_view::npos ? value.size() + 1 : comma + 1;
+      }
+      if (k != 4 || start <= value.size() || !(Vec3d(v[0], v[1], v[2]).norm() > 0.0))
+        return "--plane must be nx,ny,nz,d with a non-zero normal";
+      s.multiscale.support = {true, {Vec3d(v[0], v[1], v[2]), v[3]}, 1.0};
     } else if (flag == "--time-limit-ms") {
       if (!parse_double(value, d) || d <= 0) return "--time-limit-ms must be a positive number";
       s.time_limit_ms = d;

@@ -147,7 +147,9 @@ Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, Fi
 /// The multi-scale fit of Duncan et al. Same errors as fit_classic, plus
 /// Errc::invalid_argument for s_min <= 0, s_max < s_min, scales < 1 or > kMaxScales, or
 /// an enabled support prior with a zero or non-finite normal, non-finite d or a negative
-/// weight.
+/// weight, or whose plane is not under the cloud (its lowest points, the 2 % quantile of
+/// the heights, more than a quarter of the object's largest extent below the plane or
+/// more than one extent above it).
 Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& options, FitWorkspace& ws);
 
 /// The eq. 4 error of `sq` over the finite points: mean (F^e1 - 1)^2. Uses the fits'
