@@ -116,7 +116,10 @@ void DepthFrameRing::release(std::uint8_t slot) noexcept {
 
 void DepthFrameRing::reset() noexcept {
   std::lock_guard lock(mutex_);
-  for (Slot& s : slots_) s.state = SlotState::free;
+  // Held frames stay held: the consumer may still be reading them.
+  for (Slot& s : slots_) {
+    if (s.state != SlotState::held) s.state = SlotState::free;
+  }
   error_ = Errc::ok;
 }
 

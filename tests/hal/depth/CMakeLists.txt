@@ -5,8 +5,7 @@ sqpose_add_test(sqpose_hal_depth_tests
   LIBS sqpose::hal_kinect sqpose::hal_depth_replay)
 
 # The real libusb backend against a fake camera under umockdev: needs umockdev's preload
-# library in LD_PRELOAD, which cannot be combined with the sanitizers (ASan must load
-# first), so sanitizer builds run the binary without it and its tests skip.
+# library in LD_PRELOAD. In sanitizer builds ASan's runtime must come first in that list.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(UMOCKDEV REQUIRED IMPORTED_TARGET umockdev-1.0)
 find_library(UMOCKDEV_PRELOAD NAMES libumockdev-preload.so.0 libumockdev-preload.so REQUIRED)
@@ -14,9 +13,11 @@ add_executable(sqpose_hal_kinect_umockdev_tests kinect_umockdev_test.cpp)
 target_link_libraries(sqpose_hal_kinect_umockdev_tests PRIVATE
   sqpose::hal_kinect PkgConfig::UMOCKDEV GTest::gtest GTest::gtest_main)
 sqpose_warnings(sqpose_hal_kinect_umockdev_tests)
-set(umockdev_env "")
-if(NOT SQPOSE_SANITIZE)
-  set(umockdev_env "LD_PRELOAD=${UMOCKDEV_PRELOAD}")
+set(umockdev_preload "${UMOCKDEV_PRELOAD}")
+if(SQPOSE_SANITIZE)
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so
+                  OUTPUT_VARIABLE asan_runtime OUTPUT_STRIP_TRAILING_WHITESPACE)
+  set(umockdev_preload "${asan_runtime}:${UMOCKDEV_PRELOAD}")
 endif()
 gtest_discover_tests(sqpose_hal_kinect_umockdev_tests DISCOVERY_TIMEOUT 60
-  PROPERTIES ENVIRONMENT "${umockdev_env}" TIMEOUT 120)
+  PROPERTIES ENVIRONMENT "LD_PRELOAD=${umockdev_preload}" TIMEOUT 120)

@@ -233,3 +233,46 @@ TEST(FakenectReplayRealData, FullIndexSkipsTheFilesThatWereNotKept) {
 
 }  // namespace
 }  // namespace sqpose::hal
+
+// ---- the DepthSource contract on a looping synthetic recording ----
+#include "depth_source_contract.hpp"
+
+namespace sqpose::hal {
+namespace {
+
+class ReplayHarness {
+ public:
+  bool SetUp() {
+    char tmpl[] = "/tmp/sqpose-fakenect-contract-XXXXXX";
+    if (::mkdtemp(tmpl) == nullptr) return false;
+    dir_ = tmpl;
+    std::FILE* idx = std::fopen((dir_ / "INDEX.txt").c_str(), "w");
+    for (std::uint32_t k = 0; k < 4; ++k) {
+      const std::string name = "d-" + std::to_string(200 + k) + ".000000-" +
+                               std::to_string(5000 + k * kP) + ".pgm";
+      write_depth(dir_ / name, k);
+      std::fprintf(idx, "%s\n", name.c_str());
+    }
+    std::fclose(idx);
+    FakenectReplaySource::Options o;
+    o.directory = dir_.string();
+    o.loop = true;
+    src_ = std::make_unique<FakenectReplaySource>(o);
+    return true;
+  }
+  ~ReplayHarness() {
+    if (!dir_.empty()) fs::remove_all(dir_);
+  }
+  DepthSource& source() { return *src_; }
+
+ private:
+  fs::path dir_;
+  std::unique_ptr<FakenectReplaySource> src_;
+};
+
+}  // namespace
+
+namespace test {
+INSTANTIATE_TYPED_TEST_SUITE_P(FakenectReplay, DepthSourceContract, ReplayHarness);
+}  // namespace test
+}  // namespace sqpose::hal

@@ -21,6 +21,7 @@
 
 #include <gtest/gtest.h>
 
+#include "depth_source_contract.hpp"
 #include "kinect_stream.hpp"
 #include "sqpose/hal/depth_source.hpp"
 #include "sqpose/hal/kinect_depth_source.hpp"
@@ -316,8 +317,8 @@ class KinectUmockdev : public ::testing::Test {
     // preload, so look for the preload library itself.
     const char* preload = std::getenv("LD_PRELOAD");
     if (preload == nullptr || std::strstr(preload, "libumockdev-preload") == nullptr) {
-      GTEST_SKIP() << "not running under umockdev (LD_PRELOAD=libumockdev-preload.so); "
-                      "ctest sets it, except in sanitizer builds";
+      GTEST_SKIP() << "not running under umockdev: run through ctest, which sets "
+                      "LD_PRELOAD=libumockdev-preload.so";
     }
     fake = std::make_unique<FakeKinect>();
     ASSERT_TRUE(fake->ready());
@@ -446,4 +447,34 @@ TEST_F(KinectUmockdev, UnplugIsReportedAndTheCameraIsReopenedWhenItReturns) {
 }
 
 }  // namespace
+
+// ---- the DepthSource contract on the real backend and the fake camera ----
+namespace {
+bool under_umockdev() {
+  const char* preload = std::getenv("LD_PRELOAD");
+  return preload != nullptr && std::strstr(preload, "libumockdev-preload") != nullptr;
+}
+
+class KinectHarness {
+ public:
+  bool SetUp() {
+    if (!under_umockdev()) return false;
+    fake_ = std::make_unique<FakeKinect>();
+    if (!fake_->ready()) return false;
+    KinectDepthSource::Options o;
+    o.serial = kSerial;
+    src_ = std::make_unique<KinectDepthSource>(o);
+    return true;
+  }
+  DepthSource& source() { return *src_; }
+
+ private:
+  std::unique_ptr<FakeKinect> fake_;
+  std::unique_ptr<KinectDepthSource> src_;  // destroyed before the fake
+};
+}  // namespace
+
+namespace test {
+INSTANTIATE_TYPED_TEST_SUITE_P(KinectOnUmockdev, DepthSourceContract, KinectHarness);
+}  // namespace test
 }  // namespace sqpose::hal

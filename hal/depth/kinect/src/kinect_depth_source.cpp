@@ -55,6 +55,7 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
   std::atomic<int> in_flight{0};
   std::atomic<bool> stopping{false};
   std::atomic<bool> lost{false};
+  std::atomic<bool> abandon{false};
   std::thread events;
 
   std::atomic<SourceState> state{SourceState::stopped};
@@ -308,7 +309,7 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
       ++in_flight;
     }
     events = std::thread([this] {
-      while (in_flight.load() > 0) {
+      while (in_flight.load() > 0 && !abandon.load()) {
         timeval tv{0, 100'000};
         libusb_handle_events_timeout_completed(ctx, &tv, nullptr);
       }
@@ -332,16 +333,25 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
       }
     }
     for (libusb_transfer* t : transfers) (void)libusb_cancel_transfer(t);
-    if (events.joinable()) {
-      events.join();  // runs until every transfer has come back
-    } else {
-      while (in_flight.load() > 0) {
-        timeval tv{0, 100'000};
+    // Wait (bounded) for every transfer to come back; the event thread exits then.
+    for (int i = 0; i < 300 && in_flight.load() > 0; ++i) {
+      if (events.joinable()) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      } else {
+        timeval tv{0, 10'000};
         libusb_handle_events_timeout_completed(ctx, &tv, nullptr);
       }
     }
-    for (libusb_transfer* t : transfers) libusb_free_transfer(t);
+    const bool all_back = in_flight.load() == 0;
+    abandon = !all_back;  // a transfer that never returns must not hang shutdown
+    if (events.joinable()) events.join();
+    abandon = false;
+    if (all_back) {
+      for (libusb_transfer* t : transfers) libusb_free_transfer(t);
+    }
+    // else: leak them; freeing a transfer libusb still owns would be worse.
     transfers.clear();
+    in_flight = 0;
   }
 
   void close_device() noexcept {

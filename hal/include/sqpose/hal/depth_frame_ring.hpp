@@ -50,7 +50,8 @@ class DepthFrameRing {
   Result<DepthFrame> try_take() noexcept;
   void release(std::uint8_t slot) noexcept;
 
-  /// Every slot back to free, error cleared.
+  /// Every slot that is not held back to free (held ones stay valid until released);
+  /// error cleared.
   void reset() noexcept;
   std::uint64_t overwritten() const noexcept;
   std::size_t held() const noexcept;

@@ -87,11 +87,12 @@ class DepthSource {
 
   /// Starts streaming. \return ok, or the reason (Errc::no_device, Errc::io, ...).
   virtual Status start() = 0;
-  /// Stops streaming and returns every slot. Safe to call twice.
+  /// Stops streaming. Frames still held stay valid until released. Safe to call twice.
   virtual void stop() noexcept = 0;
 
   /// The next frame, waiting at most timeout_ms. The frame holds its ring slot until
-  /// release(); while every slot is held the source overwrites nothing and waits.
+  /// release(); while every slot is held nothing is overwritten: new frames are dropped
+  /// (and counted) and this returns an error (Errc::timeout or Errc::busy).
   /// \return the frame; Errc::timeout; Errc::no_device while disconnected;
   ///         Errc::unavailable if not started or if the source has ended.
   virtual Result<DepthFrame> next_frame(int timeout_ms) = 0;
