@@ -71,3 +71,66 @@ TEST(SocketCanLink, DropCounterIsCumulativeAndWraps) {
 
 }  // namespace
 }  // namespace sqpose::hal
+
+#include <fcntl.h>
+#include <poll.h>
+#include <linux/can.h>
+#include <unistd.h>
+
+#include <thread>
+
+namespace sqpose::hal {
+namespace {
+
+struct Pair {
+  Pair() {
+    int sv[2];
+    EXPECT_EQ(::socketpair(AF_UNIX, SOCK_SEQPACKET | SOCK_CLOEXEC, 0, sv), 0);
+    EXPECT_TRUE(link.adopt(UniqueFd(sv[0])).ok());
+    peer.reset(sv[1]);
+  }
+  SocketCanLink link;
+  UniqueFd peer;
+};
+
+TEST(SocketCanLink, ShortReadsAreRejectedNotMisread) {
+  Pair p;
+  const unsigned char half[8] = {0x80, 0x06, 0, 0, 8, 0, 0, 0};
+  ASSERT_EQ(::send(p.peer.get(), half, sizeof half, 0), 8);
+  can_frame good{};
+  good.can_id = 0x123;
+  good.len = 2;
+  good.data[0] = 0xAB;
+  ASSERT_EQ(::send(p.peer.get(), &good, sizeof good, 0), static_cast<ssize_t>(sizeof good));
+  auto r = p.link.receive(100);
+  ASSERT_TRUE(r.has_value());
+  EXPECT_EQ(r->id, 0x123);
+  EXPECT_EQ(r->data[0], 0xAB);
+  EXPECT_EQ(p.link.stats().rx_rejected, 1u);
+}
+
+TEST(SocketCanLink, SendWaitsForRoomUntilItsDeadline) {
+  Pair p;
+  CanFrame f;
+  f.id = 0x688;
+  f.dlc = 8;
+  int sent = 0;
+  while (p.link.send(f, 0).ok()) ++sent;  // fill the queue
+  ASSERT_GT(sent, 0);
+  // A reader drains the peer while send() waits: the frame goes out before the deadline.
+  std::thread reader([&] {
+    can_frame cf{};
+    for (int i = 0; i < sent + 1; ++i) {
+      pollfd pfd{p.peer.get(), POLLIN, 0};
+      ::poll(&pfd, 1, 10'000);
+      (void)::recv(p.peer.get(), &cf, sizeof cf, 0);
+    }
+  });
+  const Status s = p.link.send(f, 10'000);
+  reader.join();
+  EXPECT_TRUE(s.ok()) << to_string(s.code());
+  EXPECT_EQ(p.link.stats().tx_frames, static_cast<std::uint64_t>(sent) + 1);
+}
+
+}  // namespace
+}  // namespace sqpose::hal

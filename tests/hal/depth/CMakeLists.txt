@@ -2,7 +2,7 @@
 sqpose_add_test(sqpose_hal_depth_tests
   SOURCES kinect_protocol_test.cpp kinect_reassembler_test.cpp depth_frame_ring_test.cpp
           fakenect_replay_test.cpp
-  LIBS sqpose::hal_kinect sqpose::hal_depth_replay)
+  LIBS sqpose::hal_kinect sqpose::hal_depth_replay sqpose::hal_depth_mock)
 
 # The real libusb backend against a fake camera under umockdev: needs umockdev's preload
 # library in LD_PRELOAD. In sanitizer builds ASan's runtime must come first in that list.

@@ -276,3 +276,74 @@ namespace test {
 INSTANTIATE_TYPED_TEST_SUITE_P(FakenectReplay, DepthSourceContract, ReplayHarness);
 }  // namespace test
 }  // namespace sqpose::hal
+
+// ---- the scripted mock: its own behaviour and the DepthSource contract ----
+#include "sqpose/hal/depth_convert.hpp"
+#include "sqpose/hal/scripted_depth_source.hpp"
+
+namespace sqpose::hal {
+namespace {
+
+std::vector<std::uint16_t> flat(std::uint16_t v) { return std::vector<std::uint16_t>(capacity::kDepthPixels, v); }
+
+TEST(ScriptedDepthSource, ServesItsScriptWithLossGapsAndUnplug) {
+  ManualClock clock(7'000);
+  ScriptedDepthSource src(kinect::fallback_calibration(), clock, 1000);
+  EXPECT_EQ(src.add_frame(std::vector<std::uint16_t>(10)).code(), Errc::invalid_argument);
+  for (std::uint16_t v : {100, 200, 300, 400}) ASSERT_TRUE(src.add_frame(flat(v), v == 200 ? 3 : 0).ok());
+  ASSERT_TRUE(src.start().ok());
+  auto a = src.next_frame(0);
+  ASSERT_TRUE(a.has_value());
+  EXPECT_EQ(a->raw[5], 100);
+  EXPECT_EQ(a->host_ns, 7'000);
+  src.release(*a);
+  auto b = src.next_frame(0);
+  ASSERT_TRUE(b.has_value());
+  EXPECT_EQ(b->lost_packets, 3u);
+  EXPECT_FALSE(b->complete());
+  src.release(*b);
+  src.drop_next(1);
+  src.unplug();
+  EXPECT_EQ(src.next_frame(0).error().code, Errc::no_device);
+  EXPECT_EQ(src.state(), SourceState::disconnected);
+  src.replug();
+  auto d = src.next_frame(0);
+  ASSERT_TRUE(d.has_value());
+  EXPECT_EQ(d->raw[0], 400);  // 300 was dropped
+  EXPECT_EQ(d->sequence, 3u);
+  EXPECT_EQ(d->dropped_before, 1u);
+  EXPECT_EQ(d->host_ns, 7'000 + 3 * 1000);
+  src.release(*d);
+  EXPECT_EQ(src.next_frame(0).error().code, Errc::unavailable);
+  EXPECT_EQ(src.state(), SourceState::ended);
+  const DepthStats s = src.stats();
+  EXPECT_EQ(s.frames, 3u);
+  EXPECT_EQ(s.frames_dropped, 1u);
+  EXPECT_EQ(s.frames_incomplete, 1u);
+  EXPECT_EQ(s.disconnects, 1u);
+}
+
+class ScriptedHarness {
+ public:
+  ScriptedHarness() : src_(kinect::fallback_calibration(), clock_, 33'366'667, true) {}
+  bool SetUp() {
+    for (std::uint32_t k = 0; k < 4; ++k) {
+      std::vector<std::uint16_t> v(capacity::kDepthPixels);
+      for (std::size_t i = 0; i < v.size(); ++i) v[i] = value_at(i, k);
+      if (!src_.add_frame(v).ok()) return false;
+    }
+    return true;
+  }
+  DepthSource& source() { return src_; }
+
+ private:
+  ManualClock clock_;
+  ScriptedDepthSource src_;
+};
+
+}  // namespace
+
+namespace test {
+INSTANTIATE_TYPED_TEST_SUITE_P(Scripted, DepthSourceContract, ScriptedHarness);
+}  // namespace test
+}  // namespace sqpose::hal

@@ -5,6 +5,7 @@
 #include "sqpose/hal/kinect_reassembler.hpp"
 
 #include <algorithm>
+#include <cstdlib>
 #include <memory>
 #include <random>
 
@@ -233,11 +234,15 @@ TEST_F(Reassembler, FuzzNeverMakesUpAFrame) {
   // Seeded mutations of a 40-frame stream. Invariants: no crash; every delivered frame
   // accounts for all of its packets; a frame delivered complete is exactly one of the
   // frames that was sent (loss, repeats and local reordering never splice frames).
-  std::mt19937 rng(12345);
+  // SQPOSE_FUZZ_FRAMES=N runs a longer fuzz (default 40 frames, about a second).
+  const char* env = std::getenv("SQPOSE_FUZZ_FRAMES");
+  const std::uint32_t frames = env ? static_cast<std::uint32_t>(std::strtoul(env, nullptr, 10)) : 40;
+  const char* seed_env = std::getenv("SQPOSE_FUZZ_SEED");
+  std::mt19937 rng(seed_env ? static_cast<std::uint32_t>(std::strtoul(seed_env, nullptr, 10)) : 12345u);
   std::vector<std::vector<std::uint16_t>> sent;
   std::vector<Packet> stream;
-  for (std::uint32_t k = 0; k < 40; ++k) {
-    sent.push_back(test::pattern_frame(k));
+  for (std::uint32_t k = 0; k < frames; ++k) {
+    sent.push_back(test::pattern_frame(k % 64));
     auto f = test::frame_packets(sent.back(), seq, k);
     stream.insert(stream.end(), f.begin(), f.end());
   }
@@ -264,7 +269,7 @@ TEST_F(Reassembler, FuzzNeverMakesUpAFrame) {
     mutated.push_back(stream[i]);
   }
   feed(mutated);
-  ASSERT_GT(sink.frames.size(), 10u);
+  ASSERT_GT(sink.frames.size(), frames / 4);
   std::size_t complete = 0;
   for (const Delivered& d : sink.frames) {
     EXPECT_EQ(d.info.received_packets + d.info.lost_packets, kDepthPacketsPerFrame);
