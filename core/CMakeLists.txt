@@ -16,3 +16,4 @@ sqpose_warnings(sqpose_core)
 set_source_files_properties(src/superquadric_fit.cpp src/voxel_grid.cpp src/pca.cpp PROPERTIES
   COMPILE_OPTIONS "-O3;${SQPOSE_KERNEL_FLAGS}")
 add_subdirectory(scene)
+add_subdirectory(protocol)
