@@ -9,3 +9,7 @@ sqpose_warnings(sqpose_fit_benchmark)
 add_executable(sqpose_scene_benchmark scene_benchmark.cpp)
 target_link_libraries(sqpose_scene_benchmark PRIVATE sqpose::scene sqpose::synth benchmark::benchmark)
 sqpose_warnings(sqpose_scene_benchmark)
+
+add_executable(sqpose_daemon_benchmark daemon_benchmark.cpp)
+target_link_libraries(sqpose_daemon_benchmark PRIVATE sqpose::app_sim benchmark::benchmark)
+sqpose_warnings(sqpose_daemon_benchmark)

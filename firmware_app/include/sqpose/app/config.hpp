@@ -1,0 +1,74 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// The daemon's configuration: an INI file (parsed with inih, Debian's libinih) with the CAN
+// link, the depth source, the camera, the GPIO line names, the depth intrinsics, the
+// extrinsics camera -> arm base, the scene capacities and the timeouts. Every key has a
+// default; unknown sections or keys, malformed values and values outside their domain are
+// errors that name the file, the line and the key. firmware_app/sqposed.conf documents
+// every key. Parsing allocates (start-up only).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "sqpose/core/protocol/arm_protocol.hpp"
+#include "sqpose/core/scene/scene.hpp"
+#include "sqpose/core/types.hpp"
+
+namespace sqpose::app {
+
+enum class DepthKind : std::uint8_t { kinect, replay, sim };
+
+struct Config {
+  // [can]
+  std::string can_interface = "can0";
+  protocol::MessageIds ids{};
+  // [depth]
+  DepthKind depth = DepthKind::kinect;
+  std::string kinect_serial;   ///< empty: the first Kinect found
+  std::string replay_dir;      ///< depth = replay: a fakenect recording
+  bool replay_loop = true;
+  int frame_timeout_ms = 500;  ///< no depth frame for this long -> depth sensor fault
+  // [camera]
+  std::string camera_device;   ///< empty or "none": no colour camera
+  // [gpio]
+  std::string estop_line = "SQ_ESTOP";   ///< empty: no e-stop input
+  std::string led_line = "SQ_STATUS_LED";  ///< empty: no status LED
+  // [intrinsics]
+  bool intrinsics_from_device = true;  ///< the depth source's calibration
+  scene::Intrinsics intrinsics{};      ///< used when intrinsics_from_device is false
+  // [extrinsics]  base_T_camera: a camera point p is R p + t in the arm base frame
+  Mat3d base_R_camera = Mat3d::Identity();
+  Vec3d base_t_camera = Vec3d::Zero();
+  // [scene] The scene pipeline's defaults, except the support-plane prior, which is on:
+  // on the simulated board's Kinect-quantised frames it turns a can fitted lying (29 mm
+  // off) into one standing (1.3 mm), while costing ~0.1 mm median on the synthetic set
+  // (docs/scene.md). A gross miss matters more to a gripper than a tenth of a millimetre.
+  scene::SceneOptions scene = [] {
+    scene::SceneOptions o;
+    o.use_support_prior = true;
+    return o;
+  }();
+  // [timeouts]
+  int status_period_ms = protocol::kStatusPeriodMs;
+  int controller_lost_ms = protocol::kControllerLostMs;
+  int default_result_timeout_ms = protocol::kDefaultResultTimeoutMs;
+  // [models]
+  std::string models_path = "/var/lib/sqpose/models.txt";
+  int model_slots = 8;
+};
+
+inline constexpr int kMaxModelSlots = 15;
+
+/// Reads `path` over the defaults. \return the configuration, or Errc::not_found (no such
+/// file) / Errc::invalid_argument with `error` saying "FILE:LINE: [section] key: why".
+Result<Config> load_config(const std::string& path, std::string& error);
+/// The same for a configuration given as text (`name` is used in messages).
+Result<Config> parse_config(const std::string& text, const std::string& name, std::string& error);
+/// Cross-field checks (timeouts against each other, capacities against capacity.hpp, the
+/// scene options' domains). \return ok or Errc::invalid_argument with `error` set.
+Status validate(const Config& c, std::string& error);
+
+/// One line per setting, as `--check-config` prints it.
+std::string describe(const Config& c);
+
+}  // namespace sqpose::app

@@ -1,0 +1,164 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// sqposed's loop: the arm protocol (docs/can-protocol.md) over a CanLink, depth frames
+// from a DepthSource through the scene pipeline, the e-stop from Gpio, timers on a Clock.
+//
+// One thread. step() does one iteration, in this order: e-stop edges; every received CAN
+// frame (requests are acknowledged here, before any frame is analysed); timers (controller
+// lost, request deadline, depth frame timeout); one depth frame (analysed only while a
+// request runs and only if captured after the request was accepted); the cyclic status;
+// the watchdog. The caller waits between steps until next_wakeup() or until a descriptor
+// is readable (real board: poll() in main.cpp; simulated board: the ManualClock jumps).
+// A frame's analysis blocks the loop for its duration (measured in the benchmark); a
+// request arriving meanwhile is acknowledged right after it.
+//
+// Memory: the scene workspace (~18 MB) and the float depth image are allocated in the
+// constructor; step() allocates nothing (tests/firmware_app/daemon_alloc_test.cpp).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+
+#include "sqpose/app/config.hpp"
+#include "sqpose/app/log.hpp"
+#include "sqpose/app/model_store.hpp"
+#include "sqpose/app/watchdog.hpp"
+#include "sqpose/core/protocol/arm_protocol.hpp"
+#include "sqpose/core/scene/scene.hpp"
+#include "sqpose/hal/can_link.hpp"
+#include "sqpose/hal/clock.hpp"
+#include "sqpose/hal/depth_source.hpp"
+#include "sqpose/hal/gpio.hpp"
+
+namespace sqpose::app {
+
+/// Wall time of each stage of the last analysed frame (SteadyClock, for the benchmark and
+/// the logs; never used for decisions).
+struct StageTimes {
+  double convert_ms = 0;  ///< raw disparity -> metres -> organised cloud
+  double plane_ms = 0;    ///< support plane
+  double segment_ms = 0;  ///< clusters
+  double fit_ms = 0;      ///< superquadric fits of every object
+  double select_ms = 0;   ///< target choice, frame transform, fit RMS
+  double send_ms = 0;     ///< encode + 5 frames to the link
+  double total_ms() const { return convert_ms + plane_ms + segment_ms + fit_ms + select_ms + send_ms; }
+};
+
+struct DaemonStats {
+  std::uint64_t requests = 0;         ///< accepted requests (any command)
+  std::uint64_t request_resends = 0;  ///< same RequestId again: answered, not re-run
+  std::uint64_t refused = 0;          ///< BUSY, INVALID, ESTOP, SENSOR_FAULT refusals
+  std::uint64_t results = 0;          ///< committed results
+  std::uint64_t frames = 0;           ///< depth frames received
+  std::uint64_t frames_analysed = 0;
+  std::uint64_t frames_stale = 0;     ///< captured before the running request: not used
+  std::uint64_t tx_errors = 0;        ///< CanLink::send failures
+  std::uint64_t status_sent = 0;
+  std::uint64_t controller_losses = 0;
+  std::uint64_t watchdog_kicks = 0;
+  std::uint64_t models_stored = 0;
+};
+
+class Daemon {
+ public:
+  struct Io {
+    hal::CanLink& can;
+    hal::DepthSource& depth;
+    hal::Gpio* gpio;  ///< nullptr: no e-stop input, no LED
+    const hal::Clock& clock;
+    Watchdog& watchdog;
+    const Log& log;
+    ModelStore& models;
+  };
+  Daemon(const Config& config, Io io);
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  /// Sets the CAN filters, looks up the GPIO lines, reads the e-stop level, starts the depth
+  /// source (a failure there is a sensor fault, not an error: the daemon still answers),
+  /// tells the service manager it is ready. \return Errc::not_found for a configured GPIO
+  /// line the board does not have, or the CAN link's error.
+  Status start();
+  void step();
+  /// When step() must run again at the latest (the next timer).
+  hal::MonoNs next_wakeup() const noexcept;
+  void stop() noexcept;
+
+  // ---- observation (tests, logs, the simulated board) ----
+  protocol::ModuleState module_state() const noexcept { return module_; }
+  std::uint8_t faults() const noexcept { return faults_; }
+  protocol::RequestState request_state() const noexcept { return state_; }
+  bool request_running() const noexcept { return active_; }
+  const protocol::ReceiverStats& rx_stats() const noexcept { return rx_.stats(); }
+  const DaemonStats& stats() const noexcept { return stats_; }
+  const StageTimes& last_stage_times() const noexcept { return stages_; }
+  const scene::SceneResult& last_scene() const noexcept { return *scene_result_; }
+  /// True while the loop keeps its status schedule on a live link (the watchdog condition).
+  bool healthy() const noexcept;
+
+ private:
+  void on_frame(const protocol::Frame& f, hal::MonoNs now);
+  void on_request(const protocol::PoseRequest& r, hal::MonoNs now);
+  void on_alive(const protocol::Alive& a, hal::MonoNs now);
+  void check_timers(hal::MonoNs now);
+  void poll_depth(hal::MonoNs now);
+  void analyse(const hal::DepthFrame& frame, hal::MonoNs now);
+  void end_request(protocol::RequestState s, hal::MonoNs now);
+  void reply(std::uint8_t request_id, protocol::RequestState s, hal::MonoNs now);
+  void send_status(std::uint8_t tag, hal::MonoNs now, std::uint8_t confidence = 0,
+                   std::uint8_t object_class = 0, std::uint8_t age = 0);
+  void send(const protocol::Frame& f);
+  void update_module(hal::MonoNs now);
+  void refresh_estop();
+  int select_target(bool& any_candidate);
+  double fit_rms(const scene::SceneObject& o) const;
+
+  Config config_;
+  Io io_;
+  protocol::Receiver rx_;
+  protocol::TxCounters tx_;
+
+  // scene memory (allocated once)
+  std::unique_ptr<scene::SceneWorkspace> ws_;
+  std::unique_ptr<scene::SceneResult> scene_result_;
+  std::unique_ptr<float[]> depth_m_;
+  std::size_t depth_capacity_ = 0;
+  std::array<double, capacity::kMaxSceneObjects> rms_{};
+
+  // GPIO
+  int estop_line_ = -1, led_line_ = -1;
+  bool estop_gpio_ = false, estop_arm_ = false;
+
+  // module
+  protocol::ModuleState module_ = protocol::ModuleState::boot;
+  std::uint8_t faults_ = protocol::fault::controller_lost;
+  bool have_frame_ = false;
+  bool depth_failed_ = false;     ///< the source reported an error
+  bool controller_seen_ = false;
+  hal::MonoNs last_alive_ns_ = 0;
+  hal::MonoNs last_frame_ns_ = 0;
+  hal::MonoNs started_ns_ = 0;
+
+  // request
+  bool active_ = false;
+  protocol::PoseRequest req_{};
+  protocol::RequestState state_ = protocol::RequestState::idle;
+  std::uint8_t state_request_id_ = 0;   ///< the request id the state belongs to
+  bool have_last_reply_ = false;
+  std::uint8_t last_reply_id_ = 0;      ///< the last request id answered (resend detection)
+  protocol::RequestState last_reply_state_ = protocol::RequestState::idle;
+  hal::MonoNs accepted_ns_ = 0, deadline_ns_ = 0;
+  bool analysed_any_ = false;
+  std::uint8_t tag_ = 0;
+  std::uint8_t last_confidence_ = 0, last_class_ = 0;
+
+  // timers
+  hal::MonoNs next_status_ns_ = 0;
+  hal::MonoNs last_status_ok_ns_ = 0;
+  hal::MonoNs last_kick_ns_ = 0;
+
+  DaemonStats stats_{};
+  StageTimes stages_{};
+};
+
+}  // namespace sqpose::app

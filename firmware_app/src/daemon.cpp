@@ -1,0 +1,559 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// sqposed's loop: see daemon.hpp and docs/can-protocol.md ("Behaviour").
+#include "sqpose/app/daemon.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace sqpose::app {
+namespace {
+
+using protocol::Command;
+using protocol::ModuleState;
+using protocol::RequestState;
+
+constexpr hal::MonoNs ms(std::int64_t v) { return v * hal::kNsPerMs; }
+
+double steady_ms() { return static_cast<double>(hal::SteadyClock::instance().now_ns()) * 1e-6; }
+
+protocol::Frame to_protocol(const hal::CanFrame& f) {
+  protocol::Frame p;
+  p.id = f.id;
+  p.dlc = f.dlc;
+  p.data = f.data;
+  return p;
+}
+
+hal::CanFrame to_hal(const protocol::Frame& f) {
+  hal::CanFrame h;
+  h.id = f.id;
+  h.dlc = f.dlc;
+  h.data = f.data;
+  return h;
+}
+
+bool finds(Command c) { return c == Command::locate || c == Command::track || c == Command::learn; }
+
+}  // namespace
+
+Daemon::Daemon(const Config& config, Io io)
+    : config_(config),
+      io_(io),
+      rx_(config.ids, protocol::Receiver::Side::module),
+      ws_(std::make_unique<scene::SceneWorkspace>()),
+      scene_result_(std::make_unique<scene::SceneResult>()),
+      depth_m_(std::make_unique<float[]>(capacity::kMaxFramePixels)),
+      depth_capacity_(capacity::kMaxFramePixels) {}
+
+Status Daemon::start() {
+  const hal::MonoNs now = io_.clock.now_ns();
+  started_ns_ = now;
+  last_status_ok_ns_ = now;
+  next_status_ns_ = now;
+  last_kick_ns_ = now;
+  // The PM receives its block's lower half: base .. base + 7.
+  const hal::CanFilter filter{config_.ids.base, 0x7F8};
+  if (const Status s = io_.can.set_filters({&filter, 1}); !s.ok()) {
+    io_.log.write(Level::error, "CAN: cannot set the receive filter: %s", s.detail());
+    return s;
+  }
+  if (io_.gpio) {
+    if (!config_.estop_line.empty()) {
+      auto l = io_.gpio->line(config_.estop_line);
+      if (!l) {
+        io_.log.write(Level::error, "GPIO: the board has no e-stop line '%s'", config_.estop_line.c_str());
+        return Status(Errc::not_found, "no such e-stop line");
+      }
+      estop_line_ = *l;
+      refresh_estop();
+      if (estop_gpio_) io_.log.write(Level::warning, "e-stop active at start-up");
+    }
+    if (!config_.led_line.empty()) {
+      auto l = io_.gpio->line(config_.led_line);
+      if (!l) {
+        io_.log.write(Level::error, "GPIO: the board has no LED line '%s'", config_.led_line.c_str());
+        return Status(Errc::not_found, "no such LED line");
+      }
+      led_line_ = *l;
+    }
+  }
+  if (const Status s = io_.depth.start(); !s.ok()) {
+    depth_failed_ = true;
+    io_.log.write(Level::error, "depth source: cannot start (%s: %s); reporting SENSOR_FAULT",
+                  to_string(s.code()), s.detail());
+  }
+  update_module(now);
+  io_.log.write(Level::notice, "sqposed started: CAN base 0x%03X, module %s", config_.ids.base,
+                protocol::to_string(module_));
+  io_.watchdog.ready();
+  return {};
+}
+
+void Daemon::stop() noexcept {
+  io_.watchdog.stopping();
+  io_.depth.stop();
+}
+
+hal::MonoNs Daemon::next_wakeup() const noexcept {
+  hal::MonoNs t = next_status_ns_;
+  if (active_ && req_.command != Command::track) t = std::min(t, deadline_ns_);
+  if (controller_seen_) t = std::min(t, last_alive_ns_ + ms(config_.controller_lost_ms) + 1);
+  return t;
+}
+
+bool Daemon::healthy() const noexcept {
+  const hal::LinkState ls = io_.can.state();
+  const hal::MonoNs now = io_.clock.now_ns();
+  return ls != hal::LinkState::down && ls != hal::LinkState::bus_off &&
+         now - last_status_ok_ns_ <= 3 * ms(config_.status_period_ms);
+}
+
+void Daemon::refresh_estop() {
+  if (!io_.gpio || estop_line_ < 0) return;
+  auto v = io_.gpio->get(static_cast<hal::GpioLine>(estop_line_));
+  if (v) estop_gpio_ = *v;
+}
+
+void Daemon::step() {
+  const hal::MonoNs now = io_.clock.now_ns();
+  // 1. E-stop: drain edges, then trust the level (edges can be debounced away).
+  if (io_.gpio) {
+    for (int i = 0; i < 16; ++i) {
+      if (!io_.gpio->wait_event(0)) break;
+    }
+    refresh_estop();
+  }
+  if ((estop_gpio_ || estop_arm_) && active_) {
+    io_.log.write(Level::warning, "e-stop: request %u (%s) stopped", req_.request_id, protocol::to_string(req_.command));
+    end_request(RequestState::estop, now);
+  }
+  // 2. Every frame the link holds.
+  for (int i = 0; i < 64; ++i) {
+    auto f = io_.can.receive(0);
+    if (!f) break;
+    on_frame(to_protocol(*f), now);
+  }
+  // 3. Timers.
+  check_timers(now);
+  // 4. One depth frame.
+  poll_depth(now);
+  update_module(now);
+  // 5. Cyclic status.
+  if (now >= next_status_ns_) {
+    send_status(0, now, last_confidence_, last_class_);
+    next_status_ns_ += ms(config_.status_period_ms);
+    if (next_status_ns_ <= now) next_status_ns_ = now + ms(config_.status_period_ms);  // we fell behind
+  }
+  // 6. Watchdog: only while healthy.
+  const hal::MonoNs wd = io_.watchdog.interval_ns();
+  if (wd > 0 && now - last_kick_ns_ >= wd / 2 && healthy()) {
+    io_.watchdog.kick();
+    last_kick_ns_ = now;
+    ++stats_.watchdog_kicks;
+  }
+}
+
+void Daemon::on_frame(const protocol::Frame& f, hal::MonoNs now) {
+  const auto o = rx_.accept(f);
+  if (!o.ok()) {
+    io_.log.write(Level::debug, "CAN: frame 0x%03X dropped: %s", f.id, protocol::to_string(o.reject));
+    return;
+  }
+  if (o.message.kind == protocol::Kind::alive) on_alive(o.message.alive, now);
+  if (o.message.kind == protocol::Kind::request) on_request(o.message.request, now);
+}
+
+void Daemon::on_alive(const protocol::Alive& a, hal::MonoNs now) {
+  if (!controller_seen_ || (faults_ & protocol::fault::controller_lost)) {
+    io_.log.write(Level::notice, "arm controller present (arm state %s)", protocol::to_string(a.arm_state));
+  }
+  controller_seen_ = true;
+  last_alive_ns_ = now;
+  const bool estop = a.arm_state == protocol::ArmState::estop;
+  if (estop != estop_arm_) io_.log.write(Level::warning, "arm controller reports %s", estop ? "ESTOP" : "e-stop released");
+  estop_arm_ = estop;
+  if (estop_arm_ && active_) end_request(RequestState::estop, now);
+  update_module(now);
+}
+
+void Daemon::reply(std::uint8_t request_id, RequestState s, hal::MonoNs now) {
+  have_last_reply_ = true;
+  last_reply_id_ = request_id;
+  last_reply_state_ = s;
+  state_request_id_ = request_id;
+  state_ = s;
+  send_status(0, now);
+}
+
+void Daemon::on_request(const protocol::PoseRequest& r, hal::MonoNs now) {
+  // A resend of the request we answered last: answer again, do not run it again.
+  if (have_last_reply_ && r.request_id == last_reply_id_) {
+    ++stats_.request_resends;
+    send_status(0, now, last_confidence_, last_class_);
+    return;
+  }
+  const auto refuse = [&](RequestState s, const char* why) {
+    ++stats_.refused;
+    io_.log.write(Level::notice, "request %u (%s) refused: %s (%s)", r.request_id, protocol::to_string(r.command),
+                  protocol::to_string(s), why);
+    // The status frame carries one request: a refusal while another runs echoes the
+    // refused id once; the cyclic status goes back to the running request.
+    have_last_reply_ = true;
+    last_reply_id_ = r.request_id;
+    last_reply_state_ = s;
+    const std::uint8_t keep_id = state_request_id_;
+    const RequestState keep = state_;
+    state_request_id_ = r.request_id;
+    state_ = s;
+    send_status(0, now);
+    if (active_) {
+      state_request_id_ = keep_id;
+      state_ = keep;
+    }
+  };
+  if (const Status v = protocol::validate(r, static_cast<std::uint8_t>(config_.model_slots)); !v.ok()) {
+    refuse(RequestState::invalid, v.detail());
+    return;
+  }
+  switch (r.command) {
+    case Command::cancel:
+      ++stats_.requests;
+      if (active_) {
+        io_.log.write(Level::info, "request %u (%s) cancelled by request %u", req_.request_id,
+                      protocol::to_string(req_.command), r.request_id);
+        active_ = false;
+      }
+      reply(r.request_id, RequestState::cancelled, now);
+      return;
+    case Command::clear_faults:
+      ++stats_.requests;
+      if (depth_failed_ || (faults_ & protocol::fault::depth_sensor)) {
+        io_.depth.stop();
+        const Status s = io_.depth.start();
+        io_.log.write(s.ok() ? Level::notice : Level::error, "CLEAR_FAULTS: depth source restart: %s",
+                      s.ok() ? "ok" : s.detail());
+        depth_failed_ = !s.ok();
+        have_frame_ = false;
+        started_ns_ = now;
+      }
+      reply(r.request_id, RequestState::accepted, now);
+      state_ = RequestState::idle;  // the cyclic status says IDLE from now on
+      update_module(now);
+      return;
+    default: break;
+  }
+  if (!finds(r.command)) {
+    refuse(RequestState::invalid, "not a command");
+    return;
+  }
+  if (active_) {
+    refuse(RequestState::busy, "another request runs");
+    return;
+  }
+  if (estop_gpio_ || estop_arm_) {
+    refuse(RequestState::estop, "e-stop active");
+    return;
+  }
+  if (faults_ & protocol::fault::depth_sensor) {
+    refuse(RequestState::sensor_fault, "depth sensor fault");
+    return;
+  }
+  if (r.command != Command::learn && r.target_class != 0 && !io_.models.slot(r.target_class).used) {
+    refuse(RequestState::invalid, "model slot empty");
+    return;
+  }
+  ++stats_.requests;
+  active_ = true;
+  req_ = r;
+  accepted_ns_ = now;
+  const int timeout = r.timeout_ms ? r.timeout_ms : config_.default_result_timeout_ms;
+  deadline_ns_ = now + ms(timeout);
+  analysed_any_ = false;
+  last_confidence_ = 0;
+  last_class_ = 0;
+  io_.log.write(Level::info, "request %u: %s class %u frame %s", r.request_id, protocol::to_string(r.command),
+                r.target_class, r.frame == protocol::FrameSel::robot_base ? "ROBOT_BASE" : "CAMERA");
+  reply(r.request_id, RequestState::accepted, now);
+  state_ = RequestState::in_progress;
+}
+
+void Daemon::end_request(RequestState s, hal::MonoNs now) {
+  if (!active_) return;
+  active_ = false;
+  io_.log.write(s == RequestState::result_ready ? Level::info : Level::notice, "request %u (%s) ended: %s",
+                req_.request_id, protocol::to_string(req_.command), protocol::to_string(s));
+  last_reply_state_ = s;
+  state_request_id_ = req_.request_id;
+  state_ = s;
+  send_status(0, now, last_confidence_, last_class_);
+}
+
+void Daemon::check_timers(hal::MonoNs now) {
+  const bool lost = !controller_seen_ || now - last_alive_ns_ > ms(config_.controller_lost_ms);
+  const bool was_lost = (faults_ & protocol::fault::controller_lost) != 0;
+  if (lost && !was_lost) {
+    ++stats_.controller_losses;
+    io_.log.write(Level::warning, "arm controller lost: no AC_Alive for %d ms", config_.controller_lost_ms);
+    rx_.resync();  // it may come back restarted, with new counters
+    faults_ |= protocol::fault::controller_lost;
+    if (active_ && req_.command == Command::track) end_request(RequestState::cancelled, now);
+  }
+  if (active_ && req_.command != Command::track && now >= deadline_ns_) {
+    end_request(analysed_any_ ? RequestState::no_target : RequestState::timeout, now);
+  }
+  const hal::MonoNs since = have_frame_ ? last_frame_ns_ : started_ns_;
+  if (!depth_failed_ && now - since > ms(config_.frame_timeout_ms) && !(faults_ & protocol::fault::depth_sensor)) {
+    io_.log.write(Level::error, "depth source: no frame for %d ms", config_.frame_timeout_ms);
+    faults_ |= protocol::fault::depth_sensor;
+  }
+}
+
+void Daemon::poll_depth(hal::MonoNs now) {
+  auto fr = io_.depth.next_frame(0);
+  if (!fr) {
+    const Errc e = fr.error().code;
+    if (e == Errc::timeout || e == Errc::busy) return;
+    if (!depth_failed_) {
+      io_.log.write(Level::error, "depth source failed: %s (%s)", to_string(e), fr.error().detail);
+    }
+    depth_failed_ = true;
+    return;
+  }
+  ++stats_.frames;
+  if (depth_failed_ || (faults_ & protocol::fault::depth_sensor)) {
+    io_.log.write(Level::notice, "depth source: frames again");
+  }
+  depth_failed_ = false;
+  faults_ &= static_cast<std::uint8_t>(~protocol::fault::depth_sensor);
+  have_frame_ = true;
+  last_frame_ns_ = now;
+  if (active_ && !(estop_gpio_ || estop_arm_)) {
+    if (fr->host_ns < accepted_ns_) {
+      ++stats_.frames_stale;  // captured before the request: never answer with it
+    } else {
+      analyse(*fr, now);
+    }
+  }
+  io_.depth.release(*fr);
+}
+
+double Daemon::fit_rms(const scene::SceneObject& o) const {
+  // RMS radial distance over at most 256 of the object's points, evenly spaced.
+  const Superquadric& sq = o.fit.superquadric;
+  const std::size_t n = o.points, stride = std::max<std::size_t>(1, n / 256);
+  double sum = 0;
+  std::size_t used = 0;
+  for (std::size_t i = 0; i < n; i += stride) {
+    const Vec3f& p = ws_->cluster_points[o.first + i];
+    if (!is_finite(p)) continue;
+    const double d = sq.radial_distance(p.cast<double>());
+    if (!std::isfinite(d)) continue;
+    sum += d * d;
+    ++used;
+  }
+  return used ? std::sqrt(sum / static_cast<double>(used)) : 1.0;
+}
+
+int Daemon::select_target(bool& any_candidate) {
+  const auto& objs = scene_result_->objects;
+  int best = -1;
+  double best_score = 0;
+  any_candidate = false;
+  const Model& model = io_.models.slot(req_.command == Command::learn ? 0 : req_.target_class);
+  for (std::size_t i = 0; i < objs.size(); ++i) {
+    const scene::SceneObject& o = objs[i];
+    if (!o.fitted || !is_finite(o.fit)) continue;
+    rms_[i] = fit_rms(o);
+    const Superquadric& sq = o.fit.superquadric;
+    if (req_.command != Command::learn && req_.target_class != 0 && !matches(model, sq.a)) continue;
+    any_candidate = true;
+    double score = 0;  // larger is better
+    switch (req_.select) {
+      case protocol::SelectMode::nearest: score = -sq.t.norm(); break;
+      case protocol::SelectMode::largest: score = sq.a.prod(); break;
+      case protocol::SelectMode::most_confident: score = -rms_[i]; break;
+    }
+    if (best < 0 || score > best_score) {
+      best = static_cast<int>(i);
+      best_score = score;
+    }
+  }
+  return best;
+}
+
+void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
+  ++stats_.frames_analysed;
+  analysed_any_ = true;
+  StageTimes st;
+  double t0 = steady_ms();
+  const std::size_t n = static_cast<std::size_t>(frame.width) * frame.height;
+  if (n > depth_capacity_ || frame.raw.size() < n) {
+    io_.log.write(Level::error, "depth frame %ux%u exceeds the capacity", frame.width, frame.height);
+    return;
+  }
+  const hal::DepthCalibration& cal = io_.depth.calibration();
+  for (std::size_t i = 0; i < n; ++i) depth_m_[i] = cal.to_metres(frame.raw[i]);
+  scene::Intrinsics k = config_.intrinsics;
+  if (config_.intrinsics_from_device) {
+    k = {cal.intrinsics.fx, cal.intrinsics.fy, cal.intrinsics.cx, cal.intrinsics.cy};
+  }
+  const scene::SceneOptions& opt = config_.scene;
+  scene::SceneResult& out = *scene_result_;
+  out.reset();
+  auto cloud = scene::depth_to_points({depth_m_.get(), n}, static_cast<int>(frame.width),
+                                      static_cast<int>(frame.height), k, opt, *ws_);
+  if (!cloud) {
+    io_.log.write(Level::error, "depth frame refused: %s", cloud.error().detail);
+    return;
+  }
+  double t1 = steady_ms();
+  st.convert_ms = t1 - t0;
+  auto plane = scene::find_support_plane(*cloud, opt, *ws_);
+  for (std::size_t i = 0; i < n; ++i) out.valid_points += ws_->label[i] != scene::kLabelInvalid;
+  t0 = steady_ms();
+  st.plane_ms = t0 - t1;
+  if (plane) {
+    out.has_plane = true;
+    out.plane = *plane;
+    if (scene::segment_objects(*cloud, *plane, opt, *ws_, out).ok()) {
+      t1 = steady_ms();
+      st.segment_ms = t1 - t0;
+      scene::fit_objects(*plane, opt, *ws_, out);
+      t0 = steady_ms();
+      st.fit_ms = t0 - t1;
+    }
+  }
+  scene::conclude(out);
+  t0 = steady_ms();
+
+  bool any = false;
+  const int target = select_target(any);
+  if (target < 0) {
+    st.select_ms = steady_ms() - t0;
+    stages_ = st;
+    return;  // LOCATE/LEARN: the next frame may do; TRACK: nothing this frame
+  }
+  const scene::SceneObject& obj = out.objects[static_cast<std::size_t>(target)];
+  const Superquadric& sq = obj.fit.superquadric;
+  protocol::ObjectResult r;
+  Mat3d R = sq.R;
+  Vec3d t = sq.t;
+  if (req_.frame == protocol::FrameSel::robot_base) {
+    R = config_.base_R_camera * sq.R;
+    t = config_.base_R_camera * sq.t + config_.base_t_camera;
+  }
+  r.position = t;
+  r.rpy = protocol::rpy_from_matrix(R);
+  r.semi_axes = sq.a;
+  r.e1 = sq.e1;
+  r.e2 = sq.e2;
+  r.fit_rms = rms_[static_cast<std::size_t>(target)];
+  r.objects_seen = static_cast<std::uint8_t>(std::min<std::size_t>(255, out.objects.size()));
+  r.points_used = static_cast<std::uint16_t>(std::min<std::size_t>(65535, obj.points));
+  const double conf = std::clamp(1.0 - r.fit_rms / 0.010, 0.0, 1.0);
+  std::uint8_t object_class = req_.command == Command::learn ? 0 : req_.target_class;
+  if (req_.command == Command::learn) {
+    Model m;
+    m.semi_axes = sq.a;
+    m.e1 = sq.e1;
+    m.e2 = sq.e2;
+    const Status s = io_.models.store(req_.target_class, m);
+    if (s.ok()) {
+      object_class = req_.target_class;
+      ++stats_.models_stored;
+      io_.log.write(Level::notice, "LEARN: model slot %u stored (%.1f x %.1f x %.1f mm)", req_.target_class,
+                    m.semi_axes.x() * 2000, m.semi_axes.y() * 2000, m.semi_axes.z() * 2000);
+    } else {
+      io_.log.write(Level::error, "LEARN: model slot %u not stored: %s (errno %d); the result is sent with class 0",
+                    req_.target_class, s.detail(), s.error().sys_errno);
+    }
+  }
+  const double t2 = steady_ms();
+  st.select_ms = t2 - t0;
+  // The e-stop may have gone active while the frame was analysed: look again, at once.
+  refresh_estop();
+  if (estop_gpio_ || estop_arm_) {
+    stages_ = st;
+    end_request(RequestState::estop, io_.clock.now_ns());
+    return;
+  }
+  tag_ = static_cast<std::uint8_t>(tag_ % 15 + 1);
+  const std::uint8_t c[4] = {tx_.next(protocol::Offset::position), tx_.next(protocol::Offset::orientation),
+                             tx_.next(protocol::Offset::size), tx_.next(protocol::Offset::shape)};
+  for (const protocol::Frame& f : protocol::encode_result(config_.ids, r, tag_, c)) send(f);
+  const hal::MonoNs tx_now = io_.clock.now_ns();
+  const std::int64_t age = (tx_now - frame.host_ns) / ms(4);
+  last_confidence_ = static_cast<std::uint8_t>(std::lround(conf * 200.0));
+  last_class_ = object_class;
+  state_request_id_ = req_.request_id;
+  state_ = RequestState::result_ready;
+  send_status(tag_, tx_now, last_confidence_, last_class_, static_cast<std::uint8_t>(std::clamp<std::int64_t>(age, 0, 255)));
+  ++stats_.results;
+  st.send_ms = steady_ms() - t2;
+  stages_ = st;
+  if (req_.command == Command::track) {
+    state_ = RequestState::in_progress;  // between commits
+  } else {
+    active_ = false;
+    last_reply_state_ = RequestState::result_ready;
+    io_.log.write(Level::info, "request %u (%s): result committed, tag %u, %.1f ms of analysis", req_.request_id,
+                  protocol::to_string(req_.command), tag_, st.total_ms());
+  }
+}
+
+void Daemon::send(const protocol::Frame& f) {
+  const Status s = io_.can.send(to_hal(f), 0);
+  if (!s.ok()) {
+    if (stats_.tx_errors++ == 0 || s.code() != Errc::busy) {
+      io_.log.write(Level::warning, "CAN: send 0x%03X failed: %s", f.id, s.detail());
+    }
+  }
+}
+
+void Daemon::send_status(std::uint8_t tag, hal::MonoNs now, std::uint8_t confidence, std::uint8_t object_class,
+                         std::uint8_t age) {
+  protocol::StatusMsg m;
+  m.result_tag = tag;
+  m.request_id = state_request_id_;
+  m.state = state_;
+  m.module = module_;
+  m.faults = faults_;
+  m.confidence = confidence;
+  m.object_class = object_class;
+  m.age_4ms = age;
+  const protocol::Frame f = protocol::encode(config_.ids, m, tx_.next(protocol::Offset::status));
+  const Status s = io_.can.send(to_hal(f), 0);
+  if (s.ok()) {
+    ++stats_.status_sent;
+    last_status_ok_ns_ = now;
+  } else if (stats_.tx_errors++ == 0 || s.code() != Errc::busy) {
+    io_.log.write(Level::warning, "CAN: status send failed: %s", s.detail());
+  }
+}
+
+void Daemon::update_module(hal::MonoNs now) {
+  std::uint8_t f = faults_;
+  const bool lost = !controller_seen_ || now - last_alive_ns_ > ms(config_.controller_lost_ms);
+  f = lost ? (f | protocol::fault::controller_lost) : (f & ~protocol::fault::controller_lost);
+  f = (estop_gpio_ || estop_arm_) ? (f | protocol::fault::estop) : (f & ~protocol::fault::estop);
+  if (depth_failed_) f |= protocol::fault::depth_sensor;
+  faults_ = static_cast<std::uint8_t>(f & 0x0F);
+  ModuleState m = ModuleState::ready;
+  if (faults_ & protocol::fault::depth_sensor) {
+    m = ModuleState::fault;
+  } else if (!have_frame_) {
+    m = ModuleState::boot;
+  } else if (faults_ & (protocol::fault::controller_lost | protocol::fault::estop | protocol::fault::camera)) {
+    m = ModuleState::degraded;
+  }
+  if (active_ && (faults_ & protocol::fault::depth_sensor)) end_request(RequestState::sensor_fault, now);
+  if (m != module_) {
+    io_.log.write(m == ModuleState::fault ? Level::error : Level::notice, "module %s -> %s (faults 0x%X)",
+                  protocol::to_string(module_), protocol::to_string(m), faults_);
+    module_ = m;
+    io_.watchdog.status(protocol::to_string(m));
+    if (io_.gpio && led_line_ >= 0) (void)io_.gpio->set(static_cast<hal::GpioLine>(led_line_), m == ModuleState::ready);
+  }
+}
+
+}  // namespace sqpose::app

@@ -1,0 +1,104 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// The daemon's configuration: defaults, the shipped example, and a clear error (file, line,
+// section, key) for every kind of bad input.
+#include <gtest/gtest.h>
+
+#include <numbers>
+
+#include "sqpose/app/config.hpp"
+
+namespace sqpose::app {
+namespace {
+
+Result<Config> parse(const std::string& text, std::string& err) { return parse_config(text, "t.conf", err); }
+
+TEST(Config, EmptyTextGivesTheDefaults) {
+  std::string err;
+  auto c = parse("", err);
+  ASSERT_TRUE(c) << err;
+  EXPECT_EQ(c->can_interface, "can0");
+  EXPECT_EQ(c->ids.base, 0x680);
+  EXPECT_EQ(c->depth, DepthKind::kinect);
+  EXPECT_EQ(c->controller_lost_ms, 300);
+  EXPECT_EQ(c->status_period_ms, 100);
+  EXPECT_EQ(c->model_slots, 8);
+}
+
+TEST(Config, TheShippedExampleIsValidAndSaysTheDefaults) {
+  std::string err;
+  auto c = load_config(std::string(SQPOSE_SOURCE_DIR) + "/firmware_app/sqposed.conf", err);
+  ASSERT_TRUE(c) << err;
+  auto d = parse("", err);
+  EXPECT_EQ(describe(*c), describe(*d));
+}
+
+TEST(Config, ReadsEverySection) {
+  std::string err;
+  auto c = parse(
+      "[can]\ninterface = can1\nbase_id = 0x300\n"
+      "[depth]\nsource = replay\nreplay_dir = /tmp/rec\nreplay_loop = no\nframe_timeout_ms = 700\n"
+      "[camera]\ndevice = /dev/video2\n"
+      "[gpio]\nestop_line =\nled_line = LED2\n"
+      "[intrinsics]\nsource = manual\nfx = 580\nfy = 581\ncx = 320\ncy = 240\n"
+      "[extrinsics]\ntranslation_m = 0.1, -0.2, 0.3\nrpy_deg = 0 0 90\n"
+      "[scene]\nmin_depth_m = 0.4\nmax_cluster_points = 50000\n"
+      "[timeouts]\nstatus_period_ms = 50\ncontroller_lost_ms = 250\nresult_timeout_ms = 800\n"
+      "[models]\npath = /var/tmp/m.txt\nslots = 4\n",
+      err);
+  ASSERT_TRUE(c) << err;
+  EXPECT_EQ(c->can_interface, "can1");
+  EXPECT_EQ(c->ids.base, 0x300);
+  EXPECT_EQ(c->depth, DepthKind::replay);
+  EXPECT_FALSE(c->replay_loop);
+  EXPECT_EQ(c->frame_timeout_ms, 700);
+  EXPECT_EQ(c->camera_device, "/dev/video2");
+  EXPECT_TRUE(c->estop_line.empty());
+  EXPECT_EQ(c->led_line, "LED2");
+  EXPECT_FALSE(c->intrinsics_from_device);
+  EXPECT_DOUBLE_EQ(c->intrinsics.fy, 581);
+  EXPECT_TRUE(c->base_t_camera.isApprox(Vec3d(0.1, -0.2, 0.3)));
+  EXPECT_NEAR((c->base_R_camera * Vec3d::UnitX() - Vec3d::UnitY()).norm(), 0.0, 1e-12);
+  EXPECT_DOUBLE_EQ(c->scene.min_depth, 0.4);
+  EXPECT_EQ(c->scene.max_cluster_points, 50000u);
+  EXPECT_EQ(c->status_period_ms, 50);
+  EXPECT_EQ(c->models_path, "/var/tmp/m.txt");
+  EXPECT_EQ(c->model_slots, 4);
+}
+
+TEST(Config, BadInputNamesFileLineAndKey) {
+  struct Case {
+    const char* text;
+    const char* expect;
+  } cases[] = {
+      {"[can]\nbase_id = 0x681\n", "t.conf:2: [can] base_id: CAN base id must be a multiple of 0x10"},
+      {"[can]\nbase_id = banana\n", "t.conf:2: [can] base_id: 'banana' is not an 11-bit identifier"},
+      {"\n[depth]\nsource = lidar\n", "t.conf:3: [depth] source: 'lidar' is not one of kinect, replay, sim"},
+      {"[depth]\nframe_timeout_ms = 5\n", "t.conf:2: [depth] frame_timeout_ms: '5' is not an integer in 50..60000"},
+      {"[nope]\nx = 1\n", "t.conf:2: [nope] x: unknown section"},
+      {"[can]\nbitrate = 500000\n", "t.conf:2: [can] bitrate: unknown key"},
+      {"[can]\nthis line has no equals sign\n", "t.conf:2: malformed line"},
+      {"[extrinsics]\nrpy_deg = 1 2\n", "t.conf:2: [extrinsics] rpy_deg: three angles"},
+      {"[intrinsics]\nfx = nan\n", "t.conf:2: [intrinsics] fx: 'nan' is not a number"},
+      {"[depth]\nsource = replay\n", "t.conf: [depth] source = replay needs replay_dir"},
+      {"[timeouts]\ncontroller_lost_ms = 150\n", "t.conf: [timeouts] controller_lost_ms must be at least two"},
+      {"[scene]\nmin_depth_m = 5\nmax_depth_m = 2\n", "t.conf: [scene] min_depth_m must be below max_depth_m"},
+      {"[models]\nslots = 16\n", "t.conf:2: [models] slots: '16' is not an integer in 1..15"},
+  };
+  for (const Case& k : cases) {
+    std::string err;
+    auto c = parse(k.text, err);
+    EXPECT_FALSE(c) << k.text;
+    EXPECT_EQ(err.rfind(k.expect, 0), 0u) << "got: " << err;
+  }
+}
+
+TEST(Config, MissingFileIsNotFound) {
+  std::string err;
+  auto c = load_config("/nonexistent/sqposed.conf", err);
+  ASSERT_FALSE(c);
+  EXPECT_EQ(c.error().code, Errc::not_found);
+  EXPECT_NE(err.find("/nonexistent/sqposed.conf"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace sqpose::app

@@ -1,0 +1,391 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// End to end on the simulated board, on simulated time: the simulated arm controller
+// speaks the protocol on the in-memory CAN bus, the daemon answers from a rendered
+// Kinect-like scene. Every expectation is about what crossed the bus.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "sqpose/app/sim_board.hpp"
+#include "sqpose/synth/metrics.hpp"
+
+namespace sqpose::app::sim {
+namespace {
+
+using protocol::Command;
+using protocol::FrameSel;
+using protocol::ModuleState;
+using protocol::RequestState;
+using protocol::SelectMode;
+constexpr hal::MonoNs kMs = hal::kNsPerMs;
+
+struct SimTest : ::testing::Test {
+  SimOptions opts() {
+    SimOptions o;
+    o.keep_logs = true;
+    return o;
+  }
+  std::unique_ptr<SimBoard> b;
+  void SetUp() override {
+    b = std::make_unique<SimBoard>(opts());
+    ASSERT_TRUE(b->start().ok());
+    b->run_for(250);  // alive frames and depth frames: READY
+    ASSERT_EQ(b->daemon().module_state(), ModuleState::ready);
+  }
+  /// Runs until the arm holds `n` results or `ms` pass.
+  bool wait_results(std::size_t n, int ms) {
+    return b->run_until([&] { return b->arm().results().size() >= n; }, ms);
+  }
+  /// The last status the arm received.
+  protocol::StatusMsg last_status() const { return b->arm().statuses().back().status; }
+};
+
+TEST_F(SimTest, LocateIsAckedWithin20msAndCommitsTheNearestObjectWithinFitAccuracy) {
+  for (FrameSel frame : {FrameSel::camera, FrameSel::robot_base}) {
+    b->arm().clear();
+    const hal::MonoNs t0 = b->clock().now_ns();
+    const std::uint8_t id = b->arm().request(Command::locate, frame);
+    ASSERT_TRUE(wait_results(1, 500));
+    const StatusRecord* ack = b->arm().first_echo(id, t0);
+    ASSERT_NE(ack, nullptr);
+    EXPECT_EQ(ack->status.state, RequestState::accepted);
+    EXPECT_EQ(ack->status.result_tag, 0);
+    EXPECT_LE(ack->at_ns - t0, 20 * kMs);
+    const protocol::CommittedResult& r = b->arm().results().front();
+    EXPECT_EQ(r.status.request_id, id);
+    EXPECT_EQ(r.status.state, RequestState::result_ready);
+    EXPECT_EQ(r.status.module, ModuleState::ready);
+    // One frame period + nothing (analysis takes no simulated time): within 34 ms.
+    EXPECT_LE(r.commit_ns - t0, 34 * kMs);
+    // The depth frame used was captured after the request (never stale data).
+    EXPECT_GE(r.capture_ns, t0 - 4 * kMs);  // age is quantised to 4 ms
+    // The answer is the nearest object of the scene, within the fit's accuracy
+    // (docs/fitting.md: ~1.5 mm median centroid error, IoU ~0.95 on single views).
+    const Superquadric got = b->to_camera(r.result, frame);
+    const int k = b->nearest_truth(got.t);
+    EXPECT_EQ(k, 0) << "the can is the nearest object of the demo scene";
+    const eval::ObjectError e = eval::evaluate(got, b->scene().objects[static_cast<std::size_t>(k)]);
+    EXPECT_LT(e.centroid_m, 0.008);
+    EXPECT_LT(e.axis_deg, 10.0);
+    EXPECT_GT(e.iou, 0.7);
+    EXPECT_EQ(r.result.objects_seen, 3);
+    EXPECT_GT(r.status.confidence, 100);  // > 50 %
+    EXPECT_FALSE(b->daemon().request_running());
+  }
+  // Camera and base answers describe the same object: the extrinsics were applied.
+  ASSERT_EQ(b->arm().results().size(), 1u);
+  EXPECT_GT(b->arm().assembler().committed(), 0u);
+  EXPECT_EQ(b->arm().assembler().incomplete(), 0u);
+}
+
+TEST_F(SimTest, SelectLargestPicksTheLargestObject) {
+  b->arm().request(Command::locate, FrameSel::camera, 0, SelectMode::largest);
+  ASSERT_TRUE(wait_results(1, 500));
+  const Superquadric got = b->to_camera(b->arm().results().front().result, FrameSel::camera);
+  EXPECT_EQ(b->nearest_truth(got.t), 1);  // the box
+}
+
+TEST_F(SimTest, TrackStreamsUntilCancel) {
+  const std::uint8_t id = b->arm().request(Command::track);
+  ASSERT_TRUE(wait_results(5, 400));
+  // Every result its own tag, in order, all committed for the TRACK request.
+  const auto& rs = b->arm().results();
+  for (std::size_t i = 1; i < rs.size(); ++i) {
+    EXPECT_EQ(rs[i].tag, rs[i - 1].tag % 15 + 1);
+    EXPECT_EQ(rs[i].status.request_id, id);
+    EXPECT_GT(rs[i].commit_ns, rs[i - 1].commit_ns);
+  }
+  const hal::MonoNs tc = b->clock().now_ns();
+  const std::uint8_t cancel = b->arm().request(Command::cancel);
+  b->run_for(2);
+  const StatusRecord* ack = b->arm().first_echo(cancel, tc);
+  ASSERT_NE(ack, nullptr);
+  EXPECT_EQ(ack->status.state, RequestState::cancelled);
+  const std::size_t results = rs.size();
+  const std::uint64_t frames = b->arm().data_frames();
+  b->run_for(300);
+  EXPECT_EQ(b->arm().results().size(), results);
+  EXPECT_EQ(b->arm().data_frames(), frames) << "no data frame after the CANCEL ack";
+  EXPECT_FALSE(b->daemon().request_running());
+  EXPECT_EQ(last_status().state, RequestState::cancelled);
+}
+
+TEST_F(SimTest, CorruptStaleDuplicateAndWrongIdFramesAreRejectedAndCounted) {
+  const protocol::MessageIds ids = b->config().ids;
+  auto& tx = b->arm().counters();
+  const auto before = b->daemon().rx_stats();
+  const std::uint64_t requests = b->daemon().stats().requests;
+  protocol::PoseRequest req{200, Command::locate, 0, FrameSel::camera, SelectMode::nearest, 0};
+  // Corrupted CRC.
+  protocol::Frame f = protocol::encode(ids, req, tx.next(protocol::Offset::request));
+  f.data[3] ^= 0x02;
+  b->arm().send_raw(f);
+  // A request payload under the alive identifier.
+  protocol::Frame w = protocol::encode(ids, req, tx.next(protocol::Offset::request));
+  w.id = ids.id(protocol::Offset::alive);
+  b->arm().send_raw(w);
+  // A frame of the PM's own (status) sent by the arm (the link's filter drops it), and an
+  // unused id of the PM's half of the block (the receiver drops it).
+  b->arm().send_raw(protocol::encode(ids, protocol::StatusMsg{}, 0));
+  protocol::Frame unused = f;
+  unused.id = static_cast<std::uint16_t>(ids.base + 5);
+  b->arm().send_raw(unused);
+  // A short frame.
+  protocol::Frame s = protocol::encode(ids, req, tx.next(protocol::Offset::request));
+  s.dlc = 6;
+  b->arm().send_raw(s);
+  b->run_for(5);
+  EXPECT_EQ(b->daemon().stats().requests, requests) << "nothing was executed";
+  EXPECT_EQ(b->arm().first_echo(200, 0), nullptr) << "nothing was acknowledged";
+  // A good one, then the same frame again (duplicate), then a stale one (old counter).
+  const std::uint8_t c = tx.next(protocol::Offset::request);
+  const protocol::Frame good = protocol::encode(ids, req, c);
+  b->arm().send_raw(good);
+  b->arm().send_raw(good);
+  b->arm().send_raw(protocol::encode(ids, req, static_cast<std::uint8_t>((c + 10) & 0x0F)));
+  ASSERT_TRUE(wait_results(1, 500));
+  const auto& after = b->daemon().rx_stats();
+  EXPECT_EQ(after.bad_crc - before.bad_crc, 2u);
+  EXPECT_EQ(after.unexpected_id - before.unexpected_id, 1u);
+  EXPECT_EQ(b->bus().a().stats().rx_filtered, 1u);
+  EXPECT_EQ(after.bad_dlc - before.bad_dlc, 1u);
+  EXPECT_EQ(after.duplicate - before.duplicate, 1u);
+  EXPECT_EQ(after.sequence - before.sequence, 1u);
+  EXPECT_EQ(b->daemon().stats().requests, requests + 1) << "the good request ran once";
+  EXPECT_EQ(b->arm().results().front().status.request_id, 200);
+  // Frames outside the block never reach the daemon (the link's filter counts them).
+  protocol::Frame foreign = good;
+  foreign.id = 0x123;
+  b->arm().send_raw(foreign);
+  b->run_for(2);
+  EXPECT_EQ(b->bus().a().stats().rx_filtered, 2u);
+}
+
+TEST_F(SimTest, ResendOfTheSameRequestIsAnsweredNotRerun) {
+  const hal::MonoNs t0 = b->clock().now_ns();
+  const std::uint8_t id = b->arm().request(Command::locate);
+  b->run_for(1);
+  b->arm().resend();
+  b->arm().resend();
+  ASSERT_TRUE(wait_results(1, 500));
+  b->run_for(100);
+  EXPECT_EQ(b->arm().results().size(), 1u);
+  EXPECT_EQ(b->daemon().stats().request_resends, 2u);
+  int echoes = 0;
+  for (const auto& s : b->arm().statuses()) echoes += s.at_ns >= t0 && s.status.request_id == id;
+  EXPECT_GE(echoes, 3);
+}
+
+TEST_F(SimTest, ASecondRequestWhileTrackingIsBusyAndInvalidOnesAreInvalid) {
+  const std::uint8_t track = b->arm().request(Command::track);
+  ASSERT_TRUE(wait_results(1, 200));
+  const hal::MonoNs t = b->clock().now_ns();
+  const std::uint8_t loc = b->arm().request(Command::locate);
+  b->run_for(2);
+  ASSERT_NE(b->arm().first_echo(loc, t), nullptr);
+  EXPECT_EQ(b->arm().first_echo(loc, t)->status.state, RequestState::busy);
+  EXPECT_TRUE(b->daemon().request_running());
+  const std::size_t n = b->arm().results().size();
+  ASSERT_TRUE(wait_results(n + 2, 200)) << "TRACK goes on";
+  EXPECT_EQ(b->arm().results().back().status.request_id, track);
+  b->arm().request(Command::cancel);
+  b->run_for(5);
+  // Invalid: LEARN into slot 0, a class beyond the slots, an empty slot.
+  for (auto [cmd, cls] : {std::pair{Command::learn, 0}, std::pair{Command::locate, 9}, std::pair{Command::locate, 3}}) {
+    const hal::MonoNs t1 = b->clock().now_ns();
+    const std::uint8_t id = b->arm().request(cmd, FrameSel::camera, static_cast<std::uint8_t>(cls));
+    b->run_for(2);
+    ASSERT_NE(b->arm().first_echo(id, t1), nullptr);
+    EXPECT_EQ(b->arm().first_echo(id, t1)->status.state, RequestState::invalid);
+  }
+  EXPECT_FALSE(b->daemon().request_running());
+}
+
+TEST_F(SimTest, ControllerSilenceIsAFaultAndStopsTrack) {
+  b->arm().request(Command::track);
+  ASSERT_TRUE(wait_results(2, 200));
+  b->arm().set_alive(false);
+  const hal::MonoNs silent = b->clock().now_ns();
+  b->run_until([&] { return !b->daemon().request_running(); }, 600);
+  EXPECT_FALSE(b->daemon().request_running());
+  const hal::MonoNs stopped = b->clock().now_ns();
+  EXPECT_LE(stopped - silent, 400 * kMs) << "lost after 300 ms without AC_Alive (+ the last period)";
+  EXPECT_GE(stopped - silent, 200 * kMs);
+  EXPECT_TRUE(b->daemon().faults() & protocol::fault::controller_lost);
+  EXPECT_EQ(b->daemon().module_state(), ModuleState::degraded);
+  b->run_for(2);
+  EXPECT_EQ(last_status().state, RequestState::cancelled);
+  EXPECT_TRUE(last_status().faults & protocol::fault::controller_lost);
+  const std::uint64_t frames = b->arm().data_frames();
+  b->run_for(300);
+  EXPECT_EQ(b->arm().data_frames(), frames) << "no streaming without a controller";
+  EXPECT_EQ(b->daemon().stats().controller_losses, 1u);
+  // It comes back: READY again, requests work.
+  b->arm().set_alive(true);
+  b->run_for(150);
+  EXPECT_EQ(b->daemon().module_state(), ModuleState::ready);
+  EXPECT_FALSE(b->daemon().faults() & protocol::fault::controller_lost);
+}
+
+TEST_F(SimTest, DepthSourceFaultIsSensorFault) {
+  const std::uint8_t id = b->arm().request(Command::locate, FrameSel::camera, 0, SelectMode::nearest, 1000);
+  b->depth().fail(Errc::no_device);  // unplugged before the next frame
+  b->run_for(10);
+  EXPECT_FALSE(b->daemon().request_running());
+  EXPECT_EQ(b->daemon().request_state(), RequestState::sensor_fault);
+  EXPECT_EQ(b->daemon().module_state(), ModuleState::fault);
+  EXPECT_TRUE(last_status().faults & protocol::fault::depth_sensor);
+  EXPECT_EQ(last_status().request_id, id);
+  EXPECT_EQ(last_status().state, RequestState::sensor_fault);
+  EXPECT_TRUE(b->arm().results().empty());
+  // New requests are refused while it lasts.
+  const hal::MonoNs t = b->clock().now_ns();
+  const std::uint8_t id2 = b->arm().request(Command::locate);
+  b->run_for(2);
+  ASSERT_NE(b->arm().first_echo(id2, t), nullptr);
+  EXPECT_EQ(b->arm().first_echo(id2, t)->status.state, RequestState::sensor_fault);
+  // The device returns.
+  b->depth().heal();
+  b->run_for(100);
+  EXPECT_EQ(b->daemon().module_state(), ModuleState::ready);
+  b->arm().request(Command::locate);
+  EXPECT_TRUE(wait_results(1, 200));
+}
+
+TEST_F(SimTest, DepthStallIsSensorFaultAfterTheFrameTimeout) {
+  b->depth().stall();
+  const hal::MonoNs t = b->clock().now_ns();
+  b->run_until([&] { return b->daemon().module_state() == ModuleState::fault; }, 1000);
+  EXPECT_EQ(b->daemon().module_state(), ModuleState::fault);
+  const hal::MonoNs dt = b->clock().now_ns() - t;
+  EXPECT_GE(dt, 450 * kMs);  // 500 ms after the last frame (which came up to 33 ms before)
+  EXPECT_LE(dt, 510 * kMs);
+  b->depth().heal();
+  b->run_for(100);
+  EXPECT_EQ(b->daemon().module_state(), ModuleState::ready);
+}
+
+TEST_F(SimTest, EstopStopsTrackAtOnceAndRefusesRequests) {
+  b->arm().request(Command::track);
+  ASSERT_TRUE(wait_results(2, 200));
+  const hal::MonoNs at = b->clock().now_ns() + 3 * kMs;
+  ASSERT_TRUE(b->gpio().schedule("SQ_ESTOP", true, at).ok());
+  b->run_until([&] { return b->clock().now_ns() > at; }, 10);
+  // The step that saw the edge ended the request: no data frame after it.
+  EXPECT_FALSE(b->daemon().request_running());
+  EXPECT_EQ(b->daemon().request_state(), RequestState::estop);
+  const std::uint64_t frames = b->arm().data_frames();
+  b->run_for(200);
+  EXPECT_EQ(b->arm().data_frames(), frames);
+  EXPECT_TRUE(last_status().faults & protocol::fault::estop);
+  EXPECT_EQ(last_status().module, ModuleState::degraded);
+  const hal::MonoNs t = b->clock().now_ns();
+  const std::uint8_t id = b->arm().request(Command::locate);
+  b->run_for(2);
+  ASSERT_NE(b->arm().first_echo(id, t), nullptr);
+  EXPECT_EQ(b->arm().first_echo(id, t)->status.state, RequestState::estop);
+  // Released: requests work again.
+  ASSERT_TRUE(b->gpio().schedule("SQ_ESTOP", false, b->clock().now_ns() + kMs).ok());
+  b->run_for(5);
+  EXPECT_EQ(b->daemon().module_state(), ModuleState::ready);
+  const std::size_t n = b->arm().results().size();
+  b->arm().request(Command::locate);
+  EXPECT_TRUE(wait_results(n + 1, 200));
+}
+
+TEST_F(SimTest, ArmReportedEstopStopsTrack) {
+  b->arm().request(Command::track);
+  ASSERT_TRUE(wait_results(1, 200));
+  b->arm().set_arm_state(protocol::ArmState::estop);
+  b->run_for(110);  // the next AC_Alive carries it
+  EXPECT_FALSE(b->daemon().request_running());
+  EXPECT_EQ(b->daemon().request_state(), RequestState::estop);
+}
+
+TEST_F(SimTest, LearnStoresAModelSlotThatLocateThenSelects) {
+  const std::uint8_t id = b->arm().request(Command::learn, FrameSel::camera, 2, SelectMode::largest);
+  ASSERT_TRUE(wait_results(1, 500));
+  const auto learnt = b->arm().results().front();
+  EXPECT_EQ(learnt.status.request_id, id);
+  EXPECT_EQ(learnt.status.object_class, 2) << "class 2 confirms the slot was stored";
+  // Persisted: a fresh store reads it back.
+  ModelStore again(b->config().models_path, b->config().model_slots);
+  std::string err;
+  ASSERT_TRUE(again.load(err).ok()) << err;
+  ASSERT_TRUE(again.slot(2).used);
+  EXPECT_TRUE(matches(again.slot(2), learnt.result.semi_axes, 0.01));
+  // LOCATE by class 2 (nearest among matches) finds the box, not the nearer can.
+  b->arm().request(Command::locate, FrameSel::camera, 2, SelectMode::nearest);
+  ASSERT_TRUE(wait_results(2, 500));
+  const auto& found = b->arm().results()[1];
+  EXPECT_EQ(found.status.object_class, 2);
+  EXPECT_EQ(b->nearest_truth(b->to_camera(found.result, FrameSel::camera).t), 1);
+}
+
+TEST_F(SimTest, NoMatchingObjectEndsNoTargetAtTheDeadline) {
+  Model tiny;
+  tiny.semi_axes = Vec3d(0.3, 0.3, 0.3);  // nothing on the table is this big
+  ASSERT_TRUE(b->models().store(4, tiny).ok());
+  const hal::MonoNs t = b->clock().now_ns();
+  b->arm().request(Command::locate, FrameSel::camera, 4, SelectMode::nearest, 200);
+  b->run_for(2);
+  b->run_until([&] { return !b->daemon().request_running(); }, 400);
+  EXPECT_EQ(b->daemon().request_state(), RequestState::no_target);
+  EXPECT_NEAR(static_cast<double>(b->clock().now_ns() - t), 200.0 * kMs, 2.0 * kMs);
+  EXPECT_TRUE(b->arm().results().empty());
+  EXPECT_GE(b->daemon().stats().frames_analysed, 5u);
+}
+
+TEST_F(SimTest, ClearFaultsRestartsAFailedDepthSource) {
+  b->depth().fail(Errc::io);
+  b->run_for(5);
+  ASSERT_EQ(b->daemon().module_state(), ModuleState::fault);
+  b->depth().heal();
+  const hal::MonoNs t = b->clock().now_ns();
+  const std::uint8_t id = b->arm().request(Command::clear_faults);
+  b->run_for(2);
+  ASSERT_NE(b->arm().first_echo(id, t), nullptr);
+  EXPECT_EQ(b->arm().first_echo(id, t)->status.state, RequestState::accepted);
+  b->run_for(100);
+  EXPECT_EQ(b->daemon().module_state(), ModuleState::ready);
+  EXPECT_EQ(last_status().state, RequestState::idle);
+}
+
+TEST_F(SimTest, CyclicStatusEvery100msCommitsNothing) {
+  b->arm().clear();
+  b->run_for(1000);
+  const auto& st = b->arm().statuses();
+  ASSERT_GE(st.size(), 10u);
+  ASSERT_LE(st.size(), 11u);
+  for (std::size_t i = 1; i < st.size(); ++i) {
+    EXPECT_EQ(st[i].at_ns - st[i - 1].at_ns, 100 * kMs);
+    EXPECT_EQ(st[i].status.result_tag, 0);
+  }
+  EXPECT_EQ(b->arm().rx_stats().rejected(), 0u);
+}
+
+TEST(SimBoardTableScene, LocateOnRandomTableScenesFindsARealObject) {
+  // Rendered multi-object scenes (touching, occluding): the committed object is one of
+  // the scene's, centre within 2 cm (the scene pipeline's segmentation decides).
+  int found = 0;
+  for (std::uint64_t seed : {3u, 5u, 8u}) {
+    SimOptions o;
+    o.table_scene = true;
+    o.seed = seed;
+    SimBoard b(o);
+    ASSERT_TRUE(b.start().ok());
+    b.run_for(250);
+    b.arm().request(Command::locate);
+    if (!b.run_until([&] { return !b.arm().results().empty(); }, 1000)) continue;
+    const Superquadric got = b.to_camera(b.arm().results().front().result, FrameSel::camera);
+    const int k = b.nearest_truth(got.t);
+    ASSERT_GE(k, 0);
+    EXPECT_LT((b.scene().objects[static_cast<std::size_t>(k)].t - got.t).norm(), 0.02) << "seed " << seed;
+    ++found;
+  }
+  EXPECT_GE(found, 2);
+}
+
+}  // namespace
+}  // namespace sqpose::app::sim
