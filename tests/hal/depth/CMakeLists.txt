@@ -6,6 +6,14 @@ sqpose_add_test(sqpose_hal_depth_tests
 
 # The real libusb backend against a fake camera under umockdev: needs umockdev's preload
 # library in LD_PRELOAD. In sanitizer builds ASan's runtime must come first in that list.
+if(CMAKE_CROSSCOMPILING)
+  # umockdev's preload library works by LD_PRELOAD into the test process; under qemu-user
+  # it would be preloaded into qemu itself. Host builds run these tests.
+  add_test(NAME kinect_umockdev.skipped_when_cross_compiling COMMAND sh -c
+    "echo 'SKIPPED: the umockdev Kinect tests run on host builds only (LD_PRELOAD cannot reach a qemu-user guest)'; exit 77")
+  set_tests_properties(kinect_umockdev.skipped_when_cross_compiling PROPERTIES SKIP_RETURN_CODE 77)
+  return()
+endif()
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(UMOCKDEV REQUIRED IMPORTED_TARGET umockdev-1.0)
 find_library(UMOCKDEV_PRELOAD NAMES libumockdev-preload.so.0 libumockdev-preload.so REQUIRED)

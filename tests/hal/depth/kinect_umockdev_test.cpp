@@ -382,6 +382,24 @@ TEST_F(KinectUmockdev, StreamsFramesThroughIsoTransfers) {
   EXPECT_EQ(src.state(), SourceState::stopped);
 }
 
+TEST_F(KinectUmockdev, HostTimeIsTheEndOfFramePacketsMicroframe) {
+  ManualClock clock(1'000'000'000);  // frozen: every transfer "completes" at this instant
+  KinectDepthSource src(options(), clock);
+  ASSERT_TRUE(src.start().ok());
+  for (int i = 0; i < 3; ++i) {
+    auto f = src.next_frame(5000);
+    ASSERT_TRUE(f.has_value());
+    // Where frame k's end packet sits in the fake's stream: 14 data packets per 16-slot
+    // transfer (slots 7 and 15 idle), so it was followed by a known number of slots.
+    const std::uint64_t k = (f->device_ticks - 1000) / kinect::kDepthFramePeriodTicks;
+    const std::uint64_t n = kinect::kDepthPacketsPerFrame * (k + 1) - 1;  // data packet index
+    const std::uint64_t j = n % 14;
+    const std::uint64_t slot = j < 7 ? j : j + 1;
+    EXPECT_EQ(clock.now_ns() - f->host_ns, static_cast<MonoNs>(15 - slot) * 125'000) << k;
+    src.release(*f);
+  }
+}
+
 TEST_F(KinectUmockdev, ALostPacketIsReportedInItsFrame) {
   fake->drop_packet(77);
   KinectDepthSource src(options());

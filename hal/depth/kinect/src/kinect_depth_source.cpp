@@ -69,6 +69,9 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
   std::uint64_t last_tick = 0;
   std::uint64_t sequence = 0;
   std::uint32_t pending_dropped = 0;
+  static constexpr MonoNs kMicroframeNs = 125'000;
+  MonoNs transfer_done_ns = 0;  // when the transfer being parsed completed
+  int packets_after = 0;        // packets after the one being parsed in that transfer
   mutable std::mutex stats_mutex;
   DepthStats stats;
   std::uint64_t transport_errors = 0;
@@ -94,7 +97,7 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
     kinect::unpack_11bit(f.packed, ring.pixels(slot));
     DepthFrame meta;
     meta.sequence = sequence++;
-    meta.host_ns = clock.now_ns();
+    meta.host_ns = transfer_done_ns - MonoNs{packets_after} * kMicroframeNs;
     meta.device_ticks = t;
     meta.lost_packets = f.lost_packets;
     meta.short_packets = f.short_packets;
@@ -113,7 +116,11 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
   void handle_transfer(libusb_transfer* t) noexcept {
     switch (t->status) {
       case LIBUSB_TRANSFER_COMPLETED: {
+        // libusb has no per-packet times: the transfer completed now, and each packet
+        // after a frame's last one took one 125 us microframe (see on_frame()).
+        transfer_done_ns = clock.now_ns();
         for (int i = 0; i < t->num_iso_packets; ++i) {
+          packets_after = t->num_iso_packets - 1 - i;
           const libusb_iso_packet_descriptor& d = t->iso_packet_desc[i];
           if (d.status != LIBUSB_TRANSFER_COMPLETED) {
             ++transport_errors;  // the sequence gap will show in the frame's loss count

@@ -47,7 +47,7 @@ struct DepthFrame {
   std::uint32_t width = 0;
   std::uint32_t height = 0;
   std::uint64_t sequence = 0;       ///< Frame number since start; gaps are dropped frames.
-  MonoNs host_ns = 0;               ///< CLOCK_MONOTONIC when the frame was completed.
+  MonoNs host_ns = 0;               ///< CLOCK_MONOTONIC when the frame's last data arrived.
   std::uint64_t device_ticks = 0;   ///< The device's clock, unwrapped (Kinect: 60 MHz).
   std::uint32_t lost_packets = 0;   ///< Transport packets missing; their pixels are invalid.
   std::uint32_t short_packets = 0;  ///< Packets shorter than they should be (tail invalid).
