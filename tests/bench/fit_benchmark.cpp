@@ -4,6 +4,7 @@
 // used, and both fits' accuracy against the ground truth, in one run.
 //
 //   build/release/tests/bench/sqpose_fit_benchmark [--clouds N] [google-benchmark flags]
+//   (e.g. --benchmark_repetitions=5: the table then shows each fit's fastest repetition)
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
@@ -113,12 +114,18 @@ class TableReporter : public benchmark::ConsoleReporter {
     std::map<std::string, double> counters;
   };
   std::map<std::string, Row> rows;
+  /// With --benchmark_repetitions the table keeps each benchmark's fastest repetition
+  /// (on a shared host the minimum is the least disturbed estimate).
   void ReportRuns(const std::vector<Run>& runs) override {
     for (const auto& r : runs) {
+      if (r.run_type == Run::RT_Aggregate) continue;
+      std::string name = r.benchmark_name();
+      if (const auto cut = name.find("/repeats:"); cut != std::string::npos) name.resize(cut);
       Row row;
       row.ms = r.GetAdjustedRealTime() / benchmark::GetTimeUnitMultiplier(r.time_unit) * 1e3;
       for (const auto& [k, v] : r.counters) row.counters[k] = v.value;
-      rows[r.benchmark_name()] = row;
+      const auto it = rows.find(name);
+      if (it == rows.end() || row.ms < it->second.ms) rows[name] = row;
     }
     ConsoleReporter::ReportRuns(runs);
   }
@@ -171,7 +178,8 @@ int main(int argc, char** argv) {
                 rc.ms, rc.ms / rm.ms, rm.counters.at("points_used"), acc(rm).c_str(), acc(rp).c_str(),
                 acc(rc).c_str());
   }
-  std::printf("ratio = classic / multiscale time; used = points in the multiscale fit's last solve\n");
+  std::printf("ratio = classic / multiscale time; used = points in the multiscale fit's last solve;"
+              " time = mean per fit (the fastest repetition when repeated)\n");
   benchmark::Shutdown();
   return 0;
 }
