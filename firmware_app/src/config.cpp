@@ -98,6 +98,9 @@ int on_key(void* user, const char* section_c, const char* key_c, const char* val
     dst = d;
     return 1;
   };
+  if (section.empty()) {
+    return fail("a key before any [section]");
+  }
   if (section == "can") {
     if (key == "interface") {
       if (value.empty() || value.size() > 15) return fail("an interface name of 1..15 characters");
@@ -200,7 +203,7 @@ Result<Config> finish(ParseState& st, int rc, const std::string& name, std::stri
     error = name + ": cannot read the file";
     return unexpected(Errc::not_found, "cannot read the configuration file");
   }
-  if (rc > 0 && st.error.empty()) {
+  if (rc > 0 && (st.error.empty() || rc < st.error_line)) {
     error = located(name, rc, "malformed line (expected [section] or key = value)");
     return unexpected(Errc::invalid_argument, "malformed configuration");
   }

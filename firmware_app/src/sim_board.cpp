@@ -10,6 +10,8 @@
 #include <cstdlib>
 #include <numbers>
 
+#include <Eigen/Geometry>  // cross(): declared by Eigen/Core, defined here (Release links failed without it)
+
 #include "sqpose/hal/depth_convert.hpp"
 #include "sqpose/synth/table_scene.hpp"
 
