@@ -4,6 +4,13 @@ sqpose_add_test(sqpose_hal_depth_tests
           fakenect_replay_test.cpp
   LIBS sqpose::hal_kinect sqpose::hal_depth_replay sqpose::hal_depth_mock)
 
+# Depth-file replay (PNG / PGM / PCD through tools/io); writes its own 16-bit PNGs with
+# libpng; counts allocations during preloaded playback.
+find_package(PNG REQUIRED)
+sqpose_add_test(sqpose_hal_depth_files_tests
+  SOURCES depth_file_replay_test.cpp
+  LIBS sqpose::hal_depth_files sqpose::io PNG::PNG sqpose_alloc_counter)
+
 # The real libusb backend against a fake camera under umockdev: needs umockdev's preload
 # library in LD_PRELOAD. In sanitizer builds ASan's runtime must come first in that list.
 if(CMAKE_CROSSCOMPILING)

@@ -3,7 +3,8 @@
 // calibration that turns them into metres, timestamps, and honest loss counts. Frames are
 // views into a fixed ring of buffers owned by the source; a frame stays valid until it is
 // released. Implementations: KinectDepthSource (hal/depth/kinect, libusb),
-// FakenectReplaySource (hal/depth/replay), SyntheticDepthSource (hal/depth/replay).
+// FakenectReplaySource (hal/depth/replay), DepthFileReplaySource (hal/depth/files),
+// ScriptedDepthSource (hal/depth/mock).
 #pragma once
 
 #include <array>
