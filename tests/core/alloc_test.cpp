@@ -23,7 +23,8 @@ TEST(Allocation, CounterSeesAllocations) {
   EXPECT_GE(scope.count(), 2);
   if (test::counts_malloc()) {
     test::AllocationScope s2;
-    void* p = std::malloc(16);
+    // volatile: g++ -O2 deletes an unused malloc/free pair, and the counter saw 0.
+    void* volatile p = std::malloc(16);
     EXPECT_EQ(s2.count(), 1);
     std::free(p);
   }

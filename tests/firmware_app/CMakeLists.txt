@@ -8,17 +8,18 @@ sqpose_add_test(sqpose_app_sim_tests SOURCES daemon_sim_test.cpp LIBS sqpose::ap
 sqpose_add_test(sqpose_app_alloc_tests SOURCES daemon_alloc_test.cpp LIBS sqpose::app_sim sqpose_alloc_counter)
 
 # The executable itself: the simulated board's main job, --check-config, --version.
-add_test(NAME sqposed.board_sim COMMAND $<TARGET_FILE:sqposed> --board sim)
+# COMMAND names the target (not $<TARGET_FILE:>) so cross builds run it under the emulator.
+add_test(NAME sqposed.board_sim COMMAND sqposed --board sim)
 set_tests_properties(sqposed.board_sim PROPERTIES
   PASS_REGULAR_EXPRESSION "PM result: committed tag 1.*decoded from CAN.*object 0 of 3 \\(nearest: object 0\\); centre error [0-9]\\.[0-9] mm")
-add_test(NAME sqposed.board_sim_track COMMAND $<TARGET_FILE:sqposed> --board sim --command track --frame camera)
-add_test(NAME sqposed.check_config COMMAND $<TARGET_FILE:sqposed> --check-config ${PROJECT_SOURCE_DIR}/firmware_app/sqposed.conf)
+add_test(NAME sqposed.board_sim_track COMMAND sqposed --board sim --command track --frame camera)
+add_test(NAME sqposed.check_config COMMAND sqposed --check-config ${PROJECT_SOURCE_DIR}/firmware_app/sqposed.conf)
 set_tests_properties(sqposed.check_config PROPERTIES PASS_REGULAR_EXPRESSION "sqposed.conf: ok.*can.base_id = 0x680")
-add_test(NAME sqposed.check_config_bad COMMAND $<TARGET_FILE:sqposed> --check-config ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt)
+add_test(NAME sqposed.check_config_bad COMMAND sqposed --check-config ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt)
 set_tests_properties(sqposed.check_config_bad PROPERTIES WILL_FAIL TRUE)
-add_test(NAME sqposed.version COMMAND $<TARGET_FILE:sqposed> --version)
+add_test(NAME sqposed.version COMMAND sqposed --version)
 set_tests_properties(sqposed.version PROPERTIES PASS_REGULAR_EXPRESSION "^sqposed [0-9.]+ \\(protocol 1\\)")
-add_test(NAME sqposed.real_board_without_can COMMAND $<TARGET_FILE:sqposed> --config ${PROJECT_SOURCE_DIR}/firmware_app/sqposed.conf)
+add_test(NAME sqposed.real_board_without_can COMMAND sqposed --config ${PROJECT_SOURCE_DIR}/firmware_app/sqposed.conf)
 # This machine has no AF_CAN: the daemon must say so and exit 1 (on a board with can0 it
 # would run; ctest does not run it there).
 set_tests_properties(sqposed.real_board_without_can PROPERTIES WILL_FAIL TRUE)

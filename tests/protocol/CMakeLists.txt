@@ -10,8 +10,10 @@ sqpose_warnings(sqpose_protocol_dbc_vectors)
 
 find_program(SQPOSE_NODE node)
 if(SQPOSE_NODE)
+  # Cross builds: the vector generator runs under the emulator, node on the build machine.
+  list(JOIN CMAKE_CROSSCOMPILING_EMULATOR " " sqpose_emulator)
   add_test(NAME protocol.dbc_matches_codec
-    COMMAND sh -c "\"$0\" 300 7 | \"$1\" \"$2\" \"$3\" \"$4\""
+    COMMAND sh -c "${sqpose_emulator} \"$0\" 300 7 | \"$1\" \"$2\" \"$3\" \"$4\""
       $<TARGET_FILE:sqpose_protocol_dbc_vectors> ${SQPOSE_NODE}
       ${CMAKE_CURRENT_SOURCE_DIR}/dbc_check.cjs ${PROJECT_SOURCE_DIR}/docs/sqpose.dbc
       ${PROJECT_SOURCE_DIR}/.cache/node/node_modules/candied)

@@ -638,7 +638,7 @@ TEST(SynthSample, HundredObjectsHaveSaneSizesAndTime) {
   }
   std::cout << "[ info ] make_object_set(100): " << sec << " s, points per object " << lo
             << ".." << hi << "\n";
-  EXPECT_LT(sec, 60.0);
+  // No bound on `sec`: tests assert behaviour, never timing (4 s here, 176 s under qemu-aarch64).
 }
 
 TEST(SynthSample, UniformOutliersAddTheRightCountInTheEnlargedBox) {
