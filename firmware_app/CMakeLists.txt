@@ -31,7 +31,8 @@ set_target_properties(sqposed PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINA
 include(GNUInstallDirs)
 install(TARGETS sqposed RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})
 install(FILES systemd/sqposed.service DESTINATION lib/systemd/system)
-install(FILES sqposed.conf DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/sqpose)
+# FULL: /etc with the /usr prefix (the relative SYSCONFDIR would give /usr/etc).
+install(FILES sqposed.conf DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/sqpose)
 
 # sqpose-can: the bring-up tool (speaks the protocol as the arm would).
 add_library(sqpose_can_tool STATIC can_tool/can_tool.cpp)
