@@ -1,8 +1,10 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // SQPOSE_KERNEL_CLONES: the per-point passes are compiled twice on x86-64 (baseline SSE2
 // and AVX2, picked at load time by the dynamic loader): the same operations in the same
-// order (no FMA contraction in ISO C++ mode), so results are identical and AVX2 only
-// widens the vectors. Other targets, clang and sanitizer builds get one baseline build.
+// order (g++ does not contract to FMA on x86-64 in ISO C++ mode, and neither clone has
+// FMA), so results are identical and AVX2 only widens the vectors. Other targets, clang
+// and sanitizer builds get one baseline build (aarch64 g++ does fuse a * b + c: results
+// there differ from x86-64's in the last bits).
 #pragma once
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)

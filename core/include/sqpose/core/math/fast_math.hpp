@@ -1,8 +1,9 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // Branch-free double exp/log for the per-point kernels. Written with integer bit
 // manipulation and polynomials only, so g++ vectorises loops that call them on any target
-// (x86-64 SSE2, aarch64 NEON) without libmvec, and so results are bit-identical across
-// architectures. Accuracy: relative error below 1e-14 over the ranges the fits use
+// (x86-64 SSE2, aarch64 NEON) without libmvec. Results are bit-identical across x86-64
+// builds; on aarch64 g++ fuses a * b + c into FMA even in ISO C++ mode, so they differ
+// there in the last bits (the accuracy tests pass unchanged under qemu). Accuracy: relative error below 1e-14 over the ranges the fits use
 // (tested against std::exp/std::log). Inputs outside the range are clamped, never NaN:
 // fast_log(x <= 0) returns about -745 (log of the smallest double), fast_exp saturates.
 #pragma once
