@@ -2,6 +2,8 @@
 // sqposed's loop: see daemon.hpp and docs/can-protocol.md ("Behaviour").
 #include "sqpose/app/daemon.hpp"
 
+#include "can_frames.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -15,22 +17,6 @@ using protocol::RequestState;
 constexpr hal::MonoNs ms(std::int64_t v) { return v * hal::kNsPerMs; }
 
 double steady_ms() { return static_cast<double>(hal::SteadyClock::instance().now_ns()) * 1e-6; }
-
-protocol::Frame to_protocol(const hal::CanFrame& f) {
-  protocol::Frame p;
-  p.id = f.id;
-  p.dlc = f.dlc;
-  p.data = f.data;
-  return p;
-}
-
-hal::CanFrame to_hal(const protocol::Frame& f) {
-  hal::CanFrame h;
-  h.id = f.id;
-  h.dlc = f.dlc;
-  h.data = f.data;
-  return h;
-}
 
 bool finds(Command c) { return c == Command::locate || c == Command::track || c == Command::learn; }
 

@@ -12,6 +12,7 @@
 
 #include <Eigen/Geometry>  // cross(): declared by Eigen/Core, defined here (Release links failed without it)
 
+#include "can_frames.hpp"
 #include "sqpose/hal/depth_convert.hpp"
 #include "sqpose/synth/table_scene.hpp"
 
@@ -36,14 +37,6 @@ Superquadric standing(const synth::Plane& table, const Vec3d& foot, const Vec3d&
   s.R.col(2) = z;
   s.t = foot + a.z() * z;
   return s;
-}
-
-protocol::Frame to_protocol(const hal::CanFrame& f) {
-  protocol::Frame p;
-  p.id = f.id;
-  p.dlc = f.dlc;
-  p.data = f.data;
-  return p;
 }
 
 }  // namespace
@@ -165,13 +158,7 @@ void SimArm::clear() noexcept {
   results_.clear();
 }
 
-void SimArm::send_raw(const protocol::Frame& f) {
-  hal::CanFrame h;
-  h.id = f.id;
-  h.dlc = f.dlc;
-  h.data = f.data;
-  (void)link_.send(h, 0);
-}
+void SimArm::send_raw(const protocol::Frame& f) { (void)link_.send(to_hal(f), 0); }
 
 std::uint8_t SimArm::request(protocol::Command c, protocol::FrameSel frame, std::uint8_t target_class,
                              protocol::SelectMode select, std::uint16_t timeout_ms) {
