@@ -4,8 +4,8 @@
 namespace sqpose::hal {
 
 ImageSequenceCamera::ImageSequenceCamera(ImageFormat format, const Clock& clock,
-                                         MonoNs frame_period_ns, bool loop)
-    : format_(format), clock_(clock), period_ns_(frame_period_ns), loop_(loop) {
+                                         MonoNs frame_period_ns, bool loop, bool paced)
+    : format_(format), clock_(clock), period_ns_(frame_period_ns), loop_(loop), paced_(paced) {
   if (format_.bytes_per_line == 0) format_.bytes_per_line = format_.width * bytes_per_pixel(format_.pixel_format);
   if (format_.size_image == 0) format_.size_image = format_.bytes_per_line * format_.height;
 }
@@ -26,6 +26,7 @@ Status ImageSequenceCamera::start() {
   if (!plugged_) return Status(Errc::not_found, "no such video device node");
   started_ = true;
   start_ns_ = clock_.now_ns();
+  start_sequence_ = sequence_;
   return Status();
 }
 
@@ -54,6 +55,7 @@ Result<CameraFrame> ImageSequenceCamera::next_frame(int /*timeout_ms*/) {
     }
   }
   if (slot == held_.size()) return unexpected(Errc::busy, "every camera buffer is held; release frames");
+  const auto due = [this](std::uint64_t seq) { return start_ns_ + static_cast<MonoNs>(seq - start_sequence_) * period_ns_; };
   // Lost images are skipped here; their count goes out with the next delivered frame.
   for (;;) {
     if (next_ >= images_.size()) {
@@ -69,6 +71,11 @@ Result<CameraFrame> ImageSequenceCamera::next_frame(int /*timeout_ms*/) {
     ++pending_dropped_;
     ++stats_.dropped;
   }
+  // Paced: the lost images before it are already skipped (and counted) when it is not due.
+  if (paced_ && clock_.now_ns() < due(sequence_)) {
+    ++stats_.timeouts;
+    return unexpected(Errc::timeout, "no camera frame due yet");
+  }
   const std::uint32_t dropped = pending_dropped_;
   pending_dropped_ = 0;
   const std::vector<std::byte>& img = images_[next_++];
@@ -78,7 +85,7 @@ Result<CameraFrame> ImageSequenceCamera::next_frame(int /*timeout_ms*/) {
   f.data = img;
   f.format = format_;
   f.sequence = sequence_;
-  f.timestamp_ns = start_ns_ + static_cast<MonoNs>(sequence_) * period_ns_;
+  f.timestamp_ns = due(sequence_);
   f.dropped_before = dropped;
   f.slot = static_cast<std::uint32_t>(slot);
   ++sequence_;

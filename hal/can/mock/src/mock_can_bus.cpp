@@ -51,6 +51,12 @@ Status MockCanBus::End::send(const CanFrame& frame, int /*timeout_ms*/) {
     fail_next_ = Errc::ok;
     return Status(c, "scripted send failure");
   }
+  if (state_ == LinkState::bus_off) {
+    // The controller is off the bus until restarted: nothing goes out, and the queue in
+    // front of it fills (SocketCAN: ENOBUFS). Nothing is kept to go out after the restart.
+    ++stats_.tx_queue_full;
+    return Status(Errc::busy, "CAN controller is bus-off");
+  }
   if (tx_full_) {
     // Waiting cannot help on simulated time: nothing drains the queue meanwhile.
     ++stats_.tx_queue_full;

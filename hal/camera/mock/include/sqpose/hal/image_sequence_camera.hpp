@@ -1,6 +1,9 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // A CameraSource that serves images given to it at set-up, in order, one per call, with
-// timestamps one frame period apart on the given Clock (simulated time: it never sleeps).
+// timestamps one frame period apart on the given Clock (simulated time: it never sleeps),
+// counted from start(). Paced (optional): an image is delivered only once the clock has
+// reached its timestamp, like a sensor at its frame rate (a late consumer gets the due
+// images in order; this mock does not model a driver dropping frames for want of buffers).
 // Scripts: lost images (their sequence numbers are skipped), unplug and replug. Like a driver it has
 // capacity::kCameraBuffers buffers: while all are held, next_frame() says Errc::busy.
 // Allocation: add_image() copies; nothing after.
@@ -19,7 +22,7 @@ namespace sqpose::hal {
 class ImageSequenceCamera final : public CameraSource {
  public:
   ImageSequenceCamera(ImageFormat format, const Clock& clock, MonoNs frame_period_ns,
-                      bool loop = false);
+                      bool loop = false, bool paced = false);
 
   /// Appends an image (exactly format.size_image bytes); a `lost` one is never delivered,
   /// its sequence number is skipped (a dropped frame). \return Errc::invalid_argument.
@@ -29,7 +32,8 @@ class ImageSequenceCamera final : public CameraSource {
 
   Status start() override;
   void stop() noexcept override;
-  /// \return the next image; Errc::timeout when the images are used up (no loop);
+  /// \return the next image; Errc::timeout when the images are used up (no loop) or, paced,
+  ///         when the next image is not due yet;
   ///         Errc::no_device while unplugged; Errc::busy when every buffer is held.
   Result<CameraFrame> next_frame(int timeout_ms) override;
   Status release(const CameraFrame& frame) override;
@@ -43,6 +47,8 @@ class ImageSequenceCamera final : public CameraSource {
   MonoNs period_ns_;
   MonoNs start_ns_ = 0;
   bool loop_;
+  bool paced_;
+  std::uint64_t start_sequence_ = 0;  // sequence_ at start(): timestamps count from there
   std::vector<std::vector<std::byte>> images_;
   std::vector<bool> lost_;
   std::array<const std::byte*, capacity::kCameraBuffers> held_{};

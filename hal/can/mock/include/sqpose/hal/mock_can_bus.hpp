@@ -3,7 +3,8 @@
 // receives, in order, through a fixed receive queue (a full queue drops and counts, like a
 // socket's). The test or the simulated board scripts the rest: raw frames as a driver
 // would deliver them (29-bit, RTR, DLC > 8, error frames), a full TX queue, failures, an
-// unplug. Receiving never sleeps: an empty queue is an immediate Errc::timeout (the
+// unplug. An end in bus_off (after an injected bus-off error frame, until an injected
+// restart) sends nothing: send() says Errc::busy. Receiving never sleeps: an empty queue is an immediate Errc::timeout (the
 // simulated world has no other thread that could fill it).
 // Allocation: none. Thread-safety: one thread.
 #pragma once
