@@ -43,6 +43,8 @@ class V4l2Camera final : public CameraSource {
   CameraStats stats() const noexcept override { return stats_; }
   SourceState state() const noexcept override { return state_; }
   std::uint32_t buffer_count() const noexcept { return buffer_count_; }
+  /// The video node's descriptor while open (poll it for POLLIN: a frame is ready), else -1.
+  int fd() const noexcept { return fd_; }
 
  private:
   struct Buffer {
