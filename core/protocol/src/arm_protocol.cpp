@@ -99,6 +99,7 @@ const char* to_string(RequestState s) noexcept {
     case RequestState::cancelled: return "CANCELLED";
     case RequestState::sensor_fault: return "SENSOR_FAULT";
     case RequestState::estop: return "ESTOP";
+    case RequestState::store_failed: return "STORE_FAILED";
   }
   return "UNKNOWN";
 }

@@ -92,6 +92,7 @@ enum class RequestState : std::uint8_t {
   cancelled = 8,     ///< by CANCEL, or TRACK stopped because the controller was lost
   sensor_fault = 9,  ///< the depth sensor failed while the request ran (or before it)
   estop = 10,        ///< stopped or refused because the e-stop is active
+  store_failed = 11, ///< LEARN: the model slot could not be persisted (disk full, I/O); the slot is unchanged
 };
 enum class ModuleState : std::uint8_t { boot = 0, ready = 1, degraded = 2, fault = 3 };
 
