@@ -19,6 +19,7 @@ namespace sqpose {
 namespace {
 
 using fastmath::fast_expf;
+using fastmath::fast_log1p_unitf;
 using fastmath::fast_logf;
 
 constexpr int kParams = 11;
@@ -27,7 +28,7 @@ using Matrix = Eigen::Matrix<double, kParams, kParams>;
 // Parameter layout: a1 a2 a3 e1 e2 | rotation vector (3) | translation (3).
 constexpr int kA = 0, kE1 = 3, kE2 = 4, kRot = 5, kT = 8;
 
-constexpr int kBlock = 64;          // points per kernel block
+constexpr int kBlock = 128;         // points per kernel block
 constexpr float kTiny = 1e-12f;     // |x|/a floor: keeps logs finite at the axes
 constexpr float kGmax = 1e8f;       // F^e1 cap: far points stop contributing gradient
 constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -90,39 +91,45 @@ template <bool kJacobian>
     const float Y = std::max(std::abs(qy) * ia2, kTiny);
     const float Z = std::max(std::abs(qz) * ia3, kTiny);
     const float lX = fast_logf(X), lY = fast_logf(Y), lZ = fast_logf(Z);
-    const float A = fast_expf(p2 * lX), B = fast_expf(p2 * lY);
-    const float u = A + B;
-    const float lu = fast_logf(u);
-    const float f1 = fast_expf(r21 * lu);
-    const float f2 = fast_expf(p1 * lZ);
-    const float F = f1 + f2;
-    const float lF = fast_logf(F);
+    // F = f1 + f2, f1 = u^(e2/e1), u = A + B, A = X^(2/e2), B = Y^(2/e2), f2 = Z^(2/e1),
+    // in the log domain: log(a + b) = max + log(1 + e^-|log a - log b|). Three exps and
+    // five logs instead of five of each; the derivatives need only the shares A/u, B/u,
+    // f1/F, f2/F, and nothing overflows before the cap (A, u, F are never formed).
+    const float hA = p2 * lX, hB = p2 * lY;
+    const float d1 = fast_expf(-std::abs(hA - hB));
+    const float lu = std::max(hA, hB) + fast_log1p_unitf(d1);
+    const float h1 = r21 * lu, h2 = p1 * lZ;  // log f1, log f2
+    const float d2 = fast_expf(-std::abs(h1 - h2));
+    const float lF = std::max(h1, h2) + fast_log1p_unitf(d2);
     const float Graw = fast_expf(e1 * lF);
     const bool capped = Graw > kGmax;
     const float G = capped ? kGmax : Graw;
     out[11][i] = vol * (G - 1.0f);
     if constexpr (kJacobian) {
       const float live = capped ? 0.0f : vol;  // no gradient beyond the cap
-      const float dGdF = e1 * G / F;
-      const float dGdu = dGdF * r21 * f1 / u;
-      const float gX = dGdu * p2 * A / X;  // dG/dX
-      const float gY = dGdu * p2 * B / Y;
-      const float gZ = dGdF * p1 * f2 / Z;
-      // dr/dq (q in the superquadric frame)
-      const float gqx = live * gX * ia1 * (qx < 0.0f ? -1.0f : 1.0f);
-      const float gqy = live * gY * ia2 * (qy < 0.0f ? -1.0f : 1.0f);
-      const float gqz = live * gZ * ia3 * (qz < 0.0f ? -1.0f : 1.0f);
+      const float s1 = 1.0f / (1.0f + d1), s2 = 1.0f / (1.0f + d2);
+      const float wA = hA >= hB ? s1 : d1 * s1, wB = hA >= hB ? d1 * s1 : s1;  // A/u, B/u
+      const float w1 = h1 >= h2 ? s2 : d2 * s2, w2 = h1 >= h2 ? d2 * s2 : s2;  // f1/F, f2/F
+      // X dG/dX etc.: dG/dlog F = e1 G, dlog F/dlog u = r21 w1, dlog u/dlog X = p2 wA.
+      const float eG = e1 * G;
+      const float gXX = eG * r21 * w1 * p2 * wA;
+      const float gYY = eG * r21 * w1 * p2 * wB;
+      const float gZZ = eG * w2 * p1;
+      // dr/dq (q in the superquadric frame): dG/dX = gXX / X, 1/X from one reciprocal of
+      // XYZ (a normal float: X, Y, Z >= kTiny and bounded by the fit's box).
+      const float inv_xyz = 1.0f / (X * Y * Z);
+      const float gqx = live * gXX * ((Y * Z) * inv_xyz) * ia1 * (qx < 0.0f ? -1.0f : 1.0f);
+      const float gqy = live * gYY * ((X * Z) * inv_xyz) * ia2 * (qy < 0.0f ? -1.0f : 1.0f);
+      const float gqz = live * gZZ * ((X * Y) * inv_xyz) * ia3 * (qz < 0.0f ? -1.0f : 1.0f);
       // sizes: dX/da1 = -X/a1; the volume factor adds (G - 1) vol / (2 a_k)
       const float half_r = capped ? 0.0f : 0.5f * vol * (G - 1.0f);
-      out[0][i] = (-live * gX * X + half_r) * ia1;
-      out[1][i] = (-live * gY * Y + half_r) * ia2;
-      out[2][i] = (-live * gZ * Z + half_r) * ia3;
-      // exponents
-      const float du_de2 = de2_p * (A * lX + B * lY);
-      const float df1_de2 = f1 * (lu * inv_e1 + r21 * du_de2 / u);
-      out[4][i] = live * dGdF * df1_de2;
-      const float dF_de1 = f1 * lu * de1_r + f2 * lZ * de1_p;
-      out[3][i] = live * G * (lF + e1 * dF_de1 / F);
+      out[0][i] = (-live * gXX + half_r) * ia1;
+      out[1][i] = (-live * gYY + half_r) * ia2;
+      out[2][i] = (-live * gZZ + half_r) * ia3;
+      // exponents: dlog u/de2 = de2_p (wA lX + wB lY), dlog f1/de2 = lu / e1 + r21 dlog u/de2,
+      // dlog F/de1 = w1 lu de1_r + w2 lZ de1_p
+      out[4][i] = live * eG * w1 * (lu * inv_e1 + r21 * de2_p * (wA * lX + wB * lY));
+      out[3][i] = live * G * (lF + e1 * (w1 * lu * de1_r + w2 * lZ * de1_p));
       // rotation: dr/dw = g x q
       out[5][i] = gqy * qz - gqz * qy;
       out[6][i] = gqz * qx - gqx * qz;
@@ -153,9 +160,9 @@ Superquadric unpack_superquadric(const Vector& x);
 
 /// sum_i a[i] b[i] over one block, in float over 8 independent lanes: vectorises without
 /// reassociating anything, so results are the same on every target.
-[[gnu::always_inline]] inline double lane_dot(const float* a, const float* b) {
+[[gnu::always_inline]] inline double lane_dot(const float* a, const float* b, int m8 = kBlock) {
   float lane[8] = {};
-  for (int i = 0; i < kBlock; i += 8)
+  for (int i = 0; i < m8; i += 8)
     for (int l = 0; l < 8; ++l) lane[l] += a[i + l] * b[i + l];
   return static_cast<double>(((lane[0] + lane[1]) + (lane[2] + lane[3])) +
                              ((lane[4] + lane[5]) + (lane[6] + lane[7])));
@@ -199,12 +206,18 @@ double normal_equations(const KernelParams& k, const PointSet& set, float c2, do
     const int m = static_cast<int>(std::min<std::size_t>(kBlock, set.n - b));
     kernel<true>(k, set.x + b, set.y + b, set.z + b, m, out);
     cost += 0.5 * block_loss(out[11], set.w ? set.w + b : nullptr, m, c2, scale);
+    const int m8 = (m + 7) & ~7;  // whole lanes; the padding is zeroed
     for (int r = 0; r < 12; ++r) {
       for (int i = 0; i < m; ++i) out[r][i] *= scale[i];
-      for (int i = m; i < kBlock; ++i) out[r][i] = 0.0f;
+      for (int i = m; i < m8; ++i) out[r][i] = 0.0f;
     }
-    for (int r = 0; r < 12; ++r)
-      for (int c = r; c < 12; ++c) acc[r][c] += lane_dot(out[r], out[c]);
+    if (m8 == kBlock) {
+      for (int r = 0; r < 12; ++r)
+        for (int c = r; c < 12; ++c) acc[r][c] += lane_dot(out[r], out[c]);
+    } else {
+      for (int r = 0; r < 12; ++r)
+        for (int c = r; c < 12; ++c) acc[r][c] += lane_dot(out[r], out[c], m8);
+    }
   }
   return cost;
 }
@@ -441,7 +454,8 @@ void robust_extents(FitWorkspace& ws, const Pca& pca, double q, Vec3d& pca_lo, V
     float* v = ws.sample[k];
     std::nth_element(v, v + lo_i, v + m);
     const double lo = v[lo_i];
-    std::nth_element(v, v + hi_i, v + m);
+    // Everything after lo_i is at least v[lo_i]: the upper quantile is among them.
+    if (hi_i > lo_i) std::nth_element(v + lo_i + 1, v + hi_i, v + m);
     const double hi = v[hi_i];
     if (k < 3) {
       pca_lo[k] = lo;
@@ -457,7 +471,22 @@ Result<Start> make_starts(FitWorkspace& ws, const FitBounds& b) {
   if (!(b.e_min > 0.0) || !(b.e_max >= b.e_min) || !(b.size_min_fraction > 0.0) ||
       !(b.size_margin_fraction >= 0.0))
     return unexpected(Errc::invalid_argument, "invalid fit bounds");
-  auto pca_r = compute_pca({ws.x, ws.n}, {ws.y, ws.n}, {ws.z, ws.n});
+  // PCA of an even subsample of at most kPcaSamples points (copied into the scale-set
+  // arrays, unused until the scales run): a start needs the axes, not every point's vote.
+  const std::size_t m = std::min(ws.n, capacity::kPcaSamples);
+  const float *px = ws.x, *py = ws.y, *pz = ws.z;
+  if (m < ws.n) {
+    for (std::size_t j = 0; j < m; ++j) {
+      const std::size_t i = j * ws.n / m;
+      ws.sx[j] = ws.x[i];
+      ws.sy[j] = ws.y[i];
+      ws.sz[j] = ws.z[i];
+    }
+    px = ws.sx;
+    py = ws.sy;
+    pz = ws.sz;
+  }
+  auto pca_r = compute_pca({px, m}, {py, m}, {pz, m});
   if (!pca_r) return unexpected(pca_r.error());
   Start s;
   s.pca = *pca_r;

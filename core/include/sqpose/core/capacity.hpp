@@ -24,6 +24,9 @@ inline constexpr std::size_t kMaxScales = 16;
 /// Points sampled (evenly, deterministically) to measure a cloud's robust extent.
 inline constexpr std::size_t kQuantileSamples = 1024;
 
+/// Points the PCA of a fit's starts sees: an even subsample of the cloud, at most this many.
+inline constexpr std::size_t kPcaSamples = 4096;
+
 /// Points of the multi-scale fit's evaluation set (the eq. 4 error after each scale):
 /// the finest voxel centroids, evenly subsampled down to this many when there are more.
 inline constexpr std::size_t kMaxEvalPoints = 1024;
@@ -31,6 +34,7 @@ inline constexpr std::size_t kMaxEvalPoints = 1024;
 /// Levenberg-Marquardt iterations per solve (a hard cap: no fit can hang).
 inline constexpr int kMaxLmIterations = 200;
 
+static_assert(kPcaSamples <= kMaxVoxels, "the PCA subsample uses the fit's voxel-set arrays");
 static_assert((kVoxelHashSlots & (kVoxelHashSlots - 1)) == 0, "slots must be a power of two");
 static_assert(kVoxelHashSlots >= 2 * kMaxVoxels, "keep the hash load factor at most 0.5");
 

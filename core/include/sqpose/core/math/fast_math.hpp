@@ -95,16 +95,11 @@ inline float fast_expf(float x) noexcept {
   return p * std::bit_cast<float>((k + 127) << 23);
 }
 
-/// ln x in float for finite x > 0; x <= 0 or subnormal gives about -87.3. Absolute error
-/// below 2e-7 (relative below 3e-7 away from x = 1).
-inline float fast_logf(float x) noexcept {
+namespace detail {
+/// ln(2^e m) for m in [1, 2) (or [sqrt(1/2), sqrt(2)]) and a small integer e, in float.
+inline float log_reduced(float m, float e) noexcept {
   constexpr float kLn2 = 0.693147181f;
   constexpr float kSqrt2 = 1.41421356f;
-  constexpr float kMinNormal = 1.17549435e-38f;
-  x = x < kMinNormal ? kMinNormal : x;
-  const std::int32_t bits = std::bit_cast<std::int32_t>(x);
-  float e = static_cast<float>((bits >> 23) - 127);
-  float m = std::bit_cast<float>((bits & 0x007FFFFF) | 0x3F800000);
   const bool big = m > kSqrt2;
   m = big ? m * 0.5f : m;
   e = big ? e + 1.0f : e;
@@ -117,6 +112,26 @@ inline float fast_logf(float x) noexcept {
   p = p * s2 + 1.0f / 3.0f;
   p = p * s2 + 1.0f;
   return 2.0f * s * p + e * kLn2;
+}
+}  // namespace detail
+
+/// ln x in float for finite x > 0; x <= 0 or subnormal gives about -87.3. Absolute error
+/// below 2e-7 (relative below 3e-7 away from x = 1).
+inline float fast_logf(float x) noexcept {
+  constexpr float kMinNormal = 1.17549435e-38f;
+  x = x < kMinNormal ? kMinNormal : x;
+  const std::int32_t bits = std::bit_cast<std::int32_t>(x);
+  const float e = static_cast<float>((bits >> 23) - 127);
+  const float m = std::bit_cast<float>((bits & 0x007FFFFF) | 0x3F800000);
+  return detail::log_reduced(m, e);
+}
+
+/// ln(1 + d) in float for d in [0, 1] (clamped there): the log-sum-exp step of the
+/// kernels, without the exponent extraction. Absolute error below 2e-7.
+inline float fast_log1p_unitf(float d) noexcept {
+  d = d < 0.0f ? 0.0f : d;
+  d = d > 1.0f ? 1.0f : d;
+  return detail::log_reduced(1.0f + d, 0.0f);
 }
 
 }  // namespace sqpose::fastmath
