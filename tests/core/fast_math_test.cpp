@@ -39,6 +39,20 @@ TEST(FastMath, FloatExpLogAccurateToAFewUlp) {
   EXPECT_LT(worst_log, 5e-7);
 }
 
+TEST(FastMath, FloatLog1pOnTheUnitIntervalIsAccurateAndClamped) {
+  // The kernels' log-sum-exp step: ln(1 + d) for d = e^-|a - b| in [0, 1].
+  double worst = 0;
+  for (int i = 0; i <= 100000; ++i) {
+    const float d = static_cast<float>(i) / 100000.0f;
+    const double ref = std::log1p(static_cast<double>(d));
+    worst = std::max(worst, std::abs(fast_log1p_unitf(d) - ref));
+  }
+  EXPECT_LT(worst, 3e-7);
+  EXPECT_EQ(fast_log1p_unitf(-1.0f), fast_log1p_unitf(0.0f));
+  EXPECT_EQ(fast_log1p_unitf(5.0f), fast_log1p_unitf(1.0f));
+  EXPECT_LT(std::abs(fast_log1p_unitf(0.0f)), 1e-7f);
+}
+
 TEST(FastMath, OutOfRangeInputsSaturateInsteadOfNaN) {
   EXPECT_TRUE(std::isfinite(fast_log(0.0)));
   EXPECT_TRUE(std::isfinite(fast_log(-1.0)));
