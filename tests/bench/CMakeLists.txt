@@ -7,7 +7,8 @@ target_link_libraries(sqpose_fit_benchmark PRIVATE sqpose::core sqpose::synth be
 sqpose_warnings(sqpose_fit_benchmark)
 
 add_executable(sqpose_scene_benchmark scene_benchmark.cpp)
-target_link_libraries(sqpose_scene_benchmark PRIVATE sqpose::scene sqpose::synth benchmark::benchmark)
+target_link_libraries(sqpose_scene_benchmark PRIVATE sqpose::scene sqpose::synth sqpose::io benchmark::benchmark)
+target_compile_definitions(sqpose_scene_benchmark PRIVATE SQPOSE_SHARED_DATA="${SQPOSE_SHARED_DATA}")
 sqpose_warnings(sqpose_scene_benchmark)
 
 add_executable(sqpose_daemon_benchmark daemon_benchmark.cpp)
