@@ -142,6 +142,74 @@ template <bool kJacobian>
   }
 }
 
+/// Radial (geometric) residuals of points [0, m) of a block, in the units of the points:
+/// r = |q| - rho, rho = |q| F^(-e1/2) the distance from the centre to the surface along
+/// the ray through q (Whaite & Ferrie 1991; EMS, Liu et al. 2022). Bounded by the cloud,
+/// no volume factor, no cap. With `kJacobian`, also the 11 partial derivatives as kernel():
+/// with D = e1 log F, dr/dtheta = d|q|/dtheta - rho (d log|q|/dtheta - dD/dtheta / 2).
+template <bool kJacobian>
+[[gnu::always_inline]] inline void radial_kernel(const KernelParams& k, const float* __restrict px,
+                                                 const float* __restrict py, const float* __restrict pz, int m,
+                                                 float (*__restrict out)[kBlock]) {
+  const float e1 = k.e1, e2 = k.e2;
+  const float p1 = 2.0f / e1, p2 = 2.0f / e2, r21 = e2 / e1;
+  const float inv_e1 = 1.0f / e1;
+  const float de2_p = -2.0f / (e2 * e2), de1_p = -2.0f / (e1 * e1), de1_r = -e2 / (e1 * e1);
+  const float ia1 = k.inv_a[0], ia2 = k.inv_a[1], ia3 = k.inv_a[2];
+  const float R00 = k.R[0], R01 = k.R[1], R02 = k.R[2], R10 = k.R[3], R11 = k.R[4], R12 = k.R[5],
+              R20 = k.R[6], R21 = k.R[7], R22 = k.R[8];
+  const float t0 = k.t[0], t1 = k.t[1], t2 = k.t[2];
+  for (int i = 0; i < m; ++i) {
+    const float dx = px[i] - t0, dy = py[i] - t1, dz = pz[i] - t2;
+    const float qx = R00 * dx + R10 * dy + R20 * dz;
+    const float qy = R01 * dx + R11 * dy + R21 * dz;
+    const float qz = R02 * dx + R12 * dy + R22 * dz;
+    const float X = std::max(std::abs(qx) * ia1, kTiny);
+    const float Y = std::max(std::abs(qy) * ia2, kTiny);
+    const float Z = std::max(std::abs(qz) * ia3, kTiny);
+    const float lX = fast_logf(X), lY = fast_logf(Y), lZ = fast_logf(Z);
+    const float hA = p2 * lX, hB = p2 * lY;  // as kernel(): log F by log-sum-exp
+    const float d1 = fast_expf(-std::abs(hA - hB));
+    const float lu = std::max(hA, hB) + fast_log1p_unitf(d1);
+    const float h1 = r21 * lu, h2 = p1 * lZ;
+    const float d2 = fast_expf(-std::abs(h1 - h2));
+    const float lF = std::max(h1, h2) + fast_log1p_unitf(d2);
+    const float q2 = std::max(qx * qx + qy * qy + qz * qz, kTiny * kTiny);
+    const float nq = std::sqrt(q2);
+    const float rho = fast_expf(fast_logf(nq) - 0.5f * e1 * lF);
+    const float r = nq - rho;
+    out[11][i] = r;
+    if constexpr (kJacobian) {
+      const float s1 = 1.0f / (1.0f + d1), s2 = 1.0f / (1.0f + d2);
+      const float wA = hA >= hB ? s1 : d1 * s1, wB = hA >= hB ? d1 * s1 : s1;
+      const float w1 = h1 >= h2 ? s2 : d2 * s2, w2 = h1 >= h2 ? d2 * s2 : s2;
+      // dD/dlog X etc.
+      const float DX = e1 * r21 * w1 * p2 * wA, DY = e1 * r21 * w1 * p2 * wB, DZ = e1 * w2 * p1;
+      const float hr = 0.5f * rho;
+      // sizes (dlog X/da1 = -1/a1) and exponents: only rho depends on them
+      out[0][i] = -hr * DX * ia1;
+      out[1][i] = -hr * DY * ia2;
+      out[2][i] = -hr * DZ * ia3;
+      out[4][i] = hr * e1 * w1 * (lu * inv_e1 + r21 * de2_p * (wA * lX + wB * lY));
+      out[3][i] = hr * (lF + e1 * (w1 * lu * de1_r + w2 * lZ * de1_p));
+      // dr/dq = (r / |q|^2) q + (rho / 2) grad D; grad D = (DX / qx, DY / qy, DZ / qz)
+      const float inv_xyz = 1.0f / (X * Y * Z);
+      const float gDx = hr * DX * ((Y * Z) * inv_xyz) * ia1 * (qx < 0.0f ? -1.0f : 1.0f);
+      const float gDy = hr * DY * ((X * Z) * inv_xyz) * ia2 * (qy < 0.0f ? -1.0f : 1.0f);
+      const float gDz = hr * DZ * ((X * Y) * inv_xyz) * ia3 * (qz < 0.0f ? -1.0f : 1.0f);
+      const float c = r / q2;
+      const float gqx = c * qx + gDx, gqy = c * qy + gDy, gqz = c * qz + gDz;
+      // rotation: dr/dw = g x q, where the radial part of g drops out
+      out[5][i] = gDy * qz - gDz * qy;
+      out[6][i] = gDz * qx - gDx * qz;
+      out[7][i] = gDx * qy - gDy * qx;
+      out[8][i] = -(R00 * gqx + R01 * gqy + R02 * gqz);
+      out[9][i] = -(R10 * gqx + R11 * gqy + R12 * gqz);
+      out[10][i] = -(R20 * gqx + R21 * gqy + R22 * gqz);
+    }
+  }
+}
+
 struct PointSet {
   const float* x;
   const float* y;
@@ -168,15 +236,36 @@ Superquadric unpack_superquadric(const Vector& x);
                              ((lane[4] + lane[5]) + (lane[6] + lane[7])));
 }
 
-/// The loss on a residual r: rho(r) = r^2 (c2 = 0) or Cauchy's c^2 log(1 + r^2/c^2),
-/// weighted per point. Returns sum w rho(r) over the block's m residuals and, when
-/// `scale` is given, fills it with sqrt(w rho'(r)) (rho' = d rho / d(r^2)): scaling J and
-/// r by it gives the Gauss-Newton normal equations of 0.5 sum w rho(r).
-[[gnu::always_inline]] inline double block_loss(const float* r, const float* w, int m, float c2, float* scale) {
-  // Two branch-free loops (the loss is fixed per call) so both vectorise.
+/// The loss on a residual r, fixed for one solve: least squares rho(r) = r^2; Cauchy's
+/// c^2 log(1 + r^2/c^2) (c2 > 0); or the negative log-likelihood of a Gaussian-uniform
+/// mixture (two_s2 = 2 sigma^2 > 0, kappa = the uniform part's density relative to the
+/// Gaussian's peak), scaled to equal r^2 near 0: rho(r) = 2 sigma^2 (log(1 + kappa) -
+/// log(e^(-r^2 / 2 sigma^2) + kappa)). Its rho' = d rho / d(r^2) is the posterior
+/// probability that the point is an inlier: Gauss-Newton on it is EM's M-step.
+struct Loss {
+  float c2 = 0.0f;
+  float two_s2 = 0.0f;
+  float kappa = 0.0f;
+};
+
+/// Returns sum w rho(r) over the block's m residuals (weights w, or 1) and, when `scale`
+/// is given, fills it with sqrt(w rho'(r)): scaling J and r by it gives the Gauss-Newton
+/// normal equations of 0.5 sum w rho(r).
+[[gnu::always_inline]] inline double block_loss(const float* r, const float* w, int m, const Loss& loss,
+                                                float* scale) {
+  // Branch-free loops (the loss is fixed per call) so each vectorises.
   float total = 0.0f;
-  if (c2 > 0.0f) {
-    const float inv_c2 = 1.0f / c2;
+  if (loss.two_s2 > 0.0f) {
+    const float inv = 1.0f / loss.two_s2, kappa = loss.kappa;
+    const float base = fast_logf(1.0f + kappa);
+    for (int i = 0; i < m; ++i) {
+      const float wi = w ? w[i] : 1.0f;
+      const float g = fast_expf(-r[i] * r[i] * inv);
+      total += wi * loss.two_s2 * (base - fast_logf(g + kappa));
+      if (scale) scale[i] = std::sqrt(wi * g / (g + kappa));
+    }
+  } else if (loss.c2 > 0.0f) {
+    const float c2 = loss.c2, inv_c2 = 1.0f / c2;
     for (int i = 0; i < m; ++i) {
       const float wi = w ? w[i] : 1.0f;
       const float q = r[i] * r[i] * inv_c2;
@@ -195,8 +284,9 @@ Superquadric unpack_superquadric(const Vector& x);
 
 /// 0.5 sum w rho(r) is returned; acc gets [J r]^T [J r] (12 x 12, upper triangle) of the
 /// rows scaled by sqrt(w rho'), summed per block (lane_dot), then in double.
-SQPOSE_KERNEL_CLONES
-double normal_equations(const KernelParams& k, const PointSet& set, float c2, double (&acc)[12][12]) {
+template <bool kRadial>
+[[gnu::always_inline]] inline double normal_equations_impl(const KernelParams& k, const PointSet& set,
+                                                           const Loss& loss, double (&acc)[12][12]) {
   alignas(64) float out[12][kBlock];
   alignas(64) float scale[kBlock];
   for (auto& row : acc)
@@ -204,8 +294,11 @@ double normal_equations(const KernelParams& k, const PointSet& set, float c2, do
   double cost = 0.0;
   for (std::size_t b = 0; b < set.n; b += kBlock) {
     const int m = static_cast<int>(std::min<std::size_t>(kBlock, set.n - b));
-    kernel<true>(k, set.x + b, set.y + b, set.z + b, m, out);
-    cost += 0.5 * block_loss(out[11], set.w ? set.w + b : nullptr, m, c2, scale);
+    if constexpr (kRadial)
+      radial_kernel<true>(k, set.x + b, set.y + b, set.z + b, m, out);
+    else
+      kernel<true>(k, set.x + b, set.y + b, set.z + b, m, out);
+    cost += 0.5 * block_loss(out[11], set.w ? set.w + b : nullptr, m, loss, scale);
     const int m8 = (m + 7) & ~7;  // whole lanes; the padding is zeroed
     for (int r = 0; r < 12; ++r) {
       for (int i = 0; i < m; ++i) out[r][i] *= scale[i];
@@ -222,34 +315,84 @@ double normal_equations(const KernelParams& k, const PointSet& set, float c2, do
   return cost;
 }
 
-/// sum w rho(r) over the set (cost-only pass); see block_loss.
 SQPOSE_KERNEL_CLONES
-double loss_sum(const KernelParams& k, const PointSet& s, float c2) {
+double normal_equations(const KernelParams& k, const PointSet& set, const Loss& loss, double (&acc)[12][12]) {
+  return normal_equations_impl<false>(k, set, loss, acc);
+}
+
+SQPOSE_KERNEL_CLONES
+double normal_equations_radial(const KernelParams& k, const PointSet& set, const Loss& loss,
+                               double (&acc)[12][12]) {
+  return normal_equations_impl<true>(k, set, loss, acc);
+}
+
+/// sum w rho(r) over the set (cost-only pass); see block_loss.
+template <bool kRadial>
+[[gnu::always_inline]] inline double loss_sum_impl(const KernelParams& k, const PointSet& s, const Loss& loss) {
   alignas(64) float out[12][kBlock];
   double total = 0.0;
   for (std::size_t b = 0; b < s.n; b += kBlock) {
     const int m = static_cast<int>(std::min<std::size_t>(kBlock, s.n - b));
-    kernel<false>(k, s.x + b, s.y + b, s.z + b, m, out);
-    total += block_loss(out[11], s.w ? s.w + b : nullptr, m, c2, nullptr);
+    if constexpr (kRadial)
+      radial_kernel<false>(k, s.x + b, s.y + b, s.z + b, m, out);
+    else
+      kernel<false>(k, s.x + b, s.y + b, s.z + b, m, out);
+    total += block_loss(out[11], s.w ? s.w + b : nullptr, m, loss, nullptr);
   }
   return total;
 }
 
-/// The LM problem: Solina's residuals over a point set under the loss of block_loss
-/// (least squares or Cauchy with scale `cauchy` on r), with box bounds.
+SQPOSE_KERNEL_CLONES
+double loss_sum(const KernelParams& k, const PointSet& s, const Loss& loss) {
+  return loss_sum_impl<false>(k, s, loss);
+}
+
+SQPOSE_KERNEL_CLONES
+double loss_sum_radial(const KernelParams& k, const PointSet& s, const Loss& loss) {
+  return loss_sum_impl<true>(k, s, loss);
+}
+
+/// The mixture's E-step statistics over the set: sum w p r^2 and sum w p, p the posterior
+/// inlier probability under `loss` (a mixture loss), for sigma^2 = their ratio.
+SQPOSE_KERNEL_CLONES
+void radial_posterior_moments(const KernelParams& k, const PointSet& s, const Loss& loss, double& wpr2,
+                              double& wp) {
+  alignas(64) float out[12][kBlock];
+  wpr2 = wp = 0.0;
+  const float inv = 1.0f / loss.two_s2, kappa = loss.kappa;
+  for (std::size_t b = 0; b < s.n; b += kBlock) {
+    const int m = static_cast<int>(std::min<std::size_t>(kBlock, s.n - b));
+    radial_kernel<false>(k, s.x + b, s.y + b, s.z + b, m, out);
+    const float* w = s.w ? s.w + b : nullptr;
+    float a = 0.0f, c = 0.0f;
+    for (int i = 0; i < m; ++i) {
+      const float r2 = out[11][i] * out[11][i];
+      const float g = fast_expf(-r2 * inv);
+      const float p = (w ? w[i] : 1.0f) * g / (g + kappa);
+      a += p * r2;
+      c += p;
+    }
+    wpr2 += a;
+    wp += c;
+  }
+}
+
+/// The LM problem: Solina's algebraic residuals or the radial ones over a point set under
+/// the loss of block_loss, with box bounds and optionally the support-plane residual.
 class SolinaProblem {
  public:
   static constexpr int kParams = sqpose::kParams;
   using Vector = sqpose::Vector;
   using Matrix = sqpose::Matrix;
 
-  SolinaProblem(const PointSet& set, const Vector& lower, const Vector& upper, float cauchy = 0.0f,
-                const PlaneTerm* plane = nullptr)
-      : set_(set), lower_(lower), upper_(upper), c2_(cauchy * cauchy), plane_(plane) {}
+  SolinaProblem(const PointSet& set, const Vector& lower, const Vector& upper, const Loss& loss,
+                const PlaneTerm* plane = nullptr, bool radial = false)
+      : set_(set), lower_(lower), upper_(upper), loss_(loss), plane_(plane), radial_(radial) {}
 
   bool linearize(const Vector& x, Matrix& jtj, Vector& jtr, double& cost) const {
     double acc[12][12];
-    cost = normal_equations(unpack(x, true), set_, c2_, acc);
+    cost = radial_ ? normal_equations_radial(unpack(x, false), set_, loss_, acc)
+                   : normal_equations(unpack(x, true), set_, loss_, acc);
     for (int r = 0; r < kParams; ++r) {
       for (int c = r; c < kParams; ++c) jtj(r, c) = jtj(c, r) = acc[r][c];
       jtr[r] = acc[r][11];
@@ -264,7 +407,6 @@ class SolinaProblem {
     }
     return std::isfinite(cost) && jtj.allFinite() && jtr.allFinite();
   }
-
 
   Vector plus(const Vector& x, const Vector& dx) const {
     Vector y = x + dx;
@@ -282,8 +424,9 @@ class SolinaProblem {
  private:
   PointSet set_;
   Vector lower_, upper_;
-  float c2_;
+  Loss loss_;
   const PlaneTerm* plane_;
+  bool radial_;
 };
 
 // --- set-up shared by the fits ------------------------------------------------------------
@@ -540,7 +683,7 @@ FitResult finish(const Vector& x, const FitWorkspace& ws) {
 
 double mean_algebraic(const Vector& x, const PointSet& s) {
   if (s.n == 0) return 0.0;
-  return loss_sum(unpack(x, false), s, 0.0f) / static_cast<double>(s.n);
+  return loss_sum(unpack(x, false), s, Loss{}) / static_cast<double>(s.n);
 }
 
 /// What a fit minimises beyond Solina's residuals: the robust loss (Cauchy with scale c
@@ -551,7 +694,16 @@ struct Objective {
   bool plane = false;
   SupportPlane support{};
   double plane_weight = 0.0;
+  /// The radial residual under a Gaussian-uniform mixture (sigma, and kappa as in Loss),
+  /// instead of the algebraic one.
+  bool radial = false;
+  double sigma = 0.0;
+  double kappa = 0.0;
 };
+
+Loss mixture_loss(const Objective& ob) {
+  return Loss{0.0f, static_cast<float>(2.0 * ob.sigma * ob.sigma), static_cast<float>(ob.kappa)};
+}
 
 /// A point lying delta off the surface of a solid with mean semi-axis abar has
 /// u ~ 2 delta / abar: the prior's gap, in those units, for one point.
@@ -564,7 +716,16 @@ double plane_u(const Vector& x, const Objective& ob, double gap) {
 /// solids of different sizes: sum w rho(u), plus the prior as set.n points with the
 /// gap's u (see PlanePrior).
 double score(const Vector& x, const PointSet& set, const Objective& ob) {
-  double sc = loss_sum(unpack(x, false), set, static_cast<float>(ob.c * ob.c));
+  if (ob.radial) {
+    // Radial residuals are distances: a gap of delta weighs like every point delta off.
+    double sc = loss_sum_radial(unpack(x, false), set, mixture_loss(ob));
+    if (ob.plane) {
+      const double g = ob.plane_weight * support_gap(unpack_superquadric(x), ob.support);
+      sc += static_cast<double>(set.n) * g * g;
+    }
+    return sc;
+  }
+  double sc = loss_sum(unpack(x, false), set, Loss{static_cast<float>(ob.c * ob.c)});
   if (ob.plane) {
     const double u = plane_u(x, ob, support_gap(unpack_superquadric(x), ob.support));
     sc += static_cast<double>(set.n) * u * u;
@@ -579,9 +740,12 @@ lm::Summary solve_set(const PointSet& set, const Vector& lower, const Vector& up
                       const lm::Options& lmo, const Objective& ob, int& iterations) {
   const double vol = std::sqrt(x[kA] * x[kA + 1] * x[kA + 2]);
   const float cauchy = static_cast<float>(ob.c * vol);
-  // r = lambda gap with lambda^2 gap^2 = set.n (vol u)^2 (each weight has mean 1).
-  const PlaneTerm plane{ob.support, std::sqrt(static_cast<double>(set.n)) * vol * plane_u(x, ob, 1.0)};
-  SolinaProblem problem(set, lower, upper, cauchy, ob.plane ? &plane : nullptr);
+  const double root_n = std::sqrt(static_cast<double>(set.n));
+  // Algebraic: r = lambda gap with lambda^2 gap^2 = set.n (vol u)^2 (each weight has mean
+  // 1); radial: lambda^2 gap^2 = set.n gap^2 weight^2.
+  const PlaneTerm plane{ob.support, ob.radial ? root_n * ob.plane_weight : root_n * vol * plane_u(x, ob, 1.0)};
+  const Loss loss = ob.radial ? mixture_loss(ob) : Loss{cauchy * cauchy};
+  SolinaProblem problem(set, lower, upper, loss, ob.plane ? &plane : nullptr, ob.radial);
   Vector y = x;
   lm::Summary sum = lm::solve(problem, y, lmo);
   iterations += sum.iterations;
@@ -682,6 +846,9 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   auto st = make_starts(ws, o.bounds);
   if (!st) return unexpected(st.error());
   Objective rb{o.robust_scale};
+  rb.radial = o.residual == Residual::radial;
+  if (rb.radial && !(o.outlier_prior >= 0.0 && o.outlier_prior < 1.0))
+    return unexpected(Errc::invalid_argument, "outlier_prior must be in [0, 1)");
   // The plane in cloud units (unit normal) and in normalised ones: p = offset + scale p'.
   SupportPlane plane{};
   if (prior.enabled) {
@@ -757,6 +924,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   const double delta = (s_max - s_min) / o.scales;
   int used = 0;
   std::size_t points_used = 0;
+  double sigma_hat = 0.0;  // radial: the mixture's sigma from the last E-step (normalised)
   for (int i = 1; i <= o.scales; ++i) {
     // Scale i: s_i = s_max - (i - 1) delta, never finer than the evaluation set.
     const double s_i = std::max(s_max - (i - 1) * delta, s_eval);
@@ -772,6 +940,15 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
       for (std::size_t v = 0; v < ws.ns; ++v) ws.sw[v] = static_cast<float>(ws.coarse.points_in(v) / mean);
     }
     const PointSet set{ws.sx, ws.sy, ws.sz, ws.ns, o.count_weights ? ws.sw : nullptr};
+    if (rb.radial) {
+      // The mixture at this scale: sigma from the last E-step, never below a quarter of
+      // the voxel (centroids of coarse voxels sit that far off a curved surface); the
+      // uniform part spread over twice the object's extent.
+      const double floor = 0.25 * s_i * inv_scale;
+      rb.sigma = std::max(sigma_hat > 0.0 ? sigma_hat : 2.0 * floor, floor);
+      const double w = o.outlier_prior;
+      rb.kappa = w / (1.0 - w) * std::sqrt(2.0 * 3.141592653589793) * rb.sigma / (2.0 * st->max_extent);
+    }
     bool solved = false;
     if (used == 0) {
       // First usable scale: a short solve from each of the three PCA starts; the best
@@ -789,6 +966,11 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     term = sum.termination;
     ++used;
     points_used = ws.ns;
+    if (rb.radial) {  // E-step: sigma^2 = posterior-weighted mean r^2
+      double wpr2 = 0.0, wp = 0.0;
+      radial_posterior_moments(unpack(x, false), set, mixture_loss(rb), wpr2, wp);
+      if (wp > 0.0 && std::isfinite(wpr2)) sigma_hat = std::sqrt(wpr2 / wp);
+    }
     const double e_i = mean_algebraic(x, eval_set);
     const bool done = std::abs(e_prev - e_i) < o.tau;
     e_prev = e_i;

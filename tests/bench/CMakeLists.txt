@@ -14,3 +14,7 @@ sqpose_warnings(sqpose_scene_benchmark)
 add_executable(sqpose_daemon_benchmark daemon_benchmark.cpp)
 target_link_libraries(sqpose_daemon_benchmark PRIVATE sqpose::app_sim benchmark::benchmark)
 sqpose_warnings(sqpose_daemon_benchmark)
+
+add_executable(sqpose_accuracy_benchmark accuracy_benchmark.cpp)
+target_link_libraries(sqpose_accuracy_benchmark PRIVATE sqpose::core sqpose::synth)
+sqpose_warnings(sqpose_accuracy_benchmark)

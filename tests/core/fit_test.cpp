@@ -54,6 +54,26 @@ TEST_F(FitTest, MultiscaleRecoversAFullNoisySurfaceWithFewPoints) {
   EXPECT_EQ(r->points_in, 15000u);
 }
 
+TEST_F(FitTest, RadialResidualRecoversAFullNoisySurfaceDespiteOutliers) {
+  // The radial residual under the outlier mixture (geometric_options): exact on a full
+  // surface, and 5 % uniform outliers in the box around it do not move it.
+  const Superquadric truth = test::example_superquadric();
+  auto cloud = test::sample_cloud(truth, 15000, 0.001, 2);
+  std::mt19937 g(5);
+  std::uniform_real_distribution<double> u(-0.12, 0.12);
+  for (int i = 0; i < 750; ++i) cloud.push_back((truth.t + Vec3d(u(g), u(g), u(g))).cast<float>());
+  auto r = fit_multiscale(cloud, geometric_options(), *ws_);
+  ASSERT_TRUE(r) << r.error().detail;
+  EXPECT_TRUE(is_finite(*r));
+  EXPECT_LT((r->superquadric.t - truth.t).norm(), 2e-3);
+  EXPECT_LT(surface_gap(r->superquadric, truth), 4e-3);
+  EXPECT_NEAR(r->superquadric.e1, truth.e1, 0.1);
+  EXPECT_NEAR(r->superquadric.e2, truth.e2, 0.1);
+  auto bad = geometric_options();
+  bad.outlier_prior = 1.0;
+  EXPECT_EQ(fit_multiscale(cloud, bad, *ws_).error().code, Errc::invalid_argument);
+}
+
 TEST_F(FitTest, SingleViewFitKeepsTheVisibleSurface) {
   const Superquadric truth = test::example_superquadric();
   const Vec3d view = (truth.t).normalized();  // a camera at the origin

@@ -68,6 +68,17 @@ struct PlanePrior {
   double weight = 1.0;
 };
 
+/// The residual a multi-scale fit minimises.
+enum class Residual : std::uint8_t {
+  /// Solina's sqrt(a1 a2 a3) (F^e1 - 1) (Duncan et al.), under the Cauchy loss below.
+  algebraic,
+  /// The radial distance |q| - |q| F^(-e1/2) to the surface along the ray from the centre
+  /// (a geometric residual in the cloud's units, Whaite & Ferrie 1991; EMS, Liu et al.
+  /// 2022), under a Gaussian-uniform outlier mixture whose sigma is re-estimated (EM)
+  /// after every scale.
+  radial,
+};
+
 struct MultiscaleOptions {
   double s_max = 0.03;   ///< coarsest voxel edge (cloud units; 3 cm for Kinect objects)
   double s_min = 0.005;  ///< finest voxel edge; also the evaluation set of the error
@@ -87,11 +98,23 @@ struct MultiscaleOptions {
   bool count_weights = true;
   FitBounds bounds{};
   PlanePrior support{};  ///< off by default
+  Residual residual = Residual::algebraic;
+  /// Radial residual: the mixture's prior share of outliers (uniform over twice the
+  /// object's extent).
+  double outlier_prior = 0.05;
   /// Per scale. Each scale only needs to bring the next one close: looser tolerances
   /// than a single full fit (measured: 1e-3 costs no accuracy on the rendered set and
   /// halves the iterations; docs/fitting.md).
   lm::Options lm{.max_iterations = 20, .step_tolerance = 1e-3, .cost_tolerance = 1e-3};
 };
+
+/// The options of sqpose's default fit (docs/fitting.md): the multi-scale scheme with the
+/// radial residual under the outlier mixture.
+inline MultiscaleOptions geometric_options() {
+  MultiscaleOptions o;
+  o.residual = Residual::radial;
+  return o;
+}
 
 struct FitResult {
   Superquadric superquadric;
