@@ -79,6 +79,12 @@ TEST(Allocation, WholeFitsAllocateNothing) {
     }
     {
       test::AllocationScope scope;
+      auto r = fit_multiscale(cloud, geometric_options(), *ws);
+      ASSERT_TRUE(r);
+      EXPECT_EQ(scope.count(), 0) << "multiscale, radial residual, seed " << seed;
+    }
+    {
+      test::AllocationScope scope;
       auto r = fit_classic(cloud, ClassicOptions{}, *ws);
       ASSERT_TRUE(r);
       EXPECT_EQ(scope.count(), 0) << "classic, seed " << seed;
