@@ -18,12 +18,12 @@ sqpose_warnings(sqpose_app)
 add_library(sqpose_app_sim STATIC src/sim_board.cpp)
 add_library(sqpose::app_sim ALIAS sqpose_app_sim)
 target_link_libraries(sqpose_app_sim PUBLIC sqpose::app sqpose::hal_can_mock sqpose::board_gpio_mock
-  sqpose::hal_kinect sqpose::synth)
+  sqpose::hal_kinect sqpose::hal_camera_mock sqpose::synth)
 sqpose_warnings(sqpose_app_sim)
 
 add_executable(sqposed src/main.cpp)
 target_link_libraries(sqposed PRIVATE sqpose::app_sim sqpose::hal_socketcan sqpose::hal_depth_replay
-  sqpose::board_gpiod)
+  sqpose::hal_v4l2 sqpose::board_gpiod)
 target_compile_definitions(sqposed PRIVATE SQPOSE_VERSION="${PROJECT_VERSION}")
 sqpose_warnings(sqposed)
 set_target_properties(sqposed PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

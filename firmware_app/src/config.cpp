@@ -129,8 +129,19 @@ int on_key(void* user, const char* section_c, const char* key_c, const char* val
       return 1;
     }
     if (key == "frame_timeout_ms") return int_in(50, 60000, c.frame_timeout_ms);
+    if (key == "max_lost_packets") return int_in(0, 100000, c.max_lost_packets);
   } else if (section == "camera") {
     if (key == "device") return c.camera_device = (value == "none" ? "" : std::string(value)), 1;
+    if (key == "width") return int_in(16, 4096, c.camera_width);
+    if (key == "height") return int_in(16, 4096, c.camera_height);
+    if (key == "format") {
+      if (value == "yuyv") c.camera_grey = false;
+      else if (value == "grey") c.camera_grey = true;
+      else return fail("'" + std::string(value) + "' is not yuyv or grey");
+      return 1;
+    }
+    if (key == "frame_timeout_ms") return int_in(50, 60000, c.camera_frame_timeout_ms);
+    if (key == "retry_max_ms") return int_in(100, 600000, c.camera_retry_max_ms);
   } else if (section == "gpio") {
     if (key == "estop_line") return c.estop_line = value, 1;
     if (key == "led_line") return c.led_line = value, 1;
@@ -312,8 +323,13 @@ std::string describe(const Config& c) {
   if (c.depth == DepthKind::kinect) o << "depth.kinect_serial = " << (c.kinect_serial.empty() ? "(first found)" : c.kinect_serial) << "\n";
   if (c.depth == DepthKind::replay) o << "depth.replay_dir = " << c.replay_dir << (c.replay_loop ? " (loop)" : "") << "\n";
   o << "depth.frame_timeout_ms = " << c.frame_timeout_ms << "\n"
-    << "camera.device = " << (c.camera_device.empty() ? "none" : c.camera_device) << "\n"
-    << "gpio.estop_line = " << (c.estop_line.empty() ? "none" : c.estop_line) << "\n"
+    << "depth.max_lost_packets = " << c.max_lost_packets << "\n"
+    << "camera.device = " << (c.camera_device.empty() ? "none" : c.camera_device) << "\n";
+  if (!c.camera_device.empty()) {
+    o << "camera.format = " << c.camera_width << "x" << c.camera_height << " " << (c.camera_grey ? "grey" : "yuyv")
+      << ", frame timeout " << c.camera_frame_timeout_ms << " ms, retry 100.." << c.camera_retry_max_ms << " ms\n";
+  }
+  o << "gpio.estop_line = " << (c.estop_line.empty() ? "none" : c.estop_line) << "\n"
     << "gpio.led_line = " << (c.led_line.empty() ? "none" : c.led_line) << "\n";
   if (c.intrinsics_from_device) {
     o << "intrinsics = from the depth source's calibration\n";

@@ -3,6 +3,7 @@
 #include "sqpose/app/daemon.hpp"
 
 #include "can_frames.hpp"
+#include "sqpose/hal/capacity.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -19,6 +20,8 @@ constexpr hal::MonoNs ms(std::int64_t v) { return v * hal::kNsPerMs; }
 double steady_ms() { return static_cast<double>(hal::SteadyClock::instance().now_ns()) * 1e-6; }
 
 bool finds(Command c) { return c == Command::locate || c == Command::track || c == Command::learn; }
+
+constexpr hal::MonoNs kCameraRetryMinNs = 100 * hal::kNsPerMs;
 
 }  // namespace
 
@@ -68,6 +71,7 @@ Status Daemon::start() {
     io_.log.write(Level::error, "depth source: cannot start (%s: %s); reporting SENSOR_FAULT",
                   to_string(s.code()), s.detail());
   }
+  if (io_.camera) start_camera(now);
   update_module(now);
   io_.log.write(Level::notice, "sqposed started: CAN base 0x%03X, module %s", config_.ids.base,
                 protocol::to_string(module_));
@@ -78,12 +82,16 @@ Status Daemon::start() {
 void Daemon::stop() noexcept {
   io_.watchdog.stopping();
   io_.depth.stop();
+  release_camera_frame();
+  if (io_.camera && camera_started_) io_.camera->stop();
+  camera_started_ = false;
 }
 
 hal::MonoNs Daemon::next_wakeup() const noexcept {
   hal::MonoNs t = next_status_ns_;
   if (active_ && req_.command != Command::track) t = std::min(t, deadline_ns_);
   if (controller_seen_) t = std::min(t, last_alive_ns_ + ms(config_.controller_lost_ms) + 1);
+  if (io_.camera && !camera_started_) t = std::min(t, camera_retry_ns_);
   return t;
 }
 
@@ -102,6 +110,19 @@ void Daemon::refresh_estop() {
 
 void Daemon::step() {
   const hal::MonoNs now = io_.clock.now_ns();
+  service(now);
+  // One depth frame (analysed for a running request; between_stages() services the loop).
+  poll_depth(now);
+  update_module(now);
+  housekeeping(now);
+}
+
+bool Daemon::link_can_send() const noexcept {
+  const hal::LinkState ls = io_.can.state();
+  return ls != hal::LinkState::down && ls != hal::LinkState::bus_off;
+}
+
+void Daemon::service(hal::MonoNs now) {
   // 1. E-stop: drain edges, then trust the level (edges can be debounced away).
   if (io_.gpio) {
     for (int i = 0; i < 16; ++i) {
@@ -121,9 +142,11 @@ void Daemon::step() {
   }
   // 3. Timers.
   check_timers(now);
-  // 4. One depth frame.
-  poll_depth(now);
-  update_module(now);
+  // 4. The camera: every ready frame, the latest kept; faults and retries.
+  poll_camera(now);
+}
+
+void Daemon::housekeeping(hal::MonoNs now) {
   // 5. Cyclic status.
   if (now >= next_status_ns_) {
     send_status(0, now, last_confidence_, last_class_);
@@ -214,14 +237,13 @@ void Daemon::on_request(const protocol::PoseRequest& r, hal::MonoNs now) {
     case Command::clear_faults:
       ++stats_.requests;
       if (depth_failed_ || (faults_ & protocol::fault::depth_sensor)) {
-        io_.depth.stop();
-        const Status s = io_.depth.start();
-        io_.log.write(s.ok() ? Level::notice : Level::error, "CLEAR_FAULTS: depth source restart: %s",
-                      s.ok() ? "ok" : s.detail());
-        depth_failed_ = !s.ok();
-        have_frame_ = false;
-        started_ns_ = now;
+        if (analysing_) {
+          depth_restart_pending_ = true;  // the analysed frame is still held: after it
+        } else {
+          restart_depth(now);
+        }
       }
+      if (io_.camera && (faults_ & protocol::fault::camera)) camera_retry_ns_ = now;  // retry at once
       reply(r.request_id, RequestState::accepted, now);
       state_ = RequestState::idle;  // the cyclic status says IDLE from now on
       update_module(now);
@@ -250,6 +272,7 @@ void Daemon::on_request(const protocol::PoseRequest& r, hal::MonoNs now) {
   }
   ++stats_.requests;
   active_ = true;
+  ++request_gen_;
   req_ = r;
   accepted_ns_ = now;
   const int timeout = r.timeout_ms ? r.timeout_ms : config_.default_result_timeout_ms;
@@ -272,6 +295,90 @@ void Daemon::end_request(RequestState s, hal::MonoNs now) {
   state_request_id_ = req_.request_id;
   state_ = s;
   send_status(0, now, last_confidence_, last_class_);
+}
+
+void Daemon::restart_depth(hal::MonoNs now) {
+  depth_restart_pending_ = false;
+  io_.depth.stop();
+  const Status s = io_.depth.start();
+  io_.log.write(s.ok() ? Level::notice : Level::error, "CLEAR_FAULTS: depth source restart: %s",
+                s.ok() ? "ok" : s.detail());
+  depth_failed_ = !s.ok();
+  have_frame_ = false;
+  started_ns_ = now;
+}
+
+void Daemon::release_camera_frame() noexcept {
+  if (!have_camera_frame_) return;
+  have_camera_frame_ = false;
+  // After an unplug the source may no longer know the buffer: nothing to requeue then.
+  (void)io_.camera->release(camera_frame_);
+}
+
+void Daemon::start_camera(hal::MonoNs now) {
+  ++stats_.camera_start_attempts;
+  const Status s = io_.camera->start();
+  if (!s.ok()) {
+    camera_failed(now, s.detail(), s.code());
+    return;
+  }
+  camera_started_ = true;
+  camera_last_ns_ = now;
+  const hal::ImageFormat f = io_.camera->format();
+  io_.log.write(Level::notice, "camera: streaming %ux%u %s", f.width, f.height, hal::to_string(f.pixel_format));
+}
+
+void Daemon::camera_failed(hal::MonoNs now, const char* why, Errc code) {
+  release_camera_frame();
+  if (camera_started_) io_.camera->stop();
+  camera_started_ = false;
+  const hal::MonoNs max_ns = ms(config_.camera_retry_max_ms);
+  if (!(faults_ & protocol::fault::camera)) {
+    ++stats_.camera_faults;
+    camera_backoff_ns_ = kCameraRetryMinNs;
+    faults_ |= protocol::fault::camera;
+    io_.log.write(Level::warning, "camera fault: %s (%s); retrying from %lld ms, backing off to %d ms", why,
+                  to_string(code), static_cast<long long>(camera_backoff_ns_ / hal::kNsPerMs),
+                  config_.camera_retry_max_ms);
+  } else {
+    camera_backoff_ns_ = std::min(max_ns, camera_backoff_ns_ * 2);
+    io_.log.write(Level::debug, "camera: retry failed: %s; next in %lld ms", why,
+                  static_cast<long long>(camera_backoff_ns_ / hal::kNsPerMs));
+  }
+  camera_retry_ns_ = now + camera_backoff_ns_;
+}
+
+void Daemon::poll_camera(hal::MonoNs now) {
+  if (!io_.camera) return;
+  if (!camera_started_) {
+    if (now >= camera_retry_ns_) start_camera(now);
+    return;
+  }
+  // Every frame that is ready (bounded: the driver has at most kCameraBuffers); the
+  // newest is kept, the one before goes back to the driver.
+  for (std::uint32_t i = 0; i <= hal::capacity::kCameraBuffers; ++i) {
+    auto f = io_.camera->next_frame(0);
+    if (!f) {
+      const Errc e = f.error().code;
+      if (e == Errc::timeout || e == Errc::busy) break;
+      camera_failed(now, f.error().detail, e);
+      return;
+    }
+    ++stats_.camera_frames;
+    stats_.camera_dropped += f->dropped_before;
+    release_camera_frame();
+    camera_frame_ = *f;
+    have_camera_frame_ = true;
+    camera_last_ns_ = now;
+    if (faults_ & protocol::fault::camera) {
+      faults_ &= static_cast<std::uint8_t>(~protocol::fault::camera);
+      camera_backoff_ns_ = 0;
+      io_.log.write(Level::notice, "camera: frames again");
+    }
+  }
+  if (now - camera_last_ns_ > ms(config_.camera_frame_timeout_ms)) {
+    camera_failed(now, "no camera frame within [camera] frame_timeout_ms", Errc::timeout);
+  }
 }
 
 void Daemon::check_timers(hal::MonoNs now) {
@@ -316,11 +423,40 @@ void Daemon::poll_depth(hal::MonoNs now) {
   if (active_ && !(estop_gpio_ || estop_arm_)) {
     if (fr->host_ns < accepted_ns_) {
       ++stats_.frames_stale;  // captured before the request: never answer with it
+    } else if (!link_can_send()) {
+      ++stats_.frames_link_down;  // bus-off or gone: a result could not be delivered
+    } else if (fr->lost_packets > static_cast<std::uint32_t>(config_.max_lost_packets)) {
+      ++stats_.frames_incomplete_skipped;  // too much of it is holes: a fit would guess
     } else {
       analyse(*fr, now);
     }
   }
   io_.depth.release(*fr);
+  if (depth_restart_pending_) restart_depth(io_.clock.now_ns());
+}
+
+bool Daemon::touches_transport_hole(const hal::DepthFrame& frame, const scene::SceneObject& o) const noexcept {
+  // Natural gaps (shadows, out of range) never blank a whole row of a tabletop view; a
+  // lost packet (1748 bytes: about two rows) always does.
+  const int h = static_cast<int>(frame.height), w = static_cast<int>(frame.width);
+  for (int v = std::max(0, o.v0 - 3); v <= std::min(h - 1, o.v1 + 3); ++v) {
+    const std::uint16_t* row = frame.raw.data() + static_cast<std::size_t>(v) * static_cast<std::size_t>(w);
+    bool blank = true;
+    for (int u = 0; u < w && blank; ++u) blank = row[u] == hal::kRawDepthInvalid;
+    if (blank) return true;
+  }
+  return false;
+}
+
+bool Daemon::between_stages(Stage done, std::uint32_t generation) {
+  if (io_.stage_hook.fn) io_.stage_hook.fn(io_.stage_hook.ctx, done);
+  const hal::MonoNs now = io_.clock.now_ns();
+  service(now);
+  update_module(now);
+  housekeeping(now);
+  const bool go = active_ && request_gen_ == generation && !(estop_gpio_ || estop_arm_);
+  if (!go) ++stats_.analyses_abandoned;
+  return go;
 }
 
 double Daemon::fit_rms(const scene::SceneObject& o) const {
@@ -370,8 +506,27 @@ int Daemon::select_target(bool& any_candidate) {
 void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
   ++stats_.frames_analysed;
   analysed_any_ = true;
+  struct Analysing {  // between_stages() re-enters the loop; CLEAR_FAULTS looks at this
+    bool& flag;
+    explicit Analysing(bool& f) : flag(f) { flag = true; }
+    ~Analysing() { flag = false; }
+  } analysing(analysing_);
+  const std::uint32_t gen = request_gen_;
   StageTimes st;
   double t0 = steady_ms();
+  // Wall time of the stage that just ended (the loop's service between stages excluded).
+  const auto lap = [&](double& field) {
+    const double t = steady_ms();
+    field += t - t0;
+    t0 = t;
+  };
+  // Service the loop between stages; false: the analysis is abandoned (nothing is sent).
+  const auto yield = [&](Stage done) {
+    const bool go = between_stages(done, gen);
+    t0 = steady_ms();
+    if (!go) stages_ = st;
+    return go;
+  };
   const std::size_t n = static_cast<std::size_t>(frame.width) * frame.height;
   if (n > depth_capacity_ || frame.raw.size() < n) {
     io_.log.write(Level::error, "depth frame %ux%u exceeds the capacity", frame.width, frame.height);
@@ -392,34 +547,44 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
     io_.log.write(Level::error, "depth frame refused: %s", cloud.error().detail);
     return;
   }
-  double t1 = steady_ms();
-  st.convert_ms = t1 - t0;
+  lap(st.convert_ms);
+  if (!yield(Stage::convert)) return;
   auto plane = scene::find_support_plane(*cloud, opt, *ws_);
   for (std::size_t i = 0; i < n; ++i) out.valid_points += ws_->label[i] != scene::kLabelInvalid;
-  t0 = steady_ms();
-  st.plane_ms = t0 - t1;
+  lap(st.plane_ms);
+  if (!yield(Stage::plane)) return;
   if (plane) {
     out.has_plane = true;
     out.plane = *plane;
-    if (scene::segment_objects(*cloud, *plane, opt, *ws_, out).ok()) {
-      t1 = steady_ms();
-      st.segment_ms = t1 - t0;
-      scene::fit_objects(*plane, opt, *ws_, out);
-      t0 = steady_ms();
-      st.fit_ms = t0 - t1;
+    const bool segmented = scene::segment_objects(*cloud, *plane, opt, *ws_, out).ok();
+    lap(st.segment_ms);
+    if (!yield(Stage::segment)) return;
+    if (segmented) {
+      for (scene::SceneObject& obj : out.objects) {
+        scene::fit_object(*plane, opt, *ws_, obj);
+        lap(st.fit_ms);
+        if (!yield(Stage::fit_object)) return;
+      }
     }
   }
   scene::conclude(out);
-  t0 = steady_ms();
 
   bool any = false;
   const int target = select_target(any);
+  lap(st.select_ms);
+  if (!yield(Stage::select)) return;
   if (target < 0) {
-    st.select_ms = steady_ms() - t0;
     stages_ = st;
     return;  // LOCATE/LEARN: the next frame may do; TRACK: nothing this frame
   }
   const scene::SceneObject& obj = out.objects[static_cast<std::size_t>(target)];
+  if ((frame.lost_packets > 0 || frame.short_packets > 0) && touches_transport_hole(frame, obj)) {
+    // A lost packet blanks whole image rows: an object next to such a band may be a
+    // fragment of one (or lost its other half). Not a pose; the next frame may do.
+    ++stats_.results_holed;
+    stages_ = st;
+    return;
+  }
   const Superquadric& sq = obj.fit.superquadric;
   protocol::ObjectResult r;
   Mat3d R = sq.R;
@@ -444,19 +609,22 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
     m.e1 = sq.e1;
     m.e2 = sq.e2;
     const Status s = io_.models.store(req_.target_class, m);
-    if (s.ok()) {
-      object_class = req_.target_class;
-      ++stats_.models_stored;
-      io_.log.write(Level::notice, "LEARN: model slot %u stored (%.1f x %.1f x %.1f mm)", req_.target_class,
-                    m.semi_axes.x() * 2000, m.semi_axes.y() * 2000, m.semi_axes.z() * 2000);
-    } else {
-      io_.log.write(Level::error, "LEARN: model slot %u not stored: %s (errno %d); the result is sent with class 0",
+    if (!s.ok()) {
+      // Nothing changed, on disk or in memory (ModelStore::store): the LEARN failed.
+      ++stats_.models_store_failed;
+      io_.log.write(Level::error, "LEARN: model slot %u not stored: %s (errno %d); slot unchanged",
                     req_.target_class, s.detail(), s.error().sys_errno);
+      stages_ = st;
+      end_request(RequestState::store_failed, io_.clock.now_ns());
+      return;
     }
+    object_class = req_.target_class;
+    ++stats_.models_stored;
+    io_.log.write(Level::notice, "LEARN: model slot %u stored (%.1f x %.1f x %.1f mm)", req_.target_class,
+                  m.semi_axes.x() * 2000, m.semi_axes.y() * 2000, m.semi_axes.z() * 2000);
   }
   const double t2 = steady_ms();
-  st.select_ms = t2 - t0;
-  // The e-stop may have gone active while the frame was analysed: look again, at once.
+  // The e-stop may have gone active since the last look: look again, at once.
   refresh_estop();
   if (estop_gpio_ || estop_arm_) {
     stages_ = st;
@@ -464,19 +632,52 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
     return;
   }
   tag_ = static_cast<std::uint8_t>(tag_ % 15 + 1);
-  const std::uint8_t c[4] = {tx_.next(protocol::Offset::position), tx_.next(protocol::Offset::orientation),
-                             tx_.next(protocol::Offset::size), tx_.next(protocol::Offset::shape)};
-  for (const protocol::Frame& f : protocol::encode_result(config_.ids, r, tag_, c)) send(f);
+  // An alive counter counts transmissions: a frame the link refused does not use one.
+  const protocol::TxCounters before = tx_;
+  constexpr protocol::Offset kParts[4] = {protocol::Offset::position, protocol::Offset::orientation,
+                                          protocol::Offset::size, protocol::Offset::shape};
+  const std::uint8_t c[4] = {tx_.next(kParts[0]), tx_.next(kParts[1]), tx_.next(kParts[2]), tx_.next(kParts[3])};
+  bool sent = true;
+  int parts_sent = 0;
+  for (const protocol::Frame& f : protocol::encode_result(config_.ids, r, tag_, c)) {
+    if (!send(f)) {
+      sent = false;
+      break;  // without all four parts there is no result: the rest would be noise
+    }
+    ++parts_sent;
+  }
+  if (!sent) {
+    tx_ = before;
+    for (int i = 0; i < parts_sent; ++i) (void)tx_.next(kParts[i]);
+  }
   const hal::MonoNs tx_now = io_.clock.now_ns();
   const std::int64_t age = (tx_now - frame.host_ns) / ms(4);
-  last_confidence_ = static_cast<std::uint8_t>(std::lround(conf * 200.0));
-  last_class_ = object_class;
-  state_request_id_ = req_.request_id;
-  state_ = RequestState::result_ready;
-  send_status(tag_, tx_now, last_confidence_, last_class_, static_cast<std::uint8_t>(std::clamp<std::int64_t>(age, 0, 255)));
-  ++stats_.results;
+  const std::uint8_t confidence = static_cast<std::uint8_t>(std::lround(conf * 200.0));
+  if (sent) {
+    const std::uint8_t keep_id = state_request_id_;
+    const RequestState keep = state_;
+    state_request_id_ = req_.request_id;
+    state_ = RequestState::result_ready;
+    sent = send_status(tag_, tx_now, confidence, object_class,
+                       static_cast<std::uint8_t>(std::clamp<std::int64_t>(age, 0, 255)));
+    if (!sent) {
+      state_request_id_ = keep_id;
+      state_ = keep;
+    }
+  }
   st.send_ms = steady_ms() - t2;
   stages_ = st;
+  if (!sent) {
+    // Without its commit the data frames are never a pose (docs/can-protocol.md); the
+    // request goes on with the next frame (a fresh capture), until its deadline.
+    ++stats_.results_unsent;
+    io_.log.write(Level::warning, "request %u (%s): result not committed (CAN link refused a frame); next frame",
+                  req_.request_id, protocol::to_string(req_.command));
+    return;
+  }
+  last_confidence_ = confidence;
+  last_class_ = object_class;
+  ++stats_.results;
   if (req_.command == Command::track) {
     state_ = RequestState::in_progress;  // between commits
   } else {
@@ -487,16 +688,18 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
   }
 }
 
-void Daemon::send(const protocol::Frame& f) {
+bool Daemon::send(const protocol::Frame& f) {
   const Status s = io_.can.send(to_hal(f), 0);
   if (!s.ok()) {
     if (stats_.tx_errors++ == 0 || s.code() != Errc::busy) {
       io_.log.write(Level::warning, "CAN: send 0x%03X failed: %s", f.id, s.detail());
     }
+    return false;
   }
+  return true;
 }
 
-void Daemon::send_status(std::uint8_t tag, hal::MonoNs now, std::uint8_t confidence, std::uint8_t object_class,
+bool Daemon::send_status(std::uint8_t tag, hal::MonoNs now, std::uint8_t confidence, std::uint8_t object_class,
                          std::uint8_t age) {
   protocol::StatusMsg m;
   m.result_tag = tag;
@@ -507,14 +710,19 @@ void Daemon::send_status(std::uint8_t tag, hal::MonoNs now, std::uint8_t confide
   m.confidence = confidence;
   m.object_class = object_class;
   m.age_4ms = age;
+  const protocol::TxCounters before = tx_;
   const protocol::Frame f = protocol::encode(config_.ids, m, tx_.next(protocol::Offset::status));
   const Status s = io_.can.send(to_hal(f), 0);
+  if (!s.ok()) tx_ = before;  // not transmitted: the counter is not used
   if (s.ok()) {
     ++stats_.status_sent;
     last_status_ok_ns_ = now;
-  } else if (stats_.tx_errors++ == 0 || s.code() != Errc::busy) {
+    return true;
+  }
+  if (stats_.tx_errors++ == 0 || s.code() != Errc::busy) {
     io_.log.write(Level::warning, "CAN: status send failed: %s", s.detail());
   }
+  return false;
 }
 
 void Daemon::update_module(hal::MonoNs now) {

@@ -26,6 +26,7 @@
 #include "sqpose/hal/fakenect_replay_source.hpp"
 #include "sqpose/hal/kinect_depth_source.hpp"
 #include "sqpose/hal/socketcan_link.hpp"
+#include "sqpose/hal/v4l2_camera.hpp"
 #include "sqpose/synth/metrics.hpp"
 
 #ifndef SQPOSE_VERSION
@@ -46,7 +47,28 @@ constexpr const char* kUsage =
     "       sqposed --version\n";
 
 volatile sig_atomic_t g_stop = 0;
+volatile sig_atomic_t g_hup = 0;
 void on_signal(int) { g_stop = 1; }
+void on_hup(int) { g_hup = 1; }
+
+/// SIGTERM/SIGINT stop the loop. SIGHUP does not terminate and reloads nothing: the
+/// configuration is read once at start-up (restart to apply a changed file); it is logged.
+void install_signals() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigaction(SIGTERM, &sa, nullptr);
+  sigaction(SIGINT, &sa, nullptr);
+  struct sigaction hup {};
+  hup.sa_handler = on_hup;
+  sigaction(SIGHUP, &hup, nullptr);
+}
+
+void note_hup(const Log& log, const std::string& path) {
+  if (!g_hup) return;
+  g_hup = 0;
+  log.write(Level::notice, "SIGHUP: the configuration (%s) is read only at start-up; nothing reloaded "
+            "(restart sqposed to apply a change)", path.c_str());
+}
 
 int check_config(const std::string& path) {
   std::string err;
@@ -97,8 +119,14 @@ int run_board(const std::string& path) {
     }
     depth = std::move(replay);
   }
+  std::unique_ptr<hal::V4l2Camera> camera;
   if (!c.camera_device.empty()) {
-    log.write(Level::notice, "camera %s: not opened (the pose pipeline uses depth only)", c.camera_device.c_str());
+    hal::V4l2Camera::Options co;
+    co.path = c.camera_device;
+    co.requested.width = static_cast<std::uint32_t>(c.camera_width);
+    co.requested.height = static_cast<std::uint32_t>(c.camera_height);
+    co.requested.pixel_format = c.camera_grey ? hal::PixelFormat::grey : hal::PixelFormat::yuyv;
+    camera = std::make_unique<hal::V4l2Camera>(co);  // opened by Daemon::start(), retried there
   }
   std::unique_ptr<board::GpiodGpio> gpio;
   if (!c.estop_line.empty() || !c.led_line.empty()) {
@@ -113,20 +141,20 @@ int run_board(const std::string& path) {
   if (!models.load(err).ok()) log.write(Level::error, "%s", err.c_str());
   SdNotify notify;
   const hal::Clock& clock = hal::SteadyClock::instance();
-  Daemon d(c, {can, *depth, gpio.get(), clock, notify, log, models});
+  Daemon::Io io{can, *depth, gpio.get(), clock, notify, log, models};
+  io.camera = camera.get();
+  Daemon d(c, io);
+  install_signals();
   if (!d.start().ok()) return 1;
-  struct sigaction sa {};
-  sa.sa_handler = on_signal;
-  sigaction(SIGTERM, &sa, nullptr);
-  sigaction(SIGINT, &sa, nullptr);
   while (!g_stop) {
     d.step();
-    // Wait for a CAN frame or the next timer; at most 2 ms, so depth frames (delivered by
-    // the source's own thread, without a descriptor) are taken within 2 ms.
+    note_hup(log, path);
+    // Wait for a CAN frame, a camera frame or the next timer; at most 2 ms, so depth frames
+    // (delivered by the source's own thread, without a descriptor) are taken within 2 ms.
     const hal::MonoNs left = d.next_wakeup() - clock.now_ns();
     int timeout = static_cast<int>(std::clamp<hal::MonoNs>(left / hal::kNsPerMs, 0, 2));
-    pollfd p{can.fd(), POLLIN, 0};
-    ::poll(&p, 1, timeout);
+    pollfd p[2] = {{can.fd(), POLLIN, 0}, {camera ? camera->fd() : -1, POLLIN, 0}};
+    ::poll(p, 2, timeout);  // a negative fd is ignored by poll() (no camera, or closed)
   }
   log.write(Level::notice, "sqposed stopping");
   d.stop();

@@ -14,12 +14,14 @@
 
 #include "can_frames.hpp"
 #include "sqpose/hal/depth_convert.hpp"
+#include "sqpose/hal/kinect_protocol.hpp"
 #include "sqpose/synth/table_scene.hpp"
 
 namespace sqpose::app::sim {
 namespace {
 
 constexpr hal::MonoNs kMs = hal::kNsPerMs;
+constexpr hal::MonoNs kCameraPeriodNs = 33'333'333;  // 30 Hz
 
 /// A superquadric standing on `table` with its foot at `foot`.
 Superquadric standing(const synth::Plane& table, const Vec3d& foot, const Vec3d& a, double e1, double e2,
@@ -100,6 +102,63 @@ SimDepthSource::SimDepthSource(const synth::Scene& scene, const synth::KinectMod
     if (it != inv.begin() && z - (it - 1)->first < it->first - z) --it;
     raw_[i] = it->second;
   }
+  // The packet path (used while set_packet_loss() > 0): the frame as the Kinect sends it.
+  if (raw_.size() == hal::capacity::kDepthPixels) {
+    packed_.resize(hal::kinect::kDepthPackedBytes);
+    hal::kinect::pack_11bit(raw_, packed_);
+    packet_.resize(hal::kinect::kPacketHeaderBytes + hal::kinect::kDepthPayloadBytes);
+    sink_.self = this;
+    reassembler_ = std::make_unique<hal::kinect::DepthReassembler>(sink_);
+  }
+}
+
+void SimDepthSource::Sink::on_frame(const hal::kinect::AssembledFrame& f) noexcept {
+  SimDepthSource& d = *self;
+  const int slot = d.ring_.acquire();
+  if (slot < 0) {
+    ++d.stats_.frames_dropped;  // every slot held: the frame is lost
+    return;
+  }
+  hal::kinect::unpack_11bit(f.packed, d.ring_.pixels(slot));
+  hal::DepthFrame meta;
+  meta.sequence = d.sequence_++;
+  meta.host_ns = d.capture_ns_[f.timestamp % d.capture_ns_.size()];
+  meta.device_ticks = f.timestamp;
+  meta.lost_packets = f.lost_packets;
+  meta.short_packets = f.short_packets;
+  d.ring_.publish(slot, meta);
+  ++d.stats_.frames;
+  d.stats_.frames_incomplete += f.lost_packets > 0 || f.short_packets > 0;
+  ++d.emitted_;
+}
+
+Result<hal::DepthFrame> SimDepthSource::next_frame_packets(std::uint32_t dropped) {
+  // Frame number n's packets carry n as their timestamp; its capture time is kept by n.
+  namespace k = hal::kinect;
+  const std::uint32_t n = static_cast<std::uint32_t>(next_ns_ / kPeriodNs);
+  capture_ns_[n % capture_ns_.size()] = next_ns_;
+  stats_.frames_dropped += dropped;
+  emitted_ = 0;
+  for (std::uint32_t i = 0; i < k::kDepthPacketsPerFrame; ++i) {
+    const std::uint8_t seq = packet_seq_++;
+    const bool lost = packet_loss_ > 0 && static_cast<double>(loss_rng_() >> 11) * 0x1.0p-53 < packet_loss_;
+    if (lost) {
+      ++stats_.packets_lost;
+      continue;
+    }
+    const std::uint8_t kind = i == 0 ? k::kStartOfFrame : i + 1 == k::kDepthPacketsPerFrame ? k::kEndOfFrame : k::kMiddleOfFrame;
+    const std::size_t len = i + 1 == k::kDepthPacketsPerFrame ? k::kDepthLastPayloadBytes : k::kDepthPayloadBytes;
+    k::write_packet_header({static_cast<std::uint8_t>(k::kStreamDepth + kind), seq, n}, packet_);
+    std::copy_n(packed_.begin() + static_cast<std::ptrdiff_t>(i * k::kDepthPayloadBytes), len,
+                packet_.begin() + static_cast<std::ptrdiff_t>(k::kPacketHeaderBytes));
+    reassembler_->push({packet_.data(), k::kPacketHeaderBytes + len});
+    ++stats_.packets;
+  }
+  next_ns_ += kPeriodNs;
+  if (emitted_ == 0) {
+    ++stats_.resyncs;  // abandoned by the reassembler (or completed with the next frame)
+  }
+  return ring_.try_take();
 }
 
 Status SimDepthSource::start() {
@@ -122,12 +181,17 @@ Result<hal::DepthFrame> SimDepthSource::next_frame(int /*timeout_ms*/) {
     next_ns_ = std::max(next_ns_, now);
     return unexpected(Errc::timeout, "simulated stall");
   }
-  if (now < next_ns_) return unexpected(Errc::timeout, "no frame yet");
+  if (now < next_ns_) {
+    // A frame the reassembler completed late (its end packet was lost) may be waiting.
+    if (packet_loss_ > 0) return ring_.try_take();
+    return unexpected(Errc::timeout, "no frame yet");
+  }
   std::uint32_t dropped = 0;
   while (next_ns_ + kPeriodNs <= now) {  // frames nobody took in time: the newest wins
     next_ns_ += kPeriodNs;
     ++dropped;
   }
+  if (packet_loss_ > 0 && reassembler_) return next_frame_packets(dropped);
   const int slot = ring_.acquire();
   if (slot < 0) return unexpected(Errc::busy, "every ring slot is held");
   std::copy(raw_.begin(), raw_.end(), ring_.pixels(slot).begin());
@@ -169,10 +233,22 @@ std::uint8_t SimArm::request(protocol::Command c, protocol::FrameSel frame, std:
   return last_request_.request_id;
 }
 
+std::uint8_t SimArm::request_at(hal::MonoNs at_ns, protocol::Command c, protocol::FrameSel frame) {
+  pending_ = true;
+  pending_at_ = at_ns;
+  pending_command_ = c;
+  pending_frame_ = frame;
+  return next_id_;
+}
+
 void SimArm::resend() { send_raw(protocol::encode(ids_, last_request_, tx_.next(protocol::Offset::request))); }
 
 void SimArm::step() {
   const hal::MonoNs now = clock_.now_ns();
+  if (pending_ && now >= pending_at_) {
+    pending_ = false;
+    request(pending_command_, pending_frame_);
+  }
   if (now >= next_alive_ns_) {
     if (alive_) {
       send_raw(protocol::encode(ids_, protocol::Alive{arm_state_, true, false}, tx_.next(protocol::Offset::alive)));
@@ -188,7 +264,10 @@ void SimArm::step() {
     if (o.message.kind == protocol::Kind::status && statuses_.size() < statuses_.capacity()) {
       statuses_.push_back({now, o.message.status});
     }
-    if (o.message.kind != protocol::Kind::status) ++data_frames_;
+    if (o.message.kind != protocol::Kind::status) {
+      ++data_frames_;
+      last_data_ns_ = now;
+    }
     protocol::CommittedResult cr;
     if (assembler_.feed(o.message, now, cr) && results_.size() < results_.capacity()) results_.push_back(cr);
   }
@@ -225,11 +304,31 @@ SimBoard::SimBoard(const SimOptions& o) : config_(o.config), quiet_(o.quiet), ke
   log_lines_.reserve(4096);
   (void)gpio_.open(board::reference_board());
   depth_ = std::make_unique<SimDepthSource>(scene_, sim_camera(), o.seed, clock_);
+  hal::CameraSource* camera = nullptr;
+  if (o.camera) {
+    // Four grey 640x480 images, the second lost (a sequence gap every fourth frame), looped.
+    hal::ImageFormat fmt;
+    fmt.pixel_format = hal::PixelFormat::grey;
+    camera_ = std::make_unique<hal::ImageSequenceCamera>(fmt, clock_, kCameraPeriodNs, /*loop=*/true, /*paced=*/true);
+    std::vector<std::byte> img(static_cast<std::size_t>(fmt.width) * fmt.height);
+    for (int k = 0; k < 4; ++k) {
+      for (std::size_t i = 0; i < img.size(); ++i) img[i] = static_cast<std::byte>((i / fmt.width + 40 * k) & 0xFF);
+      (void)camera_->add_image(img, /*lost=*/k == 1);
+    }
+    config_.camera_device = "sim";
+    camera = camera_.get();
+  } else {
+    config_.camera_device.clear();
+  }
+  costs_ = o.stage_cost_ms;
   models_ = std::make_unique<ModelStore>(models, config_.model_slots);
   std::string err;
   if (!models_->load(err).ok()) log_.write(Level::error, "%s", err.c_str());
   arm_ = std::make_unique<SimArm>(bus_.b(), clock_, config_.ids);
-  daemon_ = std::make_unique<Daemon>(config_, Daemon::Io{bus_.a(), *depth_, &gpio_, clock_, watchdog_, log_, *models_});
+  Daemon::Io io{bus_.a(), *depth_, &gpio_, clock_, watchdog_, log_, *models_};
+  io.camera = camera;
+  io.stage_hook = {&SimBoard::on_stage, this};
+  daemon_ = std::make_unique<Daemon>(config_, io);
 }
 
 SimBoard::~SimBoard() {
@@ -250,8 +349,35 @@ void SimBoard::on_log(void* self, Level level, const char* line) {
 
 Status SimBoard::start() { return daemon_->start(); }
 
-void SimBoard::tick() {
+void SimBoard::on_stage(void* self, Stage done) {
+  auto* b = static_cast<SimBoard*>(self);
+  const StageCosts& c = b->costs_;
+  int cost = 0;
+  switch (done) {
+    case Stage::convert: cost = c.convert; break;
+    case Stage::plane: cost = c.plane; break;
+    case Stage::segment: cost = c.segment; break;
+    case Stage::fit_object: cost = c.fit_object; break;
+    case Stage::select: cost = c.select; break;
+  }
+  // The stage took `cost` ms: the world goes on meanwhile (the daemon is busy).
+  b->in_stage_ = true;
+  for (int i = 0; i < cost; ++i) {
+    b->clock_.advance_ms(1);
+    ++b->stage_ms_;
+    b->one_ms();
+  }
+  b->in_stage_ = false;
+}
+
+void SimBoard::one_ms() {
+  if (background_) background_(background_ctx_, clock_.now_ns());
   arm_->step();
+  if (in_stage_ && arm_->last_request_ns() == clock_.now_ns()) ++requests_during_analysis_;
+}
+
+void SimBoard::tick() {
+  one_ms();
   daemon_->step();
   clock_.advance_ms(1);
 }

@@ -28,8 +28,19 @@ struct Config {
   std::string replay_dir;      ///< depth = replay: a fakenect recording
   bool replay_loop = true;
   int frame_timeout_ms = 500;  ///< no depth frame for this long -> depth sensor fault
-  // [camera]
+  /// A frame with more transport packets lost than this is not analysed (counted; the
+  /// request waits for the next frame). Kinect v1: 242 packets a frame, so 24 is ~10 %.
+  /// Below it, a target next to a lost packet's blank rows is not sent either.
+  int max_lost_packets = 24;
+  // [camera] Opened at start-up when a device is named; its frames are dequeued and the
+  // latest one kept (for tracking); a failure or this long without a frame is a camera
+  // fault (DEGRADED), retried with back-off from 100 ms doubling to retry_max_ms.
   std::string camera_device;   ///< empty or "none": no colour camera
+  int camera_width = 640;
+  int camera_height = 480;
+  bool camera_grey = false;    ///< false: YUYV
+  int camera_frame_timeout_ms = 1000;
+  int camera_retry_max_ms = 3200;
   // [gpio]
   std::string estop_line = "SQ_ESTOP";   ///< empty: no e-stop input
   std::string led_line = "SQ_STATUS_LED";  ///< empty: no status LED

@@ -4,12 +4,20 @@
 //
 // One thread. step() does one iteration, in this order: e-stop edges; every received CAN
 // frame (requests are acknowledged here, before any frame is analysed); timers (controller
-// lost, request deadline, depth frame timeout); one depth frame (analysed only while a
-// request runs and only if captured after the request was accepted); the cyclic status;
-// the watchdog. The caller waits between steps until next_wakeup() or until a descriptor
-// is readable (real board: poll() in main.cpp; simulated board: the ManualClock jumps).
-// A frame's analysis blocks the loop for its duration (measured in the benchmark); a
-// request arriving meanwhile is acknowledged right after it.
+// lost, request deadline, depth frame timeout); the camera (every ready frame dequeued,
+// the latest kept, the previous one requeued; faults and retries); one depth frame
+// (analysed only while a request runs and only if captured after the request was
+// accepted); the cyclic status; the watchdog. The caller waits between steps until
+// next_wakeup() or until a descriptor is readable (real board: poll() over the CAN socket
+// and the camera in main.cpp; simulated board: the ManualClock jumps).
+//
+// A frame's analysis runs in stages (convert, plane, segment, one fit per object,
+// select). Between two stages the loop is serviced as in step() except for depth: e-stop,
+// CAN (requests acknowledged), timers, camera, cyclic status, watchdog. So a request that
+// arrives during an analysis is acknowledged after at most the longest single stage, not
+// the whole analysis; a CANCEL, an e-stop, a deadline or a new request seen there abandons
+// the analysis (nothing of it is sent). CLEAR_FAULTS' depth restart waits for the end of
+// the analysis (the frame is still held).
 //
 // Memory: the scene workspace (~18 MB) and the float depth image are allocated in the
 // constructor; step() allocates nothing (tests/firmware_app/daemon_alloc_test.cpp).
@@ -25,6 +33,7 @@
 #include "sqpose/app/watchdog.hpp"
 #include "sqpose/core/protocol/arm_protocol.hpp"
 #include "sqpose/core/scene/scene.hpp"
+#include "sqpose/hal/camera_source.hpp"
 #include "sqpose/hal/can_link.hpp"
 #include "sqpose/hal/clock.hpp"
 #include "sqpose/hal/depth_source.hpp"
@@ -44,6 +53,17 @@ struct StageTimes {
   double total_ms() const { return convert_ms + plane_ms + segment_ms + fit_ms + select_ms + send_ms; }
 };
 
+/// The stages of a frame's analysis, between which the loop is serviced.
+enum class Stage : std::uint8_t { convert, plane, segment, fit_object, select };
+
+/// Called after each stage of an analysis, before the loop is serviced. The simulated
+/// board uses it to let simulated time pass as the stage's modelled cost (the arm keeps
+/// talking meanwhile); the real board has none (time passes by itself).
+struct StageHook {
+  void (*fn)(void* ctx, Stage done) = nullptr;
+  void* ctx = nullptr;
+};
+
 struct DaemonStats {
   std::uint64_t requests = 0;         ///< accepted requests (any command)
   std::uint64_t request_resends = 0;  ///< same RequestId again: answered, not re-run
@@ -57,6 +77,16 @@ struct DaemonStats {
   std::uint64_t controller_losses = 0;
   std::uint64_t watchdog_kicks = 0;
   std::uint64_t models_stored = 0;
+  std::uint64_t models_store_failed = 0; ///< LEARN ended STORE_FAILED
+  std::uint64_t results_unsent = 0;     ///< results whose frames the link refused (not committed)
+  std::uint64_t frames_incomplete_skipped = 0;  ///< too many lost packets: not analysed
+  std::uint64_t results_holed = 0;      ///< target next to a lost-packet band: not sent
+  std::uint64_t frames_link_down = 0;   ///< not analysed: the link could not carry a result
+  std::uint64_t analyses_abandoned = 0; ///< cancelled, e-stopped or superseded mid-analysis
+  std::uint64_t camera_frames = 0;      ///< camera frames dequeued
+  std::uint64_t camera_dropped = 0;     ///< camera sequence gaps (frames lost before delivery)
+  std::uint64_t camera_faults = 0;      ///< entries into the camera fault
+  std::uint64_t camera_start_attempts = 0;
 };
 
 class Daemon {
@@ -69,6 +99,8 @@ class Daemon {
     Watchdog& watchdog;
     const Log& log;
     ModelStore& models;
+    hal::CameraSource* camera = nullptr;  ///< nullptr: no colour camera
+    StageHook stage_hook{};
   };
   Daemon(const Config& config, Io io);
   Daemon(const Daemon&) = delete;
@@ -95,19 +127,34 @@ class Daemon {
   const scene::SceneResult& last_scene() const noexcept { return *scene_result_; }
   /// True while the loop keeps its status schedule on a live link (the watchdog condition).
   bool healthy() const noexcept;
+  /// The newest camera frame (its buffer is held until a newer one arrives, the camera
+  /// fails or stop()), or nullptr. For tracking; the pose pipeline uses depth only.
+  const hal::CameraFrame* latest_camera_frame() const noexcept { return have_camera_frame_ ? &camera_frame_ : nullptr; }
+  /// True while the camera is configured and delivering (no camera fault).
+  bool camera_ok() const noexcept { return io_.camera && !(faults_ & protocol::fault::camera); }
 
  private:
   void on_frame(const protocol::Frame& f, hal::MonoNs now);
   void on_request(const protocol::PoseRequest& r, hal::MonoNs now);
   void on_alive(const protocol::Alive& a, hal::MonoNs now);
   void check_timers(hal::MonoNs now);
+  void service(hal::MonoNs now);
+  void housekeeping(hal::MonoNs now);
+  bool between_stages(Stage done, std::uint32_t generation);
+  void poll_camera(hal::MonoNs now);
+  void start_camera(hal::MonoNs now);
+  void camera_failed(hal::MonoNs now, const char* why, Errc code);
+  void release_camera_frame() noexcept;
+  void restart_depth(hal::MonoNs now);
   void poll_depth(hal::MonoNs now);
   void analyse(const hal::DepthFrame& frame, hal::MonoNs now);
+  bool link_can_send() const noexcept;
+  bool touches_transport_hole(const hal::DepthFrame& frame, const scene::SceneObject& o) const noexcept;
   void end_request(protocol::RequestState s, hal::MonoNs now);
   void reply(std::uint8_t request_id, protocol::RequestState s, hal::MonoNs now);
-  void send_status(std::uint8_t tag, hal::MonoNs now, std::uint8_t confidence = 0,
+  bool send_status(std::uint8_t tag, hal::MonoNs now, std::uint8_t confidence = 0,
                    std::uint8_t object_class = 0, std::uint8_t age = 0);
-  void send(const protocol::Frame& f);
+  bool send(const protocol::Frame& f);
   void update_module(hal::MonoNs now);
   void refresh_estop();
   int select_target(bool& any_candidate);
@@ -151,6 +198,21 @@ class Daemon {
   bool analysed_any_ = false;
   std::uint8_t tag_ = 0;
   std::uint8_t last_confidence_ = 0, last_class_ = 0;
+
+  // analysis in progress (between_stages re-enters the loop)
+  bool analysing_ = false;
+  bool depth_restart_pending_ = false;  ///< CLEAR_FAULTS seen during an analysis
+  std::uint32_t request_gen_ = 0;       ///< +1 per accepted LOCATE / TRACK / LEARN
+
+  // camera
+  bool camera_started_ = false;
+  bool have_camera_frame_ = false;
+  hal::CameraFrame camera_frame_{};
+  hal::MonoNs camera_last_ns_ = 0;      ///< last good frame (or the start)
+  hal::MonoNs camera_retry_ns_ = 0;
+  hal::MonoNs camera_backoff_ns_ = 0;
+  bool camera_have_seq_ = false;
+  std::uint64_t camera_last_seq_ = 0;
 
   // timers
   hal::MonoNs next_status_ns_ = 0;

@@ -4,13 +4,19 @@
 //
 //  - SimDepthSource: a DepthSource that delivers a rendered Kinect-like scene (tools/synth)
 //    as raw 11-bit disparity frames every 33.3 ms of the ManualClock, through the HAL's
-//    frame ring; faults can be injected (device error, stall).
+//    frame ring; faults can be injected (device error, stall, and transport packet loss:
+//    each frame is cut into the Kinect's iso packets, a random share of them is dropped and
+//    the rest goes through the real Kinect reassembler, hal/depth/kinect).
+//  - the camera: the HAL's ImageSequenceCamera mock, paced at 30 Hz (one image in four is
+//    lost, a sequence gap), unplug/replug injectable.
 //  - SimArm: the arm controller on the other end of the in-memory CAN bus, written with
 //    the same codec as an arm would be: AC_Alive every 100 ms, requests with fresh request
 //    ids, every PM frame through the receiver checks, results only through commits.
-//  - SimBoard: both, the daemon, MockGpio with the reference board's e-stop line, a model
-//    file, and run_for(): 1 ms ticks of simulated time (the arm, then the daemon, then
-//    the clock moves on). Nothing sleeps.
+//  - SimBoard: all of them, the daemon, MockGpio with the reference board's e-stop line, a
+//    model file, and run_for(): 1 ms ticks of simulated time (the arm, then the daemon,
+//    then the clock moves on). Nothing sleeps. An analysis takes no simulated time unless
+//    SimOptions::stage_cost_ms says how long each stage takes: then the clock moves (and
+//    the arm goes on talking) inside the analysis, between its stages.
 #pragma once
 
 #include <array>
@@ -21,7 +27,11 @@
 
 #include "sqpose/app/daemon.hpp"
 #include "sqpose/board/mock_gpio.hpp"
+#include <random>
+
 #include "sqpose/hal/depth_frame_ring.hpp"
+#include "sqpose/hal/image_sequence_camera.hpp"
+#include "sqpose/hal/kinect_reassembler.hpp"
 #include "sqpose/hal/mock_can_bus.hpp"
 #include "sqpose/synth/kinect.hpp"
 
@@ -47,6 +57,9 @@ class SimDepthSource final : public hal::DepthSource {
   /// No frames arrive (a wedged sensor that reports nothing) until heal().
   void stall() noexcept { stalled_ = true; }
   void heal() noexcept { fail_ = Errc::ok; stalled_ = false; }
+  /// From now on each transport packet is lost with probability `p` (0: off; frames then
+  /// skip the packet path). Whole frames the reassembler abandons never arrive.
+  void set_packet_loss(double p) noexcept { packet_loss_ = p; }
   hal::MonoNs next_capture_ns() const noexcept { return next_ns_; }
   static constexpr hal::MonoNs kPeriodNs = 33'366'700;  ///< 29.97 Hz, as a Kinect v1
 
@@ -61,6 +74,21 @@ class SimDepthSource final : public hal::DepthSource {
   std::uint64_t sequence_ = 0;
   Errc fail_ = Errc::ok;
   bool stalled_ = false;
+  // the packet path
+  struct Sink final : hal::kinect::FrameSink {
+    SimDepthSource* self = nullptr;
+    void on_frame(const hal::kinect::AssembledFrame& f) noexcept override;
+  };
+  Result<hal::DepthFrame> next_frame_packets(std::uint32_t dropped);
+  double packet_loss_ = 0;
+  std::mt19937_64 loss_rng_{12345};
+  std::vector<std::uint8_t> packed_;   ///< raw_ as 11-bit packed, once
+  std::vector<std::uint8_t> packet_;   ///< one iso packet
+  Sink sink_;
+  std::unique_ptr<hal::kinect::DepthReassembler> reassembler_;
+  std::uint8_t packet_seq_ = 0;
+  std::array<hal::MonoNs, 8> capture_ns_{};  ///< by frame number % 8 (the packets' timestamp)
+  std::uint32_t emitted_ = 0;               ///< frames the reassembler completed this call
 };
 
 /// A status frame as the arm received it.
@@ -81,6 +109,10 @@ class SimArm {
                        std::uint16_t timeout_ms = 0);
   /// Sends the last request again (same id, next counter), as an arm does without an echo.
   void resend();
+  /// request(c, ...) in the first step() at or after `at_ns` (one at a time). \return the
+  /// id it will have.
+  std::uint8_t request_at(hal::MonoNs at_ns, protocol::Command c, protocol::FrameSel frame = protocol::FrameSel::camera);
+  bool request_pending() const noexcept { return pending_; }
   void set_alive(bool on) noexcept { alive_ = on; }
   void set_arm_state(protocol::ArmState s) noexcept { arm_state_ = s; }
   /// Sends a raw frame (for corruption tests).
@@ -95,6 +127,8 @@ class SimArm {
   const protocol::ReceiverStats& rx_stats() const noexcept { return rx_.stats(); }
   const protocol::ResultAssembler& assembler() const noexcept { return assembler_; }
   std::uint64_t data_frames() const noexcept { return data_frames_; }
+  /// When the last PM data frame arrived (it was sent in the PM's step 1 ms before).
+  hal::MonoNs last_data_ns() const noexcept { return last_data_ns_; }
   hal::MonoNs last_request_ns() const noexcept { return last_request_ns_; }
   std::uint8_t last_request_id() const noexcept { return last_request_.request_id; }
   /// Forget what arrived (keeps the reserved capacity: no allocation).
@@ -116,6 +150,16 @@ class SimArm {
   std::vector<StatusRecord> statuses_;
   std::vector<protocol::CommittedResult> results_;
   std::uint64_t data_frames_ = 0;
+  hal::MonoNs last_data_ns_ = 0;
+  bool pending_ = false;
+  hal::MonoNs pending_at_ = 0;
+  protocol::Command pending_command_ = protocol::Command::none;
+  protocol::FrameSel pending_frame_ = protocol::FrameSel::camera;
+};
+
+/// Simulated time each analysis stage takes (ms; 0 = none, the default).
+struct StageCosts {
+  int convert = 0, plane = 0, segment = 0, fit_object = 0, select = 0;
 };
 
 struct SimOptions {
@@ -124,6 +168,8 @@ struct SimOptions {
   std::string models_path;        ///< empty: a file in a fresh directory under /tmp
   bool quiet = true;              ///< the daemon's logs not on stderr
   bool keep_logs = false;         ///< quiet: keep the lines (log_lines(); allocates per line)
+  bool camera = true;             ///< the mock colour camera (30 Hz, one image in four lost)
+  StageCosts stage_cost_ms{};     ///< simulated analysis time, stage by stage
   Config config{};                ///< depth/can/gpio fields are overridden for the sim
 };
 
@@ -145,6 +191,8 @@ class SimBoard {
   hal::ManualClock& clock() noexcept { return clock_; }
   hal::MockCanBus& bus() noexcept { return bus_; }
   SimDepthSource& depth() noexcept { return *depth_; }
+  /// The camera (nullptr when SimOptions::camera is false).
+  hal::ImageSequenceCamera* camera() noexcept { return camera_.get(); }
   board::MockGpio& gpio() noexcept { return gpio_; }
   SimArm& arm() noexcept { return *arm_; }
   Daemon& daemon() noexcept { return *daemon_; }
@@ -167,6 +215,16 @@ class SimBoard {
     return done();
   }
   void tick();
+  /// Called once per simulated millisecond, before the arm's step (also inside an analysis
+  /// with stage costs): a third node on the bus, a script. nullptr: none.
+  void set_background(void (*fn)(void* ctx, hal::MonoNs now), void* ctx) noexcept {
+    background_ = fn;
+    background_ctx_ = ctx;
+  }
+  /// How many simulated ms the stage hook let pass (inside analyses).
+  std::uint64_t stage_ms() const noexcept { return stage_ms_; }
+  /// Requests the arm sent while the daemon was inside an analysis.
+  std::uint64_t requests_during_analysis() const noexcept { return requests_during_analysis_; }
 
   /// The truth object nearest (by centre) to a camera-frame point, or -1.
   int nearest_truth(const Vec3d& camera_point) const;
@@ -176,11 +234,20 @@ class SimBoard {
 
  private:
   static void on_log(void* self, Level level, const char* line);
+  static void on_stage(void* self, Stage done);
+  void one_ms();
   Config config_;
   synth::Scene scene_;
   hal::ManualClock clock_{1'000'000'000};
   hal::MockCanBus bus_;
   std::unique_ptr<SimDepthSource> depth_;
+  std::unique_ptr<hal::ImageSequenceCamera> camera_;
+  StageCosts costs_{};
+  void (*background_)(void*, hal::MonoNs) = nullptr;
+  void* background_ctx_ = nullptr;
+  std::uint64_t stage_ms_ = 0;
+  std::uint64_t requests_during_analysis_ = 0;
+  bool in_stage_ = false;
   board::MockGpio gpio_{clock_};
   NullWatchdog watchdog_;
   Log log_;
