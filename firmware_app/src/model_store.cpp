@@ -26,6 +26,18 @@ std::uint32_t fnv1a(const char* p, std::size_t n) noexcept {
 
 constexpr const char* kHeader = "sqpose-models 1\n";
 
+/// What a model of a graspable object can be: finite, positive semi-axes of at most
+/// kMaxSemiAxis metres and exponents in (0, kMaxExponent]. Anything else in a file (one
+/// whose checksum was recomputed after an edit) is refused, and store() never formats it.
+constexpr double kMaxSemiAxis = 10.0;
+constexpr double kMaxExponent = 10.0;
+bool plausible(const Model& m) noexcept {
+  for (int k = 0; k < 3; ++k) {
+    if (!(m.semi_axes[k] > 0 && m.semi_axes[k] <= kMaxSemiAxis)) return false;
+  }
+  return m.e1 > 0 && m.e1 <= kMaxExponent && m.e2 > 0 && m.e2 <= kMaxExponent;
+}
+
 }  // namespace
 
 Vec3d sorted_axes(const Vec3d& a) noexcept {
@@ -81,7 +93,7 @@ Status ModelStore::load(std::string& error) {
     int k = 0;
     Model x;
     if (std::sscanf(line.c_str(), "slot %d a %lf %lf %lf e %lf %lf", &k, &x.semi_axes[0], &x.semi_axes[1],
-                    &x.semi_axes[2], &x.e1, &x.e2) != 6 || k < 1 || k > kMaxSlots || !x.semi_axes.allFinite()) {
+                    &x.semi_axes[2], &x.e1, &x.e2) != 6 || k < 1 || k > kMaxSlots || !plausible(x)) {
       error = path_ + ": malformed line '" + line + "'";
       return Status(Errc::invalid_argument, "malformed model file");
     }
@@ -94,21 +106,31 @@ Status ModelStore::load(std::string& error) {
 
 Status ModelStore::store(int k, const Model& model) noexcept {
   if (k < 1 || k > slots_) return Status(Errc::out_of_range, "no such model slot");
+  if (!plausible(model)) return Status(Errc::invalid_argument, "implausible model (semi-axes or exponents)");
   std::array<Model, kMaxSlots + 1> next = models_;
   next[static_cast<std::size_t>(k)] = model;
   next[static_cast<std::size_t>(k)].used = true;
   next[static_cast<std::size_t>(k)].semi_axes = sorted_axes(model.semi_axes);
 
+  // Plausible models print in under 60 bytes a line (15 lines fit); each write is still
+  // bounded, so the buffer can never be overrun.
   char buf[2048];
-  std::size_t n = static_cast<std::size_t>(std::snprintf(buf, sizeof buf, "%s", kHeader));
-  for (int s = 1; s <= kMaxSlots; ++s) {
+  std::size_t n = 0;
+  auto append = [&](int w) {
+    if (w < 0 || static_cast<std::size_t>(w) >= sizeof buf - n) return false;
+    n += static_cast<std::size_t>(w);
+    return true;
+  };
+  bool fits = append(std::snprintf(buf, sizeof buf, "%s", kHeader));
+  for (int s = 1; s <= kMaxSlots && fits; ++s) {
     const Model& x = next[static_cast<std::size_t>(s)];
     if (!x.used) continue;
-    n += static_cast<std::size_t>(std::snprintf(buf + n, sizeof buf - n, "slot %d a %.6f %.6f %.6f e %.4f %.4f\n", s,
-                                                x.semi_axes[0], x.semi_axes[1], x.semi_axes[2], x.e1, x.e2));
+    fits = append(std::snprintf(buf + n, sizeof buf - n, "slot %d a %.6f %.6f %.6f e %.4f %.4f\n", s,
+                                x.semi_axes[0], x.semi_axes[1], x.semi_axes[2], x.e1, x.e2));
   }
   const std::uint32_t sum = fnv1a(buf, n);
-  n += static_cast<std::size_t>(std::snprintf(buf + n, sizeof buf - n, "end %08x\n", sum));
+  if (fits) fits = append(std::snprintf(buf + n, sizeof buf - n, "end %08x\n", sum));
+  if (!fits) return Status(Errc::capacity_exceeded, "model file larger than its buffer");
 
   const int fd = ::open(tmp_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return Error{Errc::io, errno, "cannot create the temporary model file"};

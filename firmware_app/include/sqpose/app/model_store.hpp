@@ -27,8 +27,8 @@ class ModelStore {
   ModelStore(std::string path, int slots);
 
   /// Reads the file. A missing file is an empty store (ok). \return Errc::invalid_argument
-  /// for a malformed file or a checksum mismatch (the store stays empty; `error` says why),
-  /// Errc::io for a read error.
+  /// for a malformed file (implausible values included) or a checksum mismatch (the store
+  /// stays empty; `error` says why), Errc::io for a read error.
   Status load(std::string& error);
 
   int slots() const noexcept { return slots_; }
@@ -36,7 +36,9 @@ class ModelStore {
   const Model& slot(int k) const noexcept;
 
   /// Sets slot k and persists every slot atomically. On failure nothing changes, in memory
-  /// or on disk. \return Errc::out_of_range (k), Errc::io (sys_errno set).
+  /// or on disk. \return Errc::out_of_range (k), Errc::invalid_argument (a model that is not
+  /// finite, semi-axes in (0, 10] m and exponents in (0, 10]; load() refuses such lines
+  /// too), Errc::io (sys_errno set).
   Status store(int k, const Model& m) noexcept;
 
   /// Test hook: the next store() writes only `bytes` bytes of the temporary file and then
