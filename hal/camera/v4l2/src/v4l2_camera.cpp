@@ -272,11 +272,16 @@ Result<CameraFrame> V4l2Camera::next_frame(int timeout_ms) {
     f.slot = b.index;
     f.dropped_before = pending_dropped_;
     pending_dropped_ = 0;
-    if ((b.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC) {
+    // A monotonic stamp is used only when it is a valid time (a driver bug must not
+    // overflow the nanoseconds: tv_sec beyond ~292 years, tv_usec outside 0..999999).
+    constexpr long long kMaxSec = 9'000'000'000LL;
+    const bool valid_stamp = b.timestamp.tv_sec >= 0 && b.timestamp.tv_sec <= kMaxSec &&
+                             b.timestamp.tv_usec >= 0 && b.timestamp.tv_usec < 1'000'000;
+    if ((b.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC && valid_stamp) {
       f.timestamp_ns = static_cast<MonoNs>(b.timestamp.tv_sec) * 1'000'000'000 +
                        static_cast<MonoNs>(b.timestamp.tv_usec) * 1'000;
     } else {
-      f.timestamp_ns = clock_.now_ns();  // the driver's stamp is not monotonic: ours is
+      f.timestamp_ns = clock_.now_ns();  // the driver's stamp is not monotonic (or not a time): ours is
     }
     ++stats_.frames;
     return f;
