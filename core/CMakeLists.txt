@@ -6,6 +6,7 @@ add_library(sqpose_core STATIC
   src/pca.cpp
   src/superquadric_fit.cpp
   src/support_plane.cpp
+  src/silhouette.cpp
 )
 add_library(sqpose::core ALIAS sqpose_core)
 target_include_directories(sqpose_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

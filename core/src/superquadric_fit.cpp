@@ -377,6 +377,87 @@ void radial_posterior_moments(const KernelParams& k, const PointSet& s, const Lo
   }
 }
 
+/// The silhouette residuals (silhouette.hpp) in normalised units: lambda * D / scale at
+/// each of kSilSamples fixed surface points, D the field's distance (cloud units) of the
+/// point's direction outside the silhouette.
+struct SilhouetteTerm {
+  const SilhouetteField* field = nullptr;
+  Vec3d offset = Vec3d::Zero();  ///< cloud point = offset + scale * normalised point
+  double scale = 1.0;
+  double lambda = 0.0;
+};
+
+constexpr int kSilEta = 6, kSilOmega = 12, kSilSamples = kSilEta * kSilOmega;
+
+/// log |cos|, log |sin| and the signs of the sample angles (eta, omega) of the surface's
+/// explicit form (Superquadric::surface_point): computed once.
+struct SilAngles {
+  double lce[kSilSamples], lse[kSilSamples], lco[kSilSamples], lso[kSilSamples];
+  double sce[kSilSamples], sse[kSilSamples], sco[kSilSamples], sso[kSilSamples];
+};
+
+const SilAngles& sil_angles() {
+  static const SilAngles table = [] {
+    SilAngles t{};
+    constexpr double kPi = 3.141592653589793;
+    for (int i = 0; i < kSilEta; ++i)
+      for (int j = 0; j < kSilOmega; ++j) {
+        const int k = i * kSilOmega + j;
+        const double eta = -kPi / 2 + kPi * (i + 0.5) / kSilEta, om = -kPi + 2 * kPi * (j + 0.5) / kSilOmega;
+        t.lce[k] = std::log(std::abs(std::cos(eta)));
+        t.lse[k] = std::log(std::abs(std::sin(eta)));
+        t.lco[k] = std::log(std::abs(std::cos(om)));
+        t.lso[k] = std::log(std::abs(std::sin(om)));
+        t.sce[k] = std::cos(eta) < 0 ? -1.0 : 1.0;
+        t.sse[k] = std::sin(eta) < 0 ? -1.0 : 1.0;
+        t.sco[k] = std::cos(om) < 0 ? -1.0 : 1.0;
+        t.sso[k] = std::sin(om) < 0 ? -1.0 : 1.0;
+      }
+    return t;
+  }();
+  return table;
+}
+
+/// Adds the silhouette residuals' 0.5 sum r^2 to cost and, with jtj, their normal
+/// equations (tangent-space Jacobian as the kernels'). Returns sum (D / scale)^2 without
+/// lambda (for the start score).
+double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix* jtj, Vector* jtr, double* cost) {
+  const SilAngles& A = sil_angles();
+  const Mat3d R = rotation_of(x);
+  const Vec3d a = x.segment<3>(kA), t = x.segment<3>(kT);
+  const double e1 = x[kE1], e2 = x[kE2];
+  double plain = 0.0;
+  for (int k = 0; k < kSilSamples; ++k) {
+    const double C = A.sce[k] * fastmath::fast_exp(e1 * A.lce[k]), S = A.sse[k] * fastmath::fast_exp(e1 * A.lse[k]);
+    const double Cw = A.sco[k] * fastmath::fast_exp(e2 * A.lco[k]), Sw = A.sso[k] * fastmath::fast_exp(e2 * A.lso[k]);
+    const Vec3d q(a.x() * C * Cw, a.y() * C * Sw, a.z() * S);
+    const Vec3d sp = R * q + t;
+    const Vec3d sc = term.offset + term.scale * sp;
+    if (!(sc.z() > 1e-9)) continue;
+    const double iz = 1.0 / sc.z();
+    double du = 0.0, dv = 0.0;
+    const double D = term.field->distance(sc.x() * iz, sc.y() * iz, du, dv);
+    if (!(D > 0.0)) continue;
+    const double Dn = D / term.scale;
+    plain += Dn * Dn;
+    if (jtj == nullptr) continue;
+    const double r = term.lambda * Dn;
+    // dr/ds' = lambda dD/ds (the scales cancel)
+    const Vec3d g = term.lambda * Vec3d(du * iz, dv * iz, -(du * sc.x() + dv * sc.y()) * iz * iz);
+    const Vec3d Rg = R.transpose() * g;
+    FitGradient J;
+    for (int i = 0; i < 3; ++i) J[kA + i] = Rg[i] * q[i] / a[i];
+    J[kE1] = Rg.dot(Vec3d(q.x() * A.lce[k], q.y() * A.lce[k], q.z() * A.lse[k]));
+    J[kE2] = Rg.dot(Vec3d(q.x() * A.lco[k], q.y() * A.lso[k], 0.0));
+    J.segment<3>(kRot) = q.cross(Rg);
+    J.segment<3>(kT) = g;
+    jtj->noalias() += J * J.transpose();
+    *jtr += r * J;
+    *cost += 0.5 * r * r;
+  }
+  return plain;
+}
+
 /// The LM problem: Solina's algebraic residuals or the radial ones over a point set under
 /// the loss of block_loss, with box bounds and optionally the support-plane residual.
 class SolinaProblem {
@@ -386,8 +467,9 @@ class SolinaProblem {
   using Matrix = sqpose::Matrix;
 
   SolinaProblem(const PointSet& set, const Vector& lower, const Vector& upper, const Loss& loss,
-                const PlaneTerm* plane = nullptr, bool radial = false)
-      : set_(set), lower_(lower), upper_(upper), loss_(loss), plane_(plane), radial_(radial) {}
+                const PlaneTerm* plane = nullptr, bool radial = false, const SilhouetteTerm* silhouette = nullptr)
+      : set_(set), lower_(lower), upper_(upper), loss_(loss), plane_(plane), radial_(radial),
+        silhouette_(silhouette) {}
 
   bool linearize(const Vector& x, Matrix& jtj, Vector& jtr, double& cost) const {
     double acc[12][12];
@@ -405,6 +487,7 @@ class SolinaProblem {
       jtr += (l2 * gap) * g;
       cost += 0.5 * l2 * gap * gap;
     }
+    if (silhouette_ != nullptr) silhouette_accumulate(x, *silhouette_, &jtj, &jtr, &cost);
     return std::isfinite(cost) && jtj.allFinite() && jtr.allFinite();
   }
 
@@ -427,6 +510,7 @@ class SolinaProblem {
   Loss loss_;
   const PlaneTerm* plane_;
   bool radial_;
+  const SilhouetteTerm* silhouette_;
 };
 
 // --- set-up shared by the fits ------------------------------------------------------------
@@ -699,6 +783,9 @@ struct Objective {
   bool radial = false;
   double sigma = 0.0;
   double kappa = 0.0;
+  /// The silhouette residuals (field == nullptr: none), with their weight.
+  SilhouetteTerm silhouette{};
+  double silhouette_weight = 0.0;
 };
 
 Loss mixture_loss(const Objective& ob) {
@@ -723,12 +810,21 @@ double score(const Vector& x, const PointSet& set, const Objective& ob) {
       const double g = ob.plane_weight * support_gap(unpack_superquadric(x), ob.support);
       sc += static_cast<double>(set.n) * g * g;
     }
+    if (ob.silhouette.field != nullptr)
+      sc += static_cast<double>(set.n) / kSilSamples * ob.silhouette_weight * ob.silhouette_weight *
+            silhouette_accumulate(x, ob.silhouette, nullptr, nullptr, nullptr);
     return sc;
   }
   double sc = loss_sum(unpack(x, false), set, Loss{static_cast<float>(ob.c * ob.c)});
   if (ob.plane) {
     const double u = plane_u(x, ob, support_gap(unpack_superquadric(x), ob.support));
     sc += static_cast<double>(set.n) * u * u;
+  }
+  if (ob.silhouette.field != nullptr) {
+    const double abar = (x[kA] + x[kA + 1] + x[kA + 2]) / 3.0;
+    const double k = 2.0 * ob.silhouette_weight / abar;  // delta -> u, as plane_u
+    sc += static_cast<double>(set.n) / kSilSamples * k * k *
+          silhouette_accumulate(x, ob.silhouette, nullptr, nullptr, nullptr);
   }
   return sc;
 }
@@ -745,7 +841,14 @@ lm::Summary solve_set(const PointSet& set, const Vector& lower, const Vector& up
   // 1); radial: lambda^2 gap^2 = set.n gap^2 weight^2.
   const PlaneTerm plane{ob.support, ob.radial ? root_n * ob.plane_weight : root_n * vol * plane_u(x, ob, 1.0)};
   const Loss loss = ob.radial ? mixture_loss(ob) : Loss{cauchy * cauchy};
-  SolinaProblem problem(set, lower, upper, loss, ob.plane ? &plane : nullptr, ob.radial);
+  // Silhouette: each of the samples weighs 1/kSilSamples of the points (see
+  // MultiscaleOptions::silhouette), in the residual's units.
+  SilhouetteTerm sil = ob.silhouette;
+  const double per_sample = root_n / std::sqrt(static_cast<double>(kSilSamples)) * ob.silhouette_weight;
+  const double abar = (x[kA] + x[kA + 1] + x[kA + 2]) / 3.0;
+  sil.lambda = ob.radial ? per_sample : per_sample * vol * 2.0 / abar;  // delta -> vol u, as plane_u
+  SolinaProblem problem(set, lower, upper, loss, ob.plane ? &plane : nullptr, ob.radial,
+                        sil.field != nullptr ? &sil : nullptr);
   Vector y = x;
   lm::Summary sum = lm::solve(problem, y, lmo);
   iterations += sum.iterations;
@@ -765,9 +868,13 @@ Vector best_of_starts(const Start& st, const PointSet& set, const lm::Options& l
   double best_score = kInf;
   any_solved = false;
   which = 0;
+  // The short start solves skip the silhouette (it costs more than they gain); the score
+  // that ranks them counts it.
+  Objective solve_ob = rb;
+  solve_ob.silhouette.field = nullptr;
   for (int k = 0; k < 3; ++k) {
     Vector x = st.starts[k];
-    const lm::Summary sum = solve_set(set, st.lower[k], st.upper[k], x, lmo, rb, iterations);
+    const lm::Summary sum = solve_set(set, st.lower[k], st.upper[k], x, lmo, solve_ob, iterations);
     if (sum.termination == lm::Termination::evaluation_failed) continue;
     const double sc = score(x, set, rb);
     if (sc < best_score) {
@@ -847,8 +954,14 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   if (!st) return unexpected(st.error());
   Objective rb{o.robust_scale};
   rb.radial = o.residual == Residual::radial;
+  if (o.silhouette && o.silhouette_weight > 0.0 && ws.silhouette.build(ws.x, ws.y, ws.z, ws.n, ws.offset, ws.scale)) {
+    rb.silhouette = SilhouetteTerm{&ws.silhouette, ws.offset, ws.scale, 0.0};
+    rb.silhouette_weight = o.silhouette_weight;
+  }
   if (rb.radial && !(o.outlier_prior >= 0.0 && o.outlier_prior < 1.0))
     return unexpected(Errc::invalid_argument, "outlier_prior must be in [0, 1)");
+  if (!(o.silhouette_weight >= 0.0) || !std::isfinite(o.silhouette_weight))
+    return unexpected(Errc::invalid_argument, "silhouette_weight must be finite and >= 0");
   // The plane in cloud units (unit normal) and in normalised ones: p = offset + scale p'.
   SupportPlane plane{};
   if (prior.enabled) {

@@ -8,7 +8,8 @@
 // pass more than 1 mm below the table, and the mean time per fit (one core, this run).
 //
 //   build/release/tests/bench/sqpose_accuracy_benchmark [--objects N] [--seed S]
-//       [--methods geometric,multiscale,paper,classic] [--worst K]
+//       [--methods view,multiscale,geometric,radial,paper,classic] [--worst K]
+//   (SQPOSE_SILHOUETTE_WEIGHT overrides the visual hull's weight, for experiments)
 //
 // Tests assert accuracy (tests/tools/fit); this prints it, with time, side by side.
 #include <algorithm>
@@ -56,12 +57,11 @@ Result<FitResult> run(const std::string& method, const synth::ObjectSample& s, b
     o.count_weights = false;
     o.relative_s_max = 0.0;
   }
+  if (method == "view") o = view_options();  // sqpose fit's default: with the visual hull
+  if (method == "radial") o.residual = Residual::radial;  // the radial residual alone
+  if (method == "geometric") o = geometric_options();  // radial + mixture + visual hull
   o.support = prior;
-  if (method == "geometric") {
-    MultiscaleOptions g = geometric_options();
-    g.support = prior;
-    return fit_multiscale(s.points, g, ws);
-  }
+  if (const char* w = std::getenv("SQPOSE_SILHOUETTE_WEIGHT")) o.silhouette_weight = std::atof(w);
   return fit_multiscale(s.points, o, ws);
 }
 
@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
   int objects = 120;
   std::uint64_t seed = 808;
   int worst_k = 0;
-  std::string methods = "geometric,multiscale,paper,classic";
+  std::string methods = "view,multiscale,geometric,radial,paper,classic";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--objects" && i + 1 < argc) objects = std::atoi(argv[++i]);

@@ -8,6 +8,7 @@ sqpose_add_test(sqpose_core_tests
     superquadric_test.cpp
     fit_test.cpp
     support_plane_test.cpp
+    silhouette_test.cpp
   LIBS sqpose::core)
 
 # Allocation counting: its own executable, since it replaces the global allocator.

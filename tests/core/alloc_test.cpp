@@ -77,11 +77,12 @@ TEST(Allocation, WholeFitsAllocateNothing) {
       ASSERT_TRUE(r) << r.error().detail;
       EXPECT_EQ(scope.count(), 0) << "multiscale with a support plane, seed " << seed;
     }
-    {
+    for (const MultiscaleOptions& o : {view_options(), geometric_options()}) {
       test::AllocationScope scope;
-      auto r = fit_multiscale(cloud, geometric_options(), *ws);
+      auto r = fit_multiscale(cloud, o, *ws);
       ASSERT_TRUE(r);
-      EXPECT_EQ(scope.count(), 0) << "multiscale, radial residual, seed " << seed;
+      EXPECT_EQ(scope.count(), 0) << "multiscale with the visual hull, residual " << static_cast<int>(o.residual)
+                                  << ", seed " << seed;
     }
     {
       test::AllocationScope scope;

@@ -121,6 +121,28 @@ TEST_F(FitAccuracy, SupportPlanePriorRestsObjectsOnTheTableAndImprovesTheFit) {
   EXPECT_GE(m.frac_iou_ge_05, f.frac_iou_ge_05);
 }
 
+TEST_F(FitAccuracy, VisualHullKeepsTheHiddenSideFromBallooning) {
+  // The standard set and the same with 5 % uniform outliers: the view fit (the visual hull
+  // of the one view added, sqpose fit's default) against the multi-scale fit alone.
+  const auto set = synth::make_object_set(24, 12);
+  auto noisy = set;
+  for (auto& s : noisy) synth::add_uniform_outliers(s, 0.05, s.seed);
+  auto view = [this](PointSpan p) { return fit_multiscale(p, view_options(), *ws_); };
+  const Scores v = score(set, view), m = score(set, multiscale());
+  const Scores vo = score(noisy, view), mo = score(noisy, multiscale());
+  RecordProperty("view_centroid_mm", std::to_string(v.summary.median_centroid_mm));
+  RecordProperty("view_frac", std::to_string(v.summary.frac_iou_ge_05));
+  RecordProperty("view_outliers_centroid_mm", std::to_string(vo.summary.median_centroid_mm));
+  // Measured: clean 1.0 mm, 0.09 deg, IoU 0.97, 100 % with IoU >= 0.5 (multiscale: 1.2 mm,
+  // 0.97, 88 %); 5 % outliers 3.7 mm, IoU 0.85, 75 % (multiscale: 24 mm, 0.59, 58 %).
+  EXPECT_LT(v.summary.median_centroid_mm, 1.5);
+  EXPECT_GT(v.summary.median_iou, 0.95);
+  EXPECT_GE(v.summary.frac_iou_ge_05, 0.95);
+  EXPECT_GT(v.summary.frac_iou_ge_05, m.summary.frac_iou_ge_05);
+  EXPECT_LT(vo.summary.median_centroid_mm, 0.5 * mo.summary.median_centroid_mm);
+  EXPECT_GT(vo.summary.frac_iou_ge_05, mo.summary.frac_iou_ge_05);
+}
+
 TEST_F(FitAccuracy, RealMilkCartonGivesABoxLikeSolidAtTheCloud) {
   const std::string path = std::string(SQPOSE_SHARED_DATA) + "/pcl_test/milk.pcd";
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "../shared/data/real not present: " << path;

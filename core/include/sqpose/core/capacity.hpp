@@ -27,6 +27,12 @@ inline constexpr std::size_t kQuantileSamples = 1024;
 /// Points the PCA of a fit's starts sees: an even subsample of the cloud, at most this many.
 inline constexpr std::size_t kPcaSamples = 4096;
 
+/// Cells per side of the silhouette grid of a fit (SilhouetteField: 5 bytes a cell).
+inline constexpr std::size_t kSilhouetteSide = 128;
+
+/// Points that draw a fit's silhouette: an even subsample of the cloud, at most this many.
+inline constexpr std::size_t kSilhouettePoints = 8192;
+
 /// Points of the multi-scale fit's evaluation set (the eq. 4 error after each scale):
 /// the finest voxel centroids, evenly subsampled down to this many when there are more.
 inline constexpr std::size_t kMaxEvalPoints = 1024;

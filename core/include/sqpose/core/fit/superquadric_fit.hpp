@@ -25,6 +25,7 @@
 #include <cstdint>
 
 #include "sqpose/core/capacity.hpp"
+#include "sqpose/core/fit/silhouette.hpp"
 #include "sqpose/core/fit/support_plane.hpp"
 #include "sqpose/core/lm/levenberg_marquardt.hpp"
 #include "sqpose/core/status.hpp"
@@ -102,17 +103,35 @@ struct MultiscaleOptions {
   /// Radial residual: the mixture's prior share of outliers (uniform over twice the
   /// object's extent).
   double outlier_prior = 0.05;
+  /// The one-view visual hull (silhouette.hpp): the solid is kept inside the cloud's
+  /// silhouette as seen from the cloud frame's origin (a depth camera's own frame), by
+  /// residuals at 72 points of its surface, weighted so that one sticking out by delta
+  /// costs `silhouette_weight` times what 1/72 of the points lying delta off would. Skipped
+  /// when the view does not apply (points at or behind z = 0). Do not use on clouds that
+  /// are not in their camera's frame, or whose object is occluded by something in front.
+  bool silhouette = false;
+  double silhouette_weight = 0.1;
   /// Per scale. Each scale only needs to bring the next one close: looser tolerances
   /// than a single full fit (measured: 1e-3 costs no accuracy on the rendered set and
   /// halves the iterations; docs/fitting.md).
   lm::Options lm{.max_iterations = 20, .step_tolerance = 1e-3, .cost_tolerance = 1e-3};
 };
 
-/// The options of sqpose's default fit (docs/fitting.md): the multi-scale scheme with the
-/// radial residual under the outlier mixture.
+/// The options of sqpose's default fit for an object cloud in its camera's frame
+/// (`sqpose fit`, docs/fitting.md): the multi-scale fit with the one-view visual hull.
+inline MultiscaleOptions view_options() {
+  MultiscaleOptions o;
+  o.silhouette = true;
+  return o;
+}
+
+/// The radial residual under the outlier mixture, with the visual hull (measured against
+/// view_options() in docs/fitting.md; not a default).
 inline MultiscaleOptions geometric_options() {
   MultiscaleOptions o;
   o.residual = Residual::radial;
+  o.silhouette = true;
+  o.silhouette_weight = 1.0;
   return o;
 }
 
@@ -148,6 +167,7 @@ struct FitWorkspace {
   Vec3d box_hi = Vec3d::Zero();
   float sample[6][capacity::kQuantileSamples];  ///< scratch for the robust extents
   float sw[capacity::kMaxVoxels];  ///< weights of the scale set
+  SilhouetteField silhouette;      ///< the cloud's silhouette (MultiscaleOptions::silhouette)
 };
 
 static_assert(sizeof(FitWorkspace) < 8u * 1024u * 1024u, "FitWorkspace grew: update the docs");
@@ -169,7 +189,8 @@ Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, Fi
 
 /// The multi-scale fit of Duncan et al. Same errors as fit_classic, plus
 /// Errc::invalid_argument for s_min <= 0, s_max < s_min, scales < 1 or > kMaxScales, or
-/// an enabled support prior with a zero or non-finite normal, non-finite d or a negative
+/// a negative or non-finite silhouette weight, an outlier prior outside [0, 1), or an
+/// enabled support prior with a zero or non-finite normal, non-finite d or a negative
 /// weight, or whose plane is not under the cloud (its lowest points, the 2 % quantile of
 /// the heights, more than a quarter of the object's largest extent below the plane or
 /// more than one extent above it).

@@ -1,0 +1,54 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// What one view tells about the hidden side: the camera saw the object only inside its
+// silhouette, so every point of the solid must project inside it (a ray through a pixel
+// outside the silhouette passed the object's place and hit something behind, unless an
+// occluder stood in front). A solid that balloons into the hidden side, away from the
+// camera, sticks out of the silhouette of an oblique view: this is the one-view visual
+// hull as a penalty.
+//
+// SilhouetteField holds the silhouette of a cloud seen from a pinhole camera at the
+// cloud frame's origin looking along +z (a depth camera's own frame, as the Kinect
+// clouds are): the points' directions (x/z, y/z) rasterised on a fixed grid over their
+// bounding box (with a margin), closed by a dilation of about one point spacing, and the
+// chamfer distance of every cell to the silhouette. Fixed size, no allocation.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "sqpose/core/capacity.hpp"
+#include "sqpose/core/types.hpp"
+
+namespace sqpose {
+
+class SilhouetteField {
+ public:
+  static constexpr int kSide = static_cast<int>(capacity::kSilhouetteSide);
+
+  /// Rasterises (an even subsample of at most capacity::kSilhouettePoints of) the n points (cloud frame: p = offset + scale * (x, y, z)[i]). False (and
+  /// valid() false) when the view does not apply: fewer than 32 points, a point at or
+  /// behind the camera plane (z <= 0), or a silhouette spanning more than 90 degrees.
+  bool build(const float* x, const float* y, const float* z, std::size_t n, const Vec3d& offset, double scale);
+
+  bool valid() const noexcept { return valid_; }
+  /// The typical depth of the points (their median z, cloud units).
+  double depth() const noexcept { return depth_; }
+
+  /// How far the direction (u, v) = (x/z, y/z) lies outside the silhouette, in cloud
+  /// units at depth() (0 inside), and its gradient in (u, v). Continuous (bilinear),
+  /// growing linearly beyond the grid.
+  double distance(double u, double v, double& d_du, double& d_dv) const noexcept;
+
+ private:
+  void box_threshold(int r, int at_least);
+  void chamfer();
+
+  float dist_[kSide * kSide];          ///< cells to the silhouette (0 inside)
+  std::uint8_t mask_[kSide * kSide];   ///< scratch: the rasterised silhouette
+  double u0_ = 0.0, v0_ = 0.0;         ///< direction of cell (0, 0)'s centre
+  double h_ = 1.0;                     ///< cell size (tan units)
+  double depth_ = 1.0;
+  bool valid_ = false;
+};
+
+}  // namespace sqpose

@@ -1,0 +1,177 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// The silhouette distance field: see the header.
+#include "sqpose/core/fit/silhouette.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace sqpose {
+
+void SilhouetteField::box_threshold(int r, int at_least) {
+  // Separable window sums: running totals along each row (into dist_), then a sliding
+  // window down the columns, a whole row at a time (vectorises): mask_ = (sum over the
+  // (2r+1)^2 window >= at_least). Float is exact for these counts.
+  for (int v = 0; v < kSide; ++v) {
+    const std::uint8_t* m = mask_ + v * kSide;
+    float* out = dist_ + v * kSide;
+    int total = 0;
+    for (int k = 0; k < r && k < kSide; ++k) total += m[k];
+    for (int u = 0; u < kSide; ++u) {
+      total += (u + r < kSide) ? m[u + r] : 0;
+      total -= (u - r - 1 >= 0) ? m[u - r - 1] : 0;
+      out[u] = static_cast<float>(total);
+    }
+  }
+  float acc[kSide] = {};
+  for (int k = 0; k < r && k < kSide; ++k)
+    for (int u = 0; u < kSide; ++u) acc[u] += dist_[k * kSide + u];
+  const float limit = static_cast<float>(at_least);
+  for (int v = 0; v < kSide; ++v) {
+    if (v + r < kSide)
+      for (int u = 0; u < kSide; ++u) acc[u] += dist_[(v + r) * kSide + u];
+    if (v - r - 1 >= 0)
+      for (int u = 0; u < kSide; ++u) acc[u] -= dist_[(v - r - 1) * kSide + u];
+    std::uint8_t* m = mask_ + v * kSide;
+    for (int u = 0; u < kSide; ++u) m[u] = static_cast<std::uint8_t>(acc[u] >= limit);
+  }
+}
+
+void SilhouetteField::chamfer() {
+  // Chamfer distance (1, sqrt 2) to the mask, two passes; in each row the terms from the
+  // row before are taken a whole row at a time, the one from the left (right) in order.
+  constexpr float kFar = 1e6f, kDiag = 1.41421356f;
+  for (int i = 0; i < kSide * kSide; ++i) dist_[i] = mask_[i] ? 0.0f : kFar;
+  for (int u = 1; u < kSide; ++u) dist_[u] = std::min(dist_[u], dist_[u - 1] + 1.0f);  // row 0
+  for (int v = 1; v < kSide; ++v) {
+    float* d = dist_ + v * kSide;
+    const float* p = d - kSide;
+    d[0] = std::min(d[0], std::min(p[0] + 1.0f, p[1] + kDiag));
+    for (int u = 1; u + 1 < kSide; ++u) d[u] = std::min(d[u], std::min(p[u] + 1.0f, std::min(p[u - 1], p[u + 1]) + kDiag));
+    d[kSide - 1] = std::min(d[kSide - 1], std::min(p[kSide - 1] + 1.0f, p[kSide - 2] + kDiag));
+    for (int u = 1; u < kSide; ++u) d[u] = std::min(d[u], d[u - 1] + 1.0f);
+  }
+  {
+    float* d = dist_ + (kSide - 1) * kSide;  // the last row, right to left
+    for (int u = kSide - 2; u >= 0; --u) d[u] = std::min(d[u], d[u + 1] + 1.0f);
+  }
+  for (int v = kSide - 2; v >= 0; --v) {
+    float* d = dist_ + v * kSide;
+    const float* p = d + kSide;
+    d[0] = std::min(d[0], std::min(p[0] + 1.0f, p[1] + kDiag));
+    for (int u = 1; u + 1 < kSide; ++u) d[u] = std::min(d[u], std::min(p[u] + 1.0f, std::min(p[u - 1], p[u + 1]) + kDiag));
+    d[kSide - 1] = std::min(d[kSide - 1], std::min(p[kSide - 1] + 1.0f, p[kSide - 2] + kDiag));
+    for (int u = kSide - 2; u >= 0; --u) d[u] = std::min(d[u], d[u + 1] + 1.0f);
+  }
+}
+
+bool SilhouetteField::build(const float* x, const float* y, const float* z, std::size_t n, const Vec3d& offset,
+                            double scale) {
+  valid_ = false;
+  if (n < 32 || !(scale > 0.0)) return false;
+  // Directions of the points and their box (float: a cell is far coarser than its
+  // rounding).
+  // An even subsample of at most kSilhouettePoints points draws it: the window below
+  // adapts to their spacing.
+  const std::size_t m = std::min(n, capacity::kSilhouettePoints);
+  const float ox = static_cast<float>(offset.x()), oy = static_cast<float>(offset.y()),
+              oz = static_cast<float>(offset.z()), sc = static_cast<float>(scale);
+  // The box in 8 independent lanes (vectorises), then across them.
+  constexpr int L = 8;
+  float lulo[L], luhi[L], lvlo[L], lvhi[L], lzmin[L];
+  for (int l = 0; l < L; ++l) {
+    lulo[l] = lvlo[l] = lzmin[l] = INFINITY;
+    luhi[l] = lvhi[l] = -INFINITY;
+  }
+  auto visit = [&](std::size_t i, int l) {
+    const float zc = oz + sc * z[i];
+    const float iz = 1.0f / zc;
+    const float u = (ox + sc * x[i]) * iz, v = (oy + sc * y[i]) * iz;
+    lzmin[l] = std::min(lzmin[l], zc);
+    lulo[l] = std::min(lulo[l], u);
+    luhi[l] = std::max(luhi[l], u);
+    lvlo[l] = std::min(lvlo[l], v);
+    lvhi[l] = std::max(lvhi[l], v);
+  };
+  std::size_t j = 0;
+  if (m == n)
+    for (; j + L <= m; j += L)
+      for (int l = 0; l < L; ++l) visit(j + l, l);
+  for (; j < m; ++j) visit(j * n / m, 0);
+  float ulo = lulo[0], uhi = luhi[0], vlo = lvlo[0], vhi = lvhi[0], zmin = lzmin[0];
+  for (int l = 1; l < L; ++l) {
+    ulo = std::min(ulo, lulo[l]);
+    uhi = std::max(uhi, luhi[l]);
+    vlo = std::min(vlo, lvlo[l]);
+    vhi = std::max(vhi, lvhi[l]);
+    zmin = std::min(zmin, lzmin[l]);
+  }
+  if (!(zmin > 1e-6f * std::abs(oz) && zmin > 0.0f)) return false;
+  const double span = std::max(uhi - ulo, vhi - vlo);
+  if (!(span > 0.0) || span > 2.0) return false;
+  // The grid: the box and a quarter of its span around it, square cells.
+  h_ = 1.5 * span / kSide;
+  u0_ = 0.5 * (ulo + uhi) - (0.5 * kSide - 0.5) * h_;
+  v0_ = 0.5 * (vlo + vhi) - (0.5 * kSide - 0.5) * h_;
+  // Points per cell (saturating).
+  std::fill(mask_, mask_ + kSide * kSide, std::uint8_t{0});
+  const float inv_h = static_cast<float>(1.0 / h_);
+  const float cu0 = static_cast<float>(u0_) - 0.5f * static_cast<float>(h_),
+              cv0 = static_cast<float>(v0_) - 0.5f * static_cast<float>(h_);
+  for (std::size_t j = 0; j < m; ++j) {
+    const std::size_t i = j * n / m;
+    const float iz = 1.0f / (oz + sc * z[i]);
+    const int cu = std::clamp(static_cast<int>(((ox + sc * x[i]) * iz - cu0) * inv_h), 0, kSide - 1);
+    const int cv = std::clamp(static_cast<int>(((oy + sc * y[i]) * iz - cv0) * inv_h), 0, kSide - 1);
+    std::uint8_t& c = mask_[cv * kSide + cu];
+    c = static_cast<std::uint8_t>(c + (c < 255));
+  }
+  // The window of a cell: about one point spacing around it (the spacing estimated from
+  // the box's area). A cell is in the silhouette when its window holds at least
+  // kMinPoints points: the object's surface fills its windows, isolated outliers and
+  // flying pixels do not. Then a dilation by the window closes the gaps between points
+  // (missing pixels, sparse far objects) and restores the edges the threshold ate.
+  constexpr int kMinPoints = 3;
+  const double spacing = std::sqrt(0.6 * std::max<double>(uhi - ulo, 1e-12) * std::max<double>(vhi - vlo, 1e-12) / m);
+  const int r = std::clamp(static_cast<int>(std::lround(spacing / h_)), 1, 8);
+  box_threshold(r, kMinPoints);  // cells whose window holds kMinPoints points
+  box_threshold(r, 1);           // the dilation: cells whose window holds one of them
+  chamfer();
+  // The median depth, from an even subsample.
+  constexpr std::size_t kSamples = 255;
+  float zs[kSamples];
+  const std::size_t k = std::min(n, kSamples);
+  for (std::size_t j = 0; j < k; ++j) zs[j] = static_cast<float>(offset.z() + scale * z[j * n / k]);
+  std::nth_element(zs, zs + k / 2, zs + k);
+  depth_ = zs[k / 2];
+  valid_ = true;
+  return true;
+}
+
+double SilhouetteField::distance(double u, double v, double& d_du, double& d_dv) const noexcept {
+  d_du = d_dv = 0.0;
+  if (!valid_) return 0.0;
+  const double fu = (u - u0_) / h_, fv = (v - v0_) / h_;
+  const double cu = std::clamp(fu, 0.0, kSide - 1.0), cv = std::clamp(fv, 0.0, kSide - 1.0);
+  const int iu = std::min(static_cast<int>(cu), kSide - 2), iv = std::min(static_cast<int>(cv), kSide - 2);
+  const double tu = cu - iu, tv = cv - iv;
+  const float* p = dist_ + iv * kSide + iu;
+  const double d00 = p[0], d10 = p[1], d01 = p[kSide], d11 = p[kSide + 1];
+  double d = (1 - tv) * ((1 - tu) * d00 + tu * d10) + tv * ((1 - tu) * d01 + tu * d11);
+  double gu = (fu == cu) ? (1 - tv) * (d10 - d00) + tv * (d11 - d01) : 0.0;
+  double gv = (fv == cv) ? (1 - tu) * (d01 - d00) + tu * (d11 - d10) : 0.0;
+  // Beyond the grid: the straight-line distance to its edge on top.
+  const double eu = fu - cu, ev = fv - cv;
+  const double e = std::sqrt(eu * eu + ev * ev);
+  if (e > 0.0) {
+    d += e;
+    gu += eu / e;
+    gv += ev / e;
+  }
+  // Cells -> direction units (h) -> cloud units at the typical depth.
+  const double to_cloud = h_ * depth_;
+  d_du = gu * depth_;
+  d_dv = gv * depth_;
+  return d * to_cloud;
+}
+
+}  // namespace sqpose

@@ -1,0 +1,72 @@
+// SPDX-License-Identifier: BSD-3-Clause
+#include "sqpose/core/fit/silhouette.hpp"
+
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <random>
+#include <vector>
+
+namespace sqpose {
+namespace {
+
+/// A 60 x 40 pixel rectangle of points 1 m from a 575 px camera, one point a pixel, as
+/// three coordinate arrays (offset 0, scale 1).
+struct Patch {
+  std::vector<float> x, y, z;
+  void add(double u, double v, double depth) {
+    x.push_back(static_cast<float>(u * depth));
+    y.push_back(static_cast<float>(v * depth));
+    z.push_back(static_cast<float>(depth));
+  }
+};
+
+Patch rectangle() {
+  Patch p;
+  for (int i = 0; i < 60; ++i)
+    for (int j = 0; j < 40; ++j) p.add(i / 575.0, j / 575.0, 1.0);
+  return p;
+}
+
+TEST(Silhouette, ZeroInsideGrowingOutsideWithAGradientThatPointsOut) {
+  auto f = std::make_unique<SilhouetteField>();
+  Patch p = rectangle();
+  ASSERT_TRUE(f->build(p.x.data(), p.y.data(), p.z.data(), p.x.size(), Vec3d::Zero(), 1.0));
+  EXPECT_NEAR(f->depth(), 1.0, 1e-6);
+  double du = 0, dv = 0;
+  EXPECT_EQ(f->distance(30 / 575.0, 20 / 575.0, du, dv), 0.0);  // the middle
+  // 20 px right of the right edge: about 20 px at 1 m (the dilation takes ~1 px).
+  const double d20 = f->distance(79 / 575.0, 20 / 575.0, du, dv);
+  EXPECT_NEAR(d20, 19.0 / 575.0, 2.5 / 575.0);
+  EXPECT_GT(du, 0.0);
+  EXPECT_NEAR(dv, 0.0, 0.2);
+  // Far beyond the grid it keeps growing.
+  EXPECT_GT(f->distance(1.0, 20 / 575.0, du, dv), 0.8);
+  EXPECT_GT(du, 0.0);
+}
+
+TEST(Silhouette, IsolatedOutliersDoNotWidenIt) {
+  auto f = std::make_unique<SilhouetteField>();
+  Patch p = rectangle();
+  std::mt19937 g(3);
+  std::uniform_real_distribution<double> u(-30.0, 90.0), v(-30.0, 70.0);
+  for (int k = 0; k < 120; ++k) p.add(u(g) / 575.0, v(g) / 575.0, 1.0);  // 5 %
+  ASSERT_TRUE(f->build(p.x.data(), p.y.data(), p.z.data(), p.x.size(), Vec3d::Zero(), 1.0));
+  double du, dv;
+  EXPECT_GT(f->distance(80 / 575.0, 20 / 575.0, du, dv), 15.0 / 575.0);
+  EXPECT_GT(f->distance(30 / 575.0, -20 / 575.0, du, dv), 15.0 / 575.0);
+}
+
+TEST(Silhouette, RefusesViewsItCannotModel) {
+  auto f = std::make_unique<SilhouetteField>();
+  Patch p = rectangle();
+  EXPECT_FALSE(f->build(p.x.data(), p.y.data(), p.z.data(), 10, Vec3d::Zero(), 1.0));  // too few
+  p.z[5] = -0.5f;  // a point behind the camera: not a camera-frame cloud
+  EXPECT_FALSE(f->build(p.x.data(), p.y.data(), p.z.data(), p.x.size(), Vec3d::Zero(), 1.0));
+  EXPECT_FALSE(f->valid());
+  double du, dv;
+  EXPECT_EQ(f->distance(0.0, 0.0, du, dv), 0.0);
+}
+
+}  // namespace
+}  // namespace sqpose
