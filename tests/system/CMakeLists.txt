@@ -60,7 +60,7 @@ add_test(NAME system.vm
 set_tests_properties(system.vm PROPERTIES FIXTURES_SETUP system_vm LABELS system TIMEOUT 900 PROCESSORS 2)
 
 set(check ${CMAKE_CURRENT_SOURCE_DIR}/check-scenario.sh)
-foreach(s can v4l2 gpio kinect)
+foreach(s guest_finished can v4l2 gpio kinect)
   add_test(NAME system.${s} COMMAND ${check} ${out} ${s})
   set_tests_properties(system.${s} PROPERTIES FIXTURES_REQUIRED system_vm LABELS system TIMEOUT 60)
 endforeach()

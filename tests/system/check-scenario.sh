@@ -7,9 +7,16 @@
 out=$1; name=$2; shift 2
 [ "${1:-}" = "--" ] && shift
 log="$out/$name.log"
+if [ "$name" = guest_finished ]; then  # the guest ran to its end (no hang, panic, watchdog)
+  cat "$out/vm.verdict" 2>/dev/null || { echo "system.guest_finished: FAIL: system.vm left no verdict"; exit 1; }
+  grep -q '^finished' "$out/vm.verdict" || { echo "system.guest_finished: FAIL"; exit 1; }
+  echo "system.guest_finished: PASS"
+  exit 0
+fi
 if [ ! -f "$out/$name.rc" ]; then
   echo "system.$name: FAIL: the guest did not report this scenario (see $out/console.log and $out/results.log;"
   echo "did system.vm run? with SQPOSE_SYSTEM_ONLY set, only the scenarios named run)"
+  [ -f "$out/vm.verdict" ] && echo "the guest: $(cat "$out/vm.verdict")"
   [ -f "$log" ] && cat "$log"
   exit 1
 fi

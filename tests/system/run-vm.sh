@@ -5,7 +5,8 @@
 # on its second serial port into one log and return code per scenario under OUT; the
 # system.<scenario> tests judge those. Fails when the set-up is missing, when the guest
 # does not finish (hang, panic, watchdog) or when qemu cannot run; not when a scenario
-# fails (that is the scenario's own test).
+# fails (that is the scenario's own test). A guest that reached /init and then hung or
+# died passes here: its unreported scenarios fail, and so does system.guest_finished.
 #
 #   run-vm.sh --source DIR --build DIR --scene PROGRAM --programs LIST --out DIR
 #   environment: SQPOSE_SYSTEM_ONLY=can,gpio (a subset), SQPOSE_SYSTEM_TIMEOUT (s, 600)
@@ -103,6 +104,7 @@ if command -v v4l2-ctl >/dev/null; then copy_prog "$(command -v v4l2-ctl)" /usr/
 rm -f "$root/bin/ip" "$root/bin/tc"  # iproute2's, not busybox's applets
 cp -r "$build/scene/." "$root/data/"
 cp "$here/guest/init.sh" "$root/init"
+cp "$here/guest/scenarios.sh" "$root/scenarios.sh"
 chmod +x "$root/init"
 (cd "$root" && find . | cpio -o -H newc --quiet) | gzip -1 > "$build/initramfs.cpio.gz"
 echo "system.vm: initramfs $(du -h "$build/initramfs.cpio.gz" | cut -f1) in $(since "$t") s" >&2
@@ -122,7 +124,7 @@ set -e
 wall=$(since "$t")
 # isa-debug-exit: status (v << 1) | 1; the guest writes 0 when it ran to the end.
 case $rc in
-  1) verdict="the guest ran every scenario" ;;
+  1) verdict="finished: the guest ran every scenario" ;;
   124|137) verdict="HUNG: qemu killed after $limit s" ;;
   0) verdict="the guest powered off without finishing (kernel panic or guest watchdog)" ;;
   *) verdict="qemu exit status $rc" ;;
@@ -143,8 +145,11 @@ for f in "$out"/*.rc; do
   [ -e "$f" ] || continue
   echo "system.vm:   $(basename "$f" .rc): rc=$(cat "$f")" >&2
 done
+echo "$verdict" > "$out/vm.verdict"
 if [ "$rc" -ne 1 ]; then
   echo "---- last lines of the guest console ($out/console.log) ----" >&2
   tail -n 40 "$out/console.log" | tr -d '\r' >&2 || true
-  fail "$verdict"
+  # A guest that got to /init reported what it could: the scenarios judge themselves (the
+  # unreported ones fail) and system.guest_finished fails. One that did not fails here.
+  grep -aq '^=== GUEST init' "$out/results.log" || fail "the guest never reached /init: $verdict"
 fi

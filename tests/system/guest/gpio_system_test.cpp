@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -121,14 +122,18 @@ TEST_F(GpioSim, EstopBounceIsDroppedButTheLevelIsTrue) {
   ASSERT_TRUE(write_sim(kEstop, "pull", "pull-up"));
   ASSERT_TRUE(write_sim(kEstop, "pull", "pull-down"));  // microseconds later: a bounce
   ASSERT_TRUE(write_sim(kEstop, "pull", "pull-up"));
-  int events = 0;
-  while (auto e = gpio.wait_event(200)) {
-    ++events;
-    EXPECT_EQ(e->line, estop);
+  std::vector<hal::GpioEvent> events;
+  while (auto e = gpio.wait_event(300)) events.push_back(*e);
+  // Three edges within microseconds. The kernel stamps each when its (simulated) interrupt
+  // runs and may merge them; of what it delivers, an edge closer than the line's 20 ms to
+  // the last accepted one is dropped and counted. Judged on the kernel's stamps, not on
+  // how fast the emulated machine ran.
+  ASSERT_GE(events.size(), 1u);
+  EXPECT_LE(events.size() + gpio.debounced(), 3u);
+  for (std::size_t i = 1; i < events.size(); ++i) {
+    EXPECT_GE(events[i].timestamp_ns - events[i - 1].timestamp_ns, 20 * hal::kNsPerMs) << "event " << i;
   }
-  // Three edges within microseconds: one event gets out (the kernel may merge simulated
-  // interrupts; whatever it delivers within 20 ms of the first is debounced away).
-  EXPECT_EQ(events, 1);
+  for (const hal::GpioEvent& e : events) EXPECT_EQ(e.line, estop);
   EXPECT_EQ(*gpio.get(estop), true);  // the level is read, not inferred from edges
 }
 
