@@ -15,7 +15,7 @@ target_link_libraries(sqpose_app PUBLIC sqpose::protocol sqpose::scene sqpose::h
 sqpose_warnings(sqpose_app)
 
 # The simulated board: mock CAN bus, mock GPIO, a rendered scene, a simulated arm.
-add_library(sqpose_app_sim STATIC src/sim_board.cpp)
+add_library(sqpose_app_sim STATIC src/sim_board.cpp src/soak.cpp)
 add_library(sqpose::app_sim ALIAS sqpose_app_sim)
 target_link_libraries(sqpose_app_sim PUBLIC sqpose::app sqpose::hal_can_mock sqpose::board_gpio_mock
   sqpose::hal_kinect sqpose::hal_camera_mock sqpose::synth)

@@ -6,6 +6,7 @@
 //   sqposed --board sim [options]      the simulated board: the arm sends one request,
 //                                      the decoded answer is printed beside the truth
 //   sqposed --version
+#include <malloc.h>
 #include <poll.h>
 #include <signal.h>
 
@@ -21,6 +22,7 @@
 #include "sqpose/app/config.hpp"
 #include "sqpose/app/daemon.hpp"
 #include "sqpose/app/sim_board.hpp"
+#include "sqpose/app/soak.hpp"
 #include "sqpose/board/board_description.hpp"
 #include "sqpose/board/gpiod_gpio.hpp"
 #include "sqpose/hal/fakenect_replay_source.hpp"
@@ -43,7 +45,7 @@ constexpr const char* kUsage =
     "       sqposed --check-config FILE\n"
     "       sqposed --board sim [--command locate|track|learn] [--frame base|camera]\n"
     "                           [--select nearest|largest|confident] [--seed N] [--table-scene]\n"
-    "                           [--config FILE] [--verbose]\n"
+    "                           [--config FILE] [--verbose] [--soak N]\n"
     "       sqposed --version\n";
 
 volatile sig_atomic_t g_stop = 0;
@@ -171,11 +173,59 @@ struct SimArgs {
   bool table_scene = false;
   bool verbose = false;
   std::string config;
+  std::uint64_t soak = 0;  ///< > 0: answer this many requests (sim::run_soak) and report
 };
 
 void print_row(const char* name, const Vec3d& got, const Vec3d& truth, double scale, const char* unit) {
   std::printf("  %-16s %9.1f %9.1f %9.1f   %9.1f %9.1f %9.1f   %s\n", name, got.x() * scale, got.y() * scale,
               got.z() * scale, truth.x() * scale, truth.y() * scale, truth.z() * scale, unit);
+}
+
+struct SoakCtx {
+  const Log* log;
+  std::string path;
+  double wall0;
+  long rss0;
+  std::size_t heap0;
+};
+
+double wall_s() { return static_cast<double>(hal::SteadyClock::instance().now_ns()) * 1e-9; }
+
+void print_soak(const char* what, const sim::SoakReport& r, const SoakCtx& c) {
+  const std::size_t heap = mallinfo2().uordblks;
+  std::printf("soak %s: %llu requests (%llu cycles), %llu acked (max %.0f ms), %llu lost, %llu results, "
+              "%llu wrong; simulated %.1f s, wall %.1f s; RSS %ld -> %ld kB, heap in use %zu -> %zu bytes\n",
+              what, static_cast<unsigned long long>(r.requests), static_cast<unsigned long long>(r.cycles),
+              static_cast<unsigned long long>(r.acked), static_cast<double>(r.max_ack_ns) * 1e-6,
+              static_cast<unsigned long long>(r.lost), static_cast<unsigned long long>(r.results),
+              static_cast<unsigned long long>(r.wrong_results), static_cast<double>(r.sim_ms) * 1e-3,
+              wall_s() - c.wall0, c.rss0, r.rss_kb, c.heap0, heap);
+  std::fflush(stdout);
+}
+
+int run_soak(sim::SimBoard& b, const SimArgs& a) {
+  Log log;
+  install_signals();
+  b.run_for(500);  // warm-up: the first analyses touch the workspace
+  std::printf("soak: running %llu requests (SIGHUP is noted and reloads nothing, SIGTERM stops)\n",
+              static_cast<unsigned long long>(a.soak));
+  std::fflush(stdout);  // (stdout's buffer is allocated here, before the heap is measured)
+  SoakCtx ctx{&log, a.config.empty() ? std::string("(none: defaults)") : a.config, wall_s(), sim::resident_kb(),
+              mallinfo2().uordblks};
+  sim::SoakOptions so;
+  so.requests = a.soak;
+  so.stop = &g_stop;
+  so.report_every = std::max<std::uint64_t>(1000, a.soak / 10);
+  so.ctx = &ctx;
+  so.progress = [](void* p, const sim::SoakReport& r) { print_soak("progress", r, *static_cast<SoakCtx*>(p)); };
+  so.each_cycle = [](void* p) {
+    auto& c = *static_cast<SoakCtx*>(p);
+    note_hup(*c.log, c.path);
+  };
+  const sim::SoakReport r = sim::run_soak(b, so);
+  print_soak(g_stop ? "stopped" : "done", r, ctx);
+  if (r.first_failure) std::printf("first failure: %s\n", r.first_failure);
+  return r.lost == 0 && r.wrong_results == 0 && r.requests > 0 ? 0 : 1;
 }
 
 int run_sim(const SimArgs& a) {
@@ -199,6 +249,7 @@ int run_sim(const SimArgs& a) {
   }
   // Let the arm's alive frames and the first depth frames arrive (BOOT -> READY).
   b.run_for(250);
+  if (a.soak > 0) return run_soak(b, a);
   const protocol::ModuleState before = b.daemon().module_state();
   const std::uint8_t id = b.arm().request(a.command, a.frame, a.command == protocol::Command::learn ? 1 : 0, a.select);
   const hal::MonoNs t0 = b.clock().now_ns();
@@ -346,6 +397,12 @@ int main(int argc, char** argv) {
       continue;
     }
     if (s == "--table-scene") { sa.table_scene = true; continue; }
+    if (s == "--soak" && has_value) {
+      char* end = nullptr;
+      sa.soak = std::strtoull(argv[++i], &end, 10);
+      if (!end || *end || sa.soak == 0) { std::fprintf(stderr, "sqposed: --soak N (requests, > 0)\n"); return 2; }
+      continue;
+    }
     if (s == "--verbose") { sa.verbose = true; continue; }
     std::fprintf(stderr, "sqposed: unknown argument '%s'\n%s", argv[i], kUsage);
     return 2;

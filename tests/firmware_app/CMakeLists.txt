@@ -8,6 +8,8 @@ sqpose_add_test(sqpose_app_sim_tests SOURCES daemon_sim_test.cpp LIBS sqpose::ap
 sqpose_add_test(sqpose_app_camera_tests SOURCES daemon_camera_test.cpp LIBS sqpose::app_sim)
 sqpose_add_test(sqpose_app_fault_tests SOURCES daemon_fault_test.cpp LIBS sqpose::app_sim)
 sqpose_add_test(sqpose_app_alloc_tests SOURCES daemon_alloc_test.cpp LIBS sqpose::app_sim sqpose_alloc_counter)
+# The soak: 100 requests by default; SQPOSE_SOAK_REQUESTS=N for a long run.
+sqpose_add_test(sqpose_app_soak_tests SOURCES daemon_soak_test.cpp LIBS sqpose::app_sim sqpose_alloc_counter)
 
 # The executable itself: the simulated board's main job, --check-config, --version.
 # COMMAND names the target (not $<TARGET_FILE:>) so cross builds run it under the emulator.
@@ -25,3 +27,12 @@ add_test(NAME sqposed.real_board_without_can COMMAND sqposed --config ${PROJECT_
 # This machine has no AF_CAN: the daemon must say so and exit 1 (on a board with can0 it
 # would run; ctest does not run it there).
 set_tests_properties(sqposed.real_board_without_can PROPERTIES WILL_FAIL TRUE)
+# SIGHUP reloads nothing and does not stop the daemon; SIGTERM stops it (a shell script
+# around the executable: not under a cross build's emulator).
+if(NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME sqposed.sighup_reloads_nothing COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/sighup_test.sh $<TARGET_FILE:sqposed>)
+  set_tests_properties(sqposed.sighup_reloads_nothing PROPERTIES TIMEOUT 300)
+endif()
+# The soak through the executable, short (the long run: sqposed --board sim --soak 100000).
+add_test(NAME sqposed.board_sim_soak COMMAND sqposed --board sim --soak 30)
+set_tests_properties(sqposed.board_sim_soak PROPERTIES PASS_REGULAR_EXPRESSION "soak done: [0-9]+ requests .* 0 lost, [0-9]+ results, 0 wrong")
