@@ -32,6 +32,26 @@ TEST(Config, TheShippedExampleIsValidAndSaysTheDefaults) {
   EXPECT_EQ(describe(*c), describe(*d));
 }
 
+TEST(Config, CameraAndDepthLossKeys) {
+  std::string err;
+  auto c = parse("[camera]\ndevice = /dev/v4l/by-id/usb-cam\nwidth = 320\nheight = 240\nformat = grey\n"
+                 "frame_timeout_ms = 400\nretry_max_ms = 10000\n[depth]\nmax_lost_packets = 5\n",
+                 err);
+  ASSERT_TRUE(c) << err;
+  EXPECT_EQ(c->camera_device, "/dev/v4l/by-id/usb-cam");
+  EXPECT_EQ(c->camera_width, 320);
+  EXPECT_EQ(c->camera_height, 240);
+  EXPECT_TRUE(c->camera_grey);
+  EXPECT_EQ(c->camera_frame_timeout_ms, 400);
+  EXPECT_EQ(c->camera_retry_max_ms, 10000);
+  EXPECT_EQ(c->max_lost_packets, 5);
+  EXPECT_NE(describe(*c).find("camera.format = 320x240 grey"), std::string::npos);
+  EXPECT_FALSE(parse("[camera]\n\nformat = rgb24\n", err));
+  EXPECT_EQ(err, "t.conf:3: [camera] format: 'rgb24' is not yuyv or grey");
+  EXPECT_FALSE(parse("[camera]\nretry_max_ms = 50\n", err));
+  EXPECT_NE(err.find("t.conf:2: [camera] retry_max_ms"), std::string::npos);
+}
+
 TEST(Config, ReadsEverySection) {
   std::string err;
   auto c = parse(
