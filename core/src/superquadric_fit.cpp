@@ -1027,7 +1027,23 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   }
   const PointSet eval_set{ws.ex, ws.ey, ws.ez, ws.ne};
 
-  // e0 (the error of the PCA start that the first scale picks) is measured there.
+  // The candidates that go through the scales: the keep_starts best of the three PCA
+  // starts after their short solves at the first usable scale (by the start score), each
+  // warm-started from scale to scale and stopped by its own eq. 4 change; the one with
+  // the best score on the evaluation set wins. e0 of a candidate is its PCA start's error.
+  struct Candidate {
+    Vector x;
+    int which = 0;
+    double e_prev = kInf;
+    bool done = false;
+    int used = 0;
+    std::size_t points_used = 0;
+    lm::Termination term = lm::Termination::evaluation_failed;
+    double sigma_hat = 0.0;  // radial: the mixture's sigma from its last E-step (normalised)
+  };
+  const int keep = std::clamp(o.keep_starts, 1, 3);
+  Candidate cand[3];
+  int n_cand = 0;
   Vector x = st->starts[0];
   int which = 0;
   double e_prev = kInf;
@@ -1037,7 +1053,16 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   const double delta = (s_max - s_min) / o.scales;
   int used = 0;
   std::size_t points_used = 0;
-  double sigma_hat = 0.0;  // radial: the mixture's sigma from the last E-step (normalised)
+  // Radial: the mixture at scale s for a candidate's sigma estimate: never below a
+  // quarter of the voxel (centroids of coarse voxels sit that far off a curved surface);
+  // the uniform part spread over twice the object's extent.
+  auto set_mixture = [&](double s_norm, double sigma_hat) {
+    const double floor = 0.25 * s_norm;
+    rb.sigma = std::max(sigma_hat > 0.0 ? sigma_hat : 2.0 * floor, floor);
+    const double w = o.outlier_prior;
+    rb.kappa = w / (1.0 - w) * std::sqrt(2.0 * 3.141592653589793) * rb.sigma / (2.0 * st->max_extent);
+  };
+  double s_last = s_max;
   for (int i = 1; i <= o.scales; ++i) {
     // Scale i: s_i = s_max - (i - 1) delta, never finer than the evaluation set.
     const double s_i = std::max(s_max - (i - 1) * delta, s_eval);
@@ -1053,41 +1078,89 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
       for (std::size_t v = 0; v < ws.ns; ++v) ws.sw[v] = static_cast<float>(ws.coarse.points_in(v) / mean);
     }
     const PointSet set{ws.sx, ws.sy, ws.sz, ws.ns, o.count_weights ? ws.sw : nullptr};
-    if (rb.radial) {
-      // The mixture at this scale: sigma from the last E-step, never below a quarter of
-      // the voxel (centroids of coarse voxels sit that far off a curved surface); the
-      // uniform part spread over twice the object's extent.
-      const double floor = 0.25 * s_i * inv_scale;
-      rb.sigma = std::max(sigma_hat > 0.0 ? sigma_hat : 2.0 * floor, floor);
-      const double w = o.outlier_prior;
-      rb.kappa = w / (1.0 - w) * std::sqrt(2.0 * 3.141592653589793) * rb.sigma / (2.0 * st->max_extent);
-    }
-    bool solved = false;
-    if (used == 0) {
-      // First usable scale: a short solve from each of the three PCA starts; the best
-      // one goes on below.
+    s_last = s_i;
+    if (n_cand == 0) {
+      // First usable scale: a short solve from each of the three PCA starts.
+      if (rb.radial) set_mixture(s_i * inv_scale, 0.0);
       lm::Options short_lm = o.lm;
       short_lm.max_iterations = std::min(o.start_iterations, o.lm.max_iterations);
-      x = best_of_starts(*st, set, short_lm, rb, iterations, term, solved, which);
-      if (!solved) continue;
-      e_prev = mean_algebraic(st->starts[which], eval_set);
+      Objective solve_ob = rb;  // the short solves skip the silhouette; the score counts it
+      solve_ob.silhouette.field = nullptr;
+      double scores[3];
+      Vector xs[3];
+      lm::Termination terms[3];
+      for (int k = 0; k < 3; ++k) {
+        xs[k] = st->starts[k];
+        const lm::Summary sum = solve_set(set, st->lower[k], st->upper[k], xs[k], short_lm, solve_ob, iterations);
+        terms[k] = sum.termination;
+        scores[k] = sum.termination == lm::Termination::evaluation_failed ? kInf : score(xs[k], set, rb);
+      }
+      int order[3] = {0, 1, 2};  // by score, ties to the lower index (stable)
+      std::stable_sort(order, order + 3, [&](int a, int b) { return scores[a] < scores[b]; });
+      for (int j = 0; j < keep; ++j) {
+        const int k = order[j];
+        if (!(scores[k] < kInf)) break;
+        Candidate& c = cand[n_cand++];
+        c.x = xs[k];
+        c.which = k;
+        c.term = terms[k];
+        c.e_prev = mean_algebraic(st->starts[k], eval_set);
+      }
+      if (n_cand == 0) continue;
     }
-    Vector y = x;
-    const lm::Summary sum = solve_set(set, st->lower[which], st->upper[which], y, o.lm, rb, iterations);
-    if (sum.termination == lm::Termination::evaluation_failed) continue;
-    x = y;
-    term = sum.termination;
-    ++used;
-    points_used = ws.ns;
-    if (rb.radial) {  // E-step: sigma^2 = posterior-weighted mean r^2
-      double wpr2 = 0.0, wp = 0.0;
-      radial_posterior_moments(unpack(x, false), set, mixture_loss(rb), wpr2, wp);
-      if (wp > 0.0 && std::isfinite(wpr2)) sigma_hat = std::sqrt(wpr2 / wp);
+    bool any_left = false;
+    for (int j = 0; j < n_cand; ++j) {
+      Candidate& c = cand[j];
+      if (c.done) continue;
+      if (rb.radial) set_mixture(s_i * inv_scale, c.sigma_hat);
+      Vector y = c.x;
+      const lm::Summary sum = solve_set(set, st->lower[c.which], st->upper[c.which], y, o.lm, rb, iterations);
+      if (sum.termination == lm::Termination::evaluation_failed) {
+        any_left = true;
+        continue;
+      }
+      c.x = y;
+      c.term = sum.termination;
+      ++c.used;
+      c.points_used = ws.ns;
+      if (rb.radial) {  // E-step: sigma^2 = posterior-weighted mean r^2
+        double wpr2 = 0.0, wp = 0.0;
+        radial_posterior_moments(unpack(c.x, false), set, mixture_loss(rb), wpr2, wp);
+        if (wp > 0.0 && std::isfinite(wpr2)) c.sigma_hat = std::sqrt(wpr2 / wp);
+      }
+      const double e_i = mean_algebraic(c.x, eval_set);
+      c.done = std::abs(c.e_prev - e_i) < o.tau;
+      c.e_prev = e_i;
+      any_left = any_left || !c.done;
     }
-    const double e_i = mean_algebraic(x, eval_set);
-    const bool done = std::abs(e_prev - e_i) < o.tau;
-    e_prev = e_i;
-    if (done) break;
+    if (!any_left) break;
+  }
+  if (n_cand > 0) {
+    // The winner: the best score on the evaluation set (one candidate: itself).
+    int best = 0;
+    if (n_cand > 1) {
+      double best_score = kInf;
+      double sigma_min = kInf;
+      for (int j = 0; j < n_cand; ++j) sigma_min = std::min(sigma_min, cand[j].sigma_hat);
+      if (rb.radial) set_mixture(s_last * inv_scale, sigma_min);
+      for (int j = 0; j < n_cand; ++j) {
+        if (cand[j].used == 0) continue;
+        const double sc = score(cand[j].x, eval_set, rb);
+        if (sc < best_score) {
+          best_score = sc;
+          best = j;
+        }
+      }
+    }
+    const Candidate& c = cand[best];
+    if (c.used > 0) {
+      x = c.x;
+      which = c.which;
+      e_prev = c.e_prev;
+      used = c.used;
+      points_used = c.points_used;
+      term = c.term;
+    }
   }
   if (used == 0) {
     // Even the finest scale had fewer voxels than parameters (a tiny object): fit the

@@ -28,12 +28,12 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 constexpr const char* kUsage =
-    "usage: sqpose fit CLOUD.{pcd,ply} [--method multiscale|paper|classic] [--smax M] [--smin M]\n"
+    "usage: sqpose fit CLOUD.{pcd,ply} [--method view|multiscale|radial|paper|classic] [--smax M] [--smin M]\n"
     "                  [--scales N] [--tau T] [--robust C] [--surface-out FILE.ply]\n"
     "                  [--time-limit-ms MS] [--plane nx,ny,nz,d]\n"
     "       sqpose scene FRAME.{pcd,png,pgm} [--intrinsics fx,fy,cx,cy] [--depth-scale N]\n"
     "                    [--png-out FILE.png]\n"
-    "       sqpose demo [--method multiscale|paper|classic] [--robust C]\n"
+    "       sqpose demo [--method view|multiscale|radial|paper|classic] [--robust C]\n"
     "       sqpose synth OUT.{pcd,ply} [--seed N]\n"
     "       sqpose version\n";
 
@@ -82,7 +82,9 @@ bool deadline_expired(const void* ctx) {
 }
 
 struct FitSettings {
-  std::string method = "multiscale";  // the project's best method today
+  /// The project's best method today: the multi-scale fit with the visual hull of the
+  /// cloud's one view (the cloud in its camera's frame; off by itself otherwise).
+  std::string method = "view";
   MultiscaleOptions multiscale{};
   ClassicOptions classic{};
   std::string surface_out;
@@ -96,8 +98,8 @@ std::string apply_fit_flags(const Args& a, FitSettings& s, bool allow_surface) {
     double d = 0;
     long long n = 0;
     if (flag == "--method") {
-      if (value != "multiscale" && value != "classic" && value != "paper")
-        return "--method must be multiscale, paper or classic";
+      if (value != "view" && value != "multiscale" && value != "radial" && value != "classic" && value != "paper")
+        return "--method must be view, multiscale, radial, paper or classic";
       s.method = std::string(value);
     } else if (flag == "--robust") {
       if (!parse_double(value, d) || d < 0) return "--robust must be a number >= 0";
@@ -147,6 +149,19 @@ Result<FitResult> run_fit(PointSpan cloud, FitSettings& s, FitWorkspace& ws, dou
   const lm::Deadline deadline{&deadline_expired, &ctx};
   s.multiscale.lm.deadline = deadline;
   s.classic.lm.deadline = deadline;
+  if (s.method == "view") {
+    const MultiscaleOptions v = view_options();
+    s.multiscale.silhouette = v.silhouette;
+    s.multiscale.silhouette_weight = v.silhouette_weight;
+    s.multiscale.keep_starts = v.keep_starts;
+  }
+  if (s.method == "radial") {
+    const MultiscaleOptions g = geometric_options();
+    s.multiscale.residual = g.residual;
+    s.multiscale.silhouette = g.silhouette;
+    s.multiscale.silhouette_weight = g.silhouette_weight;
+    s.multiscale.keep_starts = g.keep_starts;
+  }
   if (s.method == "paper") {
     // Duncan et al. as published: unweighted voxel centroids, least squares, the given
     // voxel sizes.

@@ -92,6 +92,10 @@ struct MultiscaleOptions {
   /// LM iterations for each of the three PCA starts at the first scale (the best start
   /// then continues with lm.max_iterations): picking a start needs no convergence.
   int start_iterations = 8;
+  /// How many of the three starts go on through the scales after those short solves (not
+  /// in the paper: 1); the one with the best score on the evaluation set wins. More
+  /// starts escape the local minima a single-view cloud is full of, for their cost.
+  int keep_starts = 1;
   double robust_scale = 0.005;  ///< as in ClassicOptions (not in the paper: 0 there)
   /// Weigh each voxel centroid by its point count (not in the paper, whose centroids
   /// weigh alike): voxelisation otherwise gives an isolated flying pixel the weight of a
@@ -122,6 +126,7 @@ struct MultiscaleOptions {
 inline MultiscaleOptions view_options() {
   MultiscaleOptions o;
   o.silhouette = true;
+  o.keep_starts = 3;
   return o;
 }
 
@@ -132,6 +137,7 @@ inline MultiscaleOptions geometric_options() {
   o.residual = Residual::radial;
   o.silhouette = true;
   o.silhouette_weight = 1.0;
+  o.keep_starts = 3;
   return o;
 }
 
