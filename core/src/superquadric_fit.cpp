@@ -1095,8 +1095,10 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
         terms[k] = sum.termination;
         scores[k] = sum.termination == lm::Termination::evaluation_failed ? kInf : score(xs[k], set, rb);
       }
-      int order[3] = {0, 1, 2};  // by score, ties to the lower index (stable)
-      std::stable_sort(order, order + 3, [&](int a, int b) { return scores[a] < scores[b]; });
+      // By score, ties to the lower index (an insertion sort: std::stable_sort allocates).
+      int order[3] = {0, 1, 2};
+      for (int a = 1; a < 3; ++a)
+        for (int b = a; b > 0 && scores[order[b]] < scores[order[b - 1]]; --b) std::swap(order[b], order[b - 1]);
       for (int j = 0; j < keep; ++j) {
         const int k = order[j];
         if (!(scores[k] < kInf)) break;
