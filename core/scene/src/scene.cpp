@@ -44,6 +44,21 @@ Status validate_view(const OrganisedCloud& c) {
   return {};
 }
 
+/// A pixel with a reading: finite and in front of the camera.
+inline bool valid_point(const Vec3f& q) { return is_finite(q) && q.z() > 0.0f; }
+
+/// Labels and heights of a frame without a plane: invalid or background; counts the valid.
+void label_without_plane(const Vec3f* p, std::size_t n, SceneWorkspace& ws) {
+  std::size_t valid = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool ok = valid_point(p[i]);
+    ws.label[i] = ok ? kLabelBackground : kLabelInvalid;
+    ws.height[i] = kNaN;
+    valid += ok;
+  }
+  ws.valid_points = valid;
+}
+
 /// The least-squares plane of the flagged samples: n (towards the camera), d.
 bool refine_plane(const SceneWorkspace& ws, std::size_t count, Vec3d& n, double& d) {
   Vec3d mean = Vec3d::Zero();
@@ -184,8 +199,10 @@ Status validate(const SceneOptions& o) {
     return Status(Errc::invalid_argument, "max_tilt_deg must be in (0, 90]");
   if (!pos(o.plane_band_a) || !nonneg(o.plane_band_b) || !pos(o.object_height_a) ||
       !nonneg(o.object_height_b) || !pos(o.jump_a) || !nonneg(o.jump_b) || !pos(o.max_height) ||
-      !nonneg(o.crease_a) || !nonneg(o.crease_b))
+      !nonneg(o.crease_a) || !nonneg(o.crease_b) || !nonneg(o.grow_height_a) || !nonneg(o.grow_height_b))
     return Status(Errc::invalid_argument, "distance bands must be finite, a > 0, b >= 0");
+  if (o.grow_steps < 0 || o.grow_steps > 64)
+    return Status(Errc::invalid_argument, "grow_steps must be in 0..64");
   if (o.ransac_iterations < 1 || o.ransac_iterations > 100000)
     return Status(Errc::invalid_argument, "ransac_iterations must be in 1..100000");
   if (!(o.ransac_confidence > 0.0 && o.ransac_confidence < 1.0))
@@ -232,16 +249,9 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
   const std::size_t n = cloud.points.size();
   const Vec3f* p = cloud.points.data();
 
-  // Labels: invalid or background; count the valid pixels.
-  std::size_t valid = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const bool ok = is_finite(p[i]) && p[i].z() > 0.0f;
-    ws.label[i] = ok ? kLabelBackground : kLabelInvalid;
-    ws.height[i] = kNaN;
-    valid += ok;
-  }
   ws.hull_size = 0;
-  if (valid == 0) return unexpected(Errc::not_found, "no valid pixel");
+  ws.above_count = 0;
+  ws.valid_points = 0;
 
   // The lattice of samples: the smallest stride giving at most kMaxPlaneSamples cells.
   int stride = 1;
@@ -252,12 +262,15 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
   for (int v = stride / 2; v < h; v += stride)
     for (int u = stride / 2; u < w; u += stride) {
       const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u);
-      if (ws.label[i] == kLabelInvalid) continue;
+      if (!valid_point(p[i])) continue;
       ws.samples[m] = p[i];
       ws.sample_band[m] = band(o.plane_band_a, o.plane_band_b, p[i].z());
       ++m;
     }
-  if (m < 3) return unexpected(Errc::not_found, "too few valid pixels for a plane");
+  if (m < 3) {
+    label_without_plane(p, n, ws);
+    return unexpected(Errc::not_found, ws.valid_points == 0 ? "no valid pixel" : "too few valid pixels for a plane");
+  }
 
   const Vec3d up = o.up_hint.normalized();
   const double cos_tilt = std::cos(o.max_tilt_deg * std::numbers::pi / 180.0);
@@ -294,7 +307,10 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
       needed = static_cast<int>(std::min<double>(o.ransac_iterations, std::ceil(k)));
     }
   }
-  if (best < 3) return unexpected(Errc::not_found, "no plane within max_tilt_deg of up_hint");
+  if (best < 3) {
+    label_without_plane(p, n, ws);
+    return unexpected(Errc::not_found, "no plane within max_tilt_deg of up_hint");
+  }
 
   // Least-squares refinement on the inliers (twice: the band moves with the plane).
   Vec3d nd = best_n.cast<double>();
@@ -328,8 +344,9 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
       std::size_t row = 0;
       for (int u = 0; u < w; u += 2) {
         const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u);
-        if (ws.label[i] == kLabelInvalid) continue;
-        if (!(std::abs(nf0.dot(p[i]) + df0) < band(o.plane_band_a, o.plane_band_b, p[i].z()))) continue;
+        // NaN points fail the comparison; points behind the camera are not pixels.
+        if (!(p[i].z() > 0.0f) || !(std::abs(nf0.dot(p[i]) + df0) < band(o.plane_band_a, o.plane_band_b, p[i].z())))
+          continue;
         const Vec3f q = p[i] - ref;
         mo[0] += q.x(); mo[1] += q.y(); mo[2] += q.z();
         mo[3] += q.x() * q.x(); mo[4] += q.x() * q.y(); mo[5] += q.x() * q.z();
@@ -358,19 +375,37 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
     }
   }
 
-  // Every pixel: height above the plane, plane inliers.
+  // Every pixel, in one pass: valid or not, height above the plane, plane inlier, and
+  // the list of the pixels in the object band above it (segment_objects' candidates).
   const Vec3f nf = nd.cast<float>();
   const float df = static_cast<float>(dd);
-  std::size_t inliers = 0;
+  const float pa = static_cast<float>(o.plane_band_a), pb = static_cast<float>(o.plane_band_b);
+  // The candidates start at the object band, or at the lower grow band (hysteresis).
+  const bool grow = o.grow_steps > 0;
+  const float oa = static_cast<float>(grow ? std::min(o.object_height_a, o.grow_height_a) : o.object_height_a);
+  const float ob = static_cast<float>(grow ? std::min(o.object_height_b, o.grow_height_b) : o.object_height_b);
+  const float max_h = static_cast<float>(o.max_height);
+  std::size_t inliers = 0, valid = 0, above = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    if (ws.label[i] == kLabelInvalid) continue;
-    const float hgt = nf.dot(p[i]) + df;
-    ws.height[i] = hgt;
-    if (std::abs(hgt) < band(o.plane_band_a, o.plane_band_b, p[i].z())) {
-      ws.label[i] = kLabelPlane;
-      ++inliers;
+    const Vec3f q = p[i];
+    if (!valid_point(q)) {
+      ws.label[i] = kLabelInvalid;
+      ws.height[i] = kNaN;
+      continue;
     }
+    ++valid;
+    const float hgt = nf.dot(q) + df;
+    const float z2 = q.z() * q.z();
+    ws.height[i] = hgt;
+    const bool in = std::abs(hgt) < pa + pb * z2;
+    ws.label[i] = in ? kLabelPlane : kLabelBackground;
+    inliers += in;
+    // The candidate band starts below the (wider) plane band, so an object keeps its
+    // lowest centimetre: plane inliers may be candidates too. (Branch-free append.)
+    ws.above[above] = static_cast<std::uint32_t>(i);
+    above += (hgt > oa + ob * z2) & (hgt < max_h);
   }
+  ws.valid_points = valid;
   const double need = std::max<double>(static_cast<double>(o.min_plane_inliers),
                                        o.min_plane_fraction * static_cast<double>(valid));
   if (static_cast<double>(inliers) < need) {
@@ -378,6 +413,7 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
       if (ws.label[i] == kLabelPlane) ws.label[i] = kLabelBackground;
     return unexpected(Errc::not_found, "the best plane holds too few pixels");
   }
+  ws.above_count = above;
 
   // The plane's extent: the convex hull of the inlier samples in plane coordinates.
   ws.plane_origin = -dd * nd;
@@ -403,61 +439,81 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
                        const SceneOptions& o, SceneWorkspace& ws, SceneResult& out) {
   SQPOSE_TRY(validate_view(cloud));
   SQPOSE_TRY(validate(o));
-  (void)plane;  // ws.height holds the distances to it (find_support_plane)
+  (void)plane;  // ws.height and ws.above hold the distances to it (find_support_plane)
   const int w = cloud.width, h = cloud.height;
-  const std::size_t n = cloud.points.size();
+  const std::uint32_t uw = static_cast<std::uint32_t>(w);
+  const std::size_t sw = static_cast<std::size_t>(w);
   const Vec3f* p = cloud.points.data();
   constexpr std::int32_t kCandidate = -5;  // above the plane, not yet in a component
-  const float max_h = static_cast<float>(o.max_height);
+  constexpr std::int32_t kWeak = -6;       // in the grow band, not yet in a component
+  const std::uint32_t* cand = ws.above;    // the candidates, in scan order
+  const std::size_t nc = ws.above_count;
+  const float ja = static_cast<float>(o.jump_a), jb = static_cast<float>(o.jump_b);
 
-  // 1. Candidates: valid pixels in the object height band.
-  for (std::size_t i = 0; i < n; ++i) {
-    ws.crease[i] = 0;
-    // Plane inliers too: the object band starts below the (wider) plane band, so an
-    // object keeps its lowest centimetre.
-    if (ws.label[i] != kLabelBackground && ws.label[i] != kLabelPlane) continue;
-    const float hgt = ws.height[i];
-    if (hgt > band(o.object_height_a, o.object_height_b, p[i].z()) && hgt < max_h)
-      ws.label[i] = kCandidate;
+  // 1. Candidates: the valid pixels in the object height band; below it, in the grow band,
+  // the weak ones (listed by the plane search; every other pixel keeps its invalid /
+  // plane / background label).
+  {
+    const float oa = static_cast<float>(o.object_height_a), ob = static_cast<float>(o.object_height_b);
+    for (std::size_t c = 0; c < nc; ++c) {
+      const std::size_t i = cand[c];
+      const float z = p[i].z();
+      ws.label[i] = ws.height[i] > oa + ob * z * z ? kCandidate : kWeak;
+    }
   }
   auto jump_ok = [&](std::size_t i, std::size_t j) {
     const float zi = p[i].z(), zj = p[j].z();
-    return std::abs(zi - zj) < band(o.jump_a, o.jump_b, std::min(zi, zj));
+    const float zm = std::min(zi, zj);
+    return std::abs(zi - zj) < ja + jb * zm * zm;
+  };
+
+  auto absorb = [&](SceneWorkspace::Component& c, std::size_t i, int u, int v) {
+    ++c.count;
+    c.u0 = std::min(c.u0, u);
+    c.u1 = std::max(c.u1, u);
+    c.v0 = std::min(c.v0, v);
+    c.v1 = std::max(c.v1, v);
+    c.lo = c.lo.cwiseMin(p[i]);
+    c.hi = c.hi.cwiseMax(p[i]);
+    c.sum += p[i].cast<double>();
+    c.min_height = std::min(c.min_height, ws.height[i]);
+    c.max_height = std::max(c.max_height, ws.height[i]);
   };
 
   // 2. Concave creases: the point lies behind the chord of its neighbours k pixels away
   // (1/z is affine along a 3D line's image, so the chord's depth here is the harmonic
   // mean of the ends').
   const int k = o.crease_step;
-  if (k > 0) {
-    const std::size_t su = 1, sv = static_cast<std::size_t>(w);
-    for (int v = 0; v < h; ++v)
-      for (int u = 0; u < w; ++u) {
-        const std::size_t i = static_cast<std::size_t>(v) * sv + static_cast<std::size_t>(u);
-        if (ws.label[i] != kCandidate) continue;
-        const float zi = p[i].z();
-        const float thr = band(o.crease_a, o.crease_b, zi);
-        auto behind = [&](std::size_t a, std::size_t b) {
-          if (ws.label[a] == kLabelInvalid || ws.label[b] == kLabelInvalid) return false;
-          const float za = p[a].z(), zb = p[b].z();
-          // Both ends on the same surface as i (no depth edge in between).
-          const float jmp = band(o.jump_a, o.jump_b, zi) * static_cast<float>(k);
-          if (std::abs(za - zi) > jmp || std::abs(zb - zi) > jmp) return false;
-          const float zc = 2.0f / (1.0f / za + 1.0f / zb);
-          return zi - zc > thr;
-        };
-        bool c = false;
-        if (u >= k && u + k < w) c = behind(i - k * su, i + k * su);
-        if (!c && v >= k && v + k < h) c = behind(i - static_cast<std::size_t>(k) * sv, i + static_cast<std::size_t>(k) * sv);
-        ws.crease[i] = c;
-      }
+  const float ca = static_cast<float>(o.crease_a), cb = static_cast<float>(o.crease_b);
+  for (std::size_t c = 0; c < nc; ++c) {
+    const std::size_t i = cand[c];
+    bool crease = false;
+    if (k > 0) {
+      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+      const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
+      const float zi = p[i].z();
+      const float thr = ca + cb * zi * zi;
+      // Both ends on the same surface as i (no depth edge in between); NaN ends fail.
+      const float jmp = (ja + jb * zi * zi) * static_cast<float>(k);
+      auto behind = [&](std::size_t a, std::size_t b) {
+        const float za = p[a].z(), zb = p[b].z();
+        if (!(std::abs(za - zi) <= jmp && std::abs(zb - zi) <= jmp)) return false;
+        const float zc = 2.0f / (1.0f / za + 1.0f / zb);
+        return zi - zc > thr;
+      };
+      const std::size_t ku = static_cast<std::size_t>(k), kv = static_cast<std::size_t>(k) * sw;
+      if (u >= k && u + k < w) crease = behind(i - ku, i + ku);
+      if (!crease && v >= k && v + k < h) crease = behind(i - kv, i + kv);
+    }
+    ws.crease[i] = crease;
   }
 
   // 3. Flood fill the non-crease candidates into components.
   ws.component_count = 0;
   out.clusters = 0;
   std::size_t over_capacity = 0;
-  for (std::size_t seed = 0; seed < n; ++seed) {
+  for (std::size_t sc = 0; sc < nc; ++sc) {
+    const std::size_t seed = cand[sc];
     if (ws.label[seed] != kCandidate || ws.crease[seed]) continue;
     const bool keep = ws.component_count < capacity::kMaxSceneComponents;
     const std::int32_t id = keep ? static_cast<std::int32_t>(ws.component_count) : kLabelRejected;
@@ -475,17 +531,9 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
     ws.label[seed] = id;
     while (head < tail) {
       const std::size_t i = ws.queue[head++];
-      const int u = static_cast<int>(i % static_cast<std::size_t>(w)), v = static_cast<int>(i / static_cast<std::size_t>(w));
-      ++c.count;
-      c.u0 = std::min(c.u0, u);
-      c.u1 = std::max(c.u1, u);
-      c.v0 = std::min(c.v0, v);
-      c.v1 = std::max(c.v1, v);
-      c.lo = c.lo.cwiseMin(p[i]);
-      c.hi = c.hi.cwiseMax(p[i]);
-      c.sum += p[i].cast<double>();
-      c.min_height = std::min(c.min_height, ws.height[i]);
-      c.max_height = std::max(c.max_height, ws.height[i]);
+      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+      const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
+      absorb(c, i, u, v);
       auto visit = [&](std::size_t j) {
         if (ws.label[j] == kCandidate && !ws.crease[j] && jump_ok(i, j)) {
           ws.label[j] = id;
@@ -494,8 +542,8 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
       };
       if (u > 0) visit(i - 1);
       if (u + 1 < w) visit(i + 1);
-      if (v > 0) visit(i - static_cast<std::size_t>(w));
-      if (v + 1 < h) visit(i + static_cast<std::size_t>(w));
+      if (v > 0) visit(i - sw);
+      if (v + 1 < h) visit(i + sw);
     }
     if (keep) {
       ws.components[ws.component_count++] = c;
@@ -506,45 +554,71 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
   }
 
   // 4. Crease pixels join the component that reaches them first (multi-source BFS from
-  // every component pixel next to one), so creases cut connections but lose no points.
+  // every component pixel next to one, in scan order), so creases cut connections but
+  // lose no points.
   {
     std::size_t head = 0, tail = 0;
-    for (std::size_t i = 0; i < n; ++i) {
+    auto open_crease = [&](std::size_t j) { return ws.label[j] == kCandidate && ws.crease[j]; };
+    for (std::size_t c = 0; c < nc; ++c) {
+      const std::size_t i = cand[c];
       if (!(ws.label[i] >= 0)) continue;
-      const int u = static_cast<int>(i % static_cast<std::size_t>(w)), v = static_cast<int>(i / static_cast<std::size_t>(w));
-      const bool next_to_crease =
-          (u > 0 && ws.crease[i - 1] && ws.label[i - 1] == kCandidate) ||
-          (u + 1 < w && ws.crease[i + 1] && ws.label[i + 1] == kCandidate) ||
-          (v > 0 && ws.crease[i - static_cast<std::size_t>(w)] && ws.label[i - static_cast<std::size_t>(w)] == kCandidate) ||
-          (v + 1 < h && ws.crease[i + static_cast<std::size_t>(w)] && ws.label[i + static_cast<std::size_t>(w)] == kCandidate);
+      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+      const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
+      const bool next_to_crease = (u > 0 && open_crease(i - 1)) || (u + 1 < w && open_crease(i + 1)) ||
+                                  (v > 0 && open_crease(i - sw)) || (v + 1 < h && open_crease(i + sw));
       if (next_to_crease) ws.queue[tail++] = static_cast<std::uint32_t>(i);
     }
     while (head < tail) {
       const std::size_t i = ws.queue[head++];
-      const int u = static_cast<int>(i % static_cast<std::size_t>(w)), v = static_cast<int>(i / static_cast<std::size_t>(w));
+      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+      const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
       const std::int32_t id = ws.label[i];
-      auto visit = [&](std::size_t j) {
+      auto visit = [&](std::size_t j, int uj, int vj) {
         if (ws.label[j] == kCandidate && jump_ok(i, j)) {
           ws.label[j] = id;
           ws.queue[tail++] = static_cast<std::uint32_t>(j);
-          SceneWorkspace::Component& c = ws.components[static_cast<std::size_t>(id)];
-          const int uj = static_cast<int>(j % static_cast<std::size_t>(w)), vj = static_cast<int>(j / static_cast<std::size_t>(w));
-          ++c.count;
-          c.u0 = std::min(c.u0, uj);
-          c.u1 = std::max(c.u1, uj);
-          c.v0 = std::min(c.v0, vj);
-          c.v1 = std::max(c.v1, vj);
-          c.lo = c.lo.cwiseMin(p[j]);
-          c.hi = c.hi.cwiseMax(p[j]);
-          c.sum += p[j].cast<double>();
-          c.min_height = std::min(c.min_height, ws.height[j]);
-          c.max_height = std::max(c.max_height, ws.height[j]);
+          absorb(ws.components[static_cast<std::size_t>(id)], j, uj, vj);
         }
       };
-      if (u > 0) visit(i - 1);
-      if (u + 1 < w) visit(i + 1);
-      if (v > 0) visit(i - static_cast<std::size_t>(w));
-      if (v + 1 < h) visit(i + static_cast<std::size_t>(w));
+      if (u > 0) visit(i - 1, u - 1, v);
+      if (u + 1 < w) visit(i + 1, u + 1, v);
+      if (v > 0) visit(i - sw, u, v - 1);
+      if (v + 1 < h) visit(i + sw, u, v + 1);
+    }
+  }
+  // 4b. Hysteresis: weak pixels join the component that reaches them first, at most
+  // grow_steps pixels out (a breadth-first search level by level).
+  if (o.grow_steps > 0) {
+    std::size_t head = 0, tail = 0;
+    auto open_weak = [&](std::size_t j) { return ws.label[j] == kWeak; };
+    for (std::size_t c = 0; c < nc; ++c) {
+      const std::size_t i = cand[c];
+      if (!(ws.label[i] >= 0)) continue;
+      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+      const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
+      if ((u > 0 && open_weak(i - 1)) || (u + 1 < w && open_weak(i + 1)) || (v > 0 && open_weak(i - sw)) ||
+          (v + 1 < h && open_weak(i + sw)))
+        ws.queue[tail++] = static_cast<std::uint32_t>(i);
+    }
+    for (int step = 0; step < o.grow_steps && head < tail; ++step) {
+      const std::size_t level_end = tail;
+      while (head < level_end) {
+        const std::size_t i = ws.queue[head++];
+        const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+        const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
+        const std::int32_t id = ws.label[i];
+        auto visit = [&](std::size_t j, int uj, int vj) {
+          if (ws.label[j] == kWeak && jump_ok(i, j)) {
+            ws.label[j] = id;
+            ws.queue[tail++] = static_cast<std::uint32_t>(j);
+            absorb(ws.components[static_cast<std::size_t>(id)], j, uj, vj);
+          }
+        };
+        if (u > 0) visit(i - 1, u - 1, v);
+        if (u + 1 < w) visit(i + 1, u + 1, v);
+        if (v > 0) visit(i - sw, u, v - 1);
+        if (v + 1 < h) visit(i + sw, u, v + 1);
+      }
     }
   }
 
@@ -605,13 +679,16 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
     out.objects.push_back(obj);
   }
 
-  // 6. Final labels and the objects' points, object after object (a counting sort).
+  // 6. Final labels and the objects' points, object after object (a counting sort); the
+  // candidates left (crease pixels no component reached) fall back to plane / background.
+  const float pa = static_cast<float>(o.plane_band_a), pb = static_cast<float>(o.plane_band_b);
   std::size_t fill[capacity::kMaxSceneObjects] = {};
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t c = 0; c < nc; ++c) {
+    const std::size_t i = cand[c];
     const std::int32_t l = ws.label[i];
-    if (l == kCandidate) {
-      ws.label[i] = std::abs(ws.height[i]) < band(o.plane_band_a, o.plane_band_b, p[i].z()) ? kLabelPlane
-                                                                                         : kLabelBackground;
+    if (l == kCandidate || l == kWeak) {
+      const float z = p[i].z();
+      ws.label[i] = std::abs(ws.height[i]) < pa + pb * z * z ? kLabelPlane : kLabelBackground;
     } else if (l >= 0) {
       const std::int32_t obj = ws.components[static_cast<std::size_t>(l)].object;
       ws.label[i] = obj;
@@ -667,7 +744,7 @@ Status analyse_scene(const OrganisedCloud& cloud, const SceneOptions& o, SceneWo
   SQPOSE_TRY(validate_view(cloud));
   SQPOSE_TRY(validate(o));
   auto plane = find_support_plane(cloud, o, ws);
-  for (std::size_t i = 0; i < cloud.points.size(); ++i) out.valid_points += ws.label[i] != kLabelInvalid;
+  out.valid_points = ws.valid_points;
   if (!plane) {
     if (plane.error().code != Errc::not_found) return plane.error();
     conclude(out);

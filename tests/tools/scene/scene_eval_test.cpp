@@ -9,6 +9,7 @@
 // pipeline reaches today with a margin, not targets (docs/scene.md has both).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -39,9 +40,23 @@ std::vector<int> cluster_labels(std::size_t n) {
 
 scene::Intrinsics intrinsics_of(const synth::KinectModel& m) { return {m.fx, m.fy, m.cx, m.cy}; }
 
+void print_summary(const char* what, const std::vector<eval::ObjectError>& e) {
+  std::vector<double> c;
+  for (const eval::ObjectError& x : e) c.push_back(x.centroid_m * 1e3);
+  std::sort(c.begin(), c.end());
+  const eval::Summary s = eval::summarise(e);
+  std::printf("  %-11s centroid %.2f mm (p75 %.2f, p90 %.2f), axis %.2f deg, IoU %.3f\n", what, s.median_centroid_mm,
+              c.empty() ? 0.0 : c[c.size() * 3 / 4], c.empty() ? 0.0 : c[c.size() * 9 / 10], s.median_axis_deg,
+              s.median_iou);
+}
+
+// 48 scenes (the first 12 are the set docs/scene.md reported first): the fit's outcome
+// is sensitive to small changes of its input (the same points in another order move
+// single objects by centimetres), so medians over a dozen scenes move by a tenth of a
+// millimetre from noise alone.
 TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
-  constexpr int kScenes = 12;
-  std::size_t objects = 0, found = 0, over = 0, under = 0, spurious = 0;
+  constexpr int kScenes = 48, kFirst = 12;
+  std::size_t objects = 0, found = 0, over = 0, under = 0, spurious = 0, first_objects = 0;
   std::vector<eval::ObjectError> scene_err, alone_err;
   auto fit_ws = std::make_unique<FitWorkspace>();
   for (int s = 0; s < kScenes; ++s) {
@@ -85,27 +100,69 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
       scene_err.push_back(eval::evaluate(obj.fit.superquadric, gt));
       alone_err.push_back(eval::evaluate(r->superquadric, gt));
     }
+    if (s + 1 == kFirst) first_objects = scene_err.size();
   }
   const eval::Summary sc = eval::summarise(scene_err), al = eval::summarise(alone_err);
   std::printf("synthetic: %zu objects in %d scenes, found %zu (%.1f %%), over %zu, under %zu, spurious %zu\n",
               objects, kScenes, found, 100.0 * double(found) / double(objects), over, under, spurious);
-  std::printf("  scene fit:  centroid %.2f mm, axis %.2f deg, IoU %.3f\n", sc.median_centroid_mm,
-              sc.median_axis_deg, sc.median_iou);
-  std::printf("  alone fit:  centroid %.2f mm, axis %.2f deg, IoU %.3f\n", al.median_centroid_mm,
-              al.median_axis_deg, al.median_iou);
+  std::printf(" all %d scenes (%zu fitted objects):\n", kScenes, scene_err.size());
+  print_summary("scene fit:", scene_err);
+  print_summary("alone fit:", alone_err);
+  std::printf(" the first %d scenes (%zu fitted objects):\n", kFirst, first_objects);
+  print_summary("scene fit:", {scene_err.begin(), scene_err.begin() + static_cast<long>(first_objects)});
+  print_summary("alone fit:", {alone_err.begin(), alone_err.begin() + static_cast<long>(first_objects)});
   RecordProperty("found_fraction", std::to_string(double(found) / double(objects)));
   RecordProperty("scene_centroid_mm", std::to_string(sc.median_centroid_mm));
   RecordProperty("scene_iou", std::to_string(sc.median_iou));
   RecordProperty("alone_centroid_mm", std::to_string(al.median_centroid_mm));
   RecordProperty("alone_iou", std::to_string(al.median_iou));
-  // Measured: 50 of 50 found; scene 0.91 mm / IoU 0.966, alone 0.69 mm / IoU 0.970 (the
-  // scene loses each object's lowest ~7 mm to the height band above the plane).
+  // Measured (docs/scene.md): 190 of 191 objects found (one pair of touching objects stays
+  // one cluster); over the 48 scenes the scene fit's median centroid error is about 0.2 mm
+  // above the object-only fit's, its IoU within 0.005.
   EXPECT_GE(double(found) / double(objects), 0.95);
-  EXPECT_EQ(under, 0u);
-  EXPECT_LE(sc.median_centroid_mm, al.median_centroid_mm + 0.5);
+  EXPECT_LE(under, 1u);
+  EXPECT_LE(sc.median_centroid_mm, al.median_centroid_mm + 0.4);
   EXPECT_LT(sc.median_axis_deg, 1.0);
   EXPECT_GE(sc.median_iou, al.median_iou - 0.01);
   EXPECT_EQ(scene_err.size(), found);  // every found object was fitted
+}
+
+// The grow band (hysteresis below the object band) gives the clusters back most of their
+// objects' lowest pixels, and takes next to nothing from the table.
+TEST(SceneSynthetic, TheGrowBandKeepsTheLowestPixelsNotTheTable) {
+  std::size_t low[2] = {}, low_kept[2] = {}, cluster[2] = {}, table_in[2] = {};
+  for (int s = 0; s < 6; ++s) {
+    const synth::TableScene ts = synth::make_table_scene(1000 + static_cast<std::uint64_t>(s));
+    for (int g = 0; g < 2; ++g) {
+      scene::SceneOptions opt;
+      if (g == 0) opt.grow_steps = 0;
+      auto cloud = scene::depth_to_points(ts.frame.depth, ts.frame.width, ts.frame.height,
+                                          intrinsics_of(ts.camera), opt, ws());
+      ASSERT_TRUE(cloud);
+      scene::SceneResult res;
+      ASSERT_TRUE(scene::analyse_scene(*cloud, opt, ws(), res).ok());
+      for (std::size_t i = 0; i < ts.frame.depth.size(); ++i) {
+        const float z = ws().points[i].z();
+        const bool object = ts.frame.label[i] >= synth::object_label(0);
+        const bool below_band = ws().height[i] <= opt.object_height_a + opt.object_height_b * z * z;
+        if (object && below_band) {
+          ++low[g];
+          low_kept[g] += ws().label[i] >= 0;
+        }
+        if (ws().label[i] >= 0) {
+          ++cluster[g];
+          table_in[g] += ts.frame.label[i] == synth::label_table;
+        }
+      }
+    }
+  }
+  const double kept0 = double(low_kept[0]) / double(low[0]), kept1 = double(low_kept[1]) / double(low[1]);
+  const double leak0 = double(table_in[0]) / double(cluster[0]), leak1 = double(table_in[1]) / double(cluster[1]);
+  std::printf("object pixels below the object band kept: %.1f %% without the grow band, %.1f %% with; "
+              "table pixels in the clusters: %.3f %% / %.3f %%\n",
+              100 * kept0, 100 * kept1, 100 * leak0, 100 * leak1);
+  EXPECT_GT(kept1, kept0 + 0.3);
+  EXPECT_LT(leak1, 0.005);
 }
 
 std::string shared(const char* rel) { return std::string(SQPOSE_SHARED_DATA) + "/" + rel; }

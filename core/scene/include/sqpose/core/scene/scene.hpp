@@ -14,11 +14,13 @@
 //                       domestic environments", IROS 2009)
 //   segment_objects     pixels above the plane, connected on the organised grid (4-
 //                       neighbours, no depth discontinuity, no concave crease between them)
-//                       into clusters; the graspable ones (size limits, centre over the
-//                       plane's inliers) become objects
+//                       into clusters, grown a few pixels into a lower height band
+//                       (hysteresis: an object keeps most of its lowest centimetre); the
+//                       graspable ones (size limits, centre over the plane's inliers)
+//                       become objects
 //   fit_objects         fit_multiscale on each object's points
 //
-// Everything runs over a SceneWorkspace created once (about 18 MB at the default
+// Everything runs over a SceneWorkspace created once (about 20 MB at the default
 // capacities: static storage or one allocation at start-up); after that nothing is
 // allocated (proven by tests/core/scene/scene_alloc_test.cpp). Errors are values; a frame
 // in which nothing can be found is a valid result with a reason, not an error.
@@ -100,6 +102,15 @@ struct SceneOptions {
   double object_height_a = 0.004;  ///< an object pixel lies more than a + b z^2 above ...
   double object_height_b = 0.003;  ///< ... the plane (m, m^-1)
   double max_height = 0.6;         ///< ... and less than this (m)
+  /// Hysteresis below the object band: a pixel lower than it but more than
+  /// grow_height_a + grow_height_b z^2 above the plane joins a cluster it touches (no depth
+  /// step between them), at most grow_steps pixels away from the cluster's pixels above
+  /// the object band; it never starts one. This keeps most of an object's lowest
+  /// centimetre (the band is there for the table's noise) without letting a cluster
+  /// spread over the table. grow_steps = 0 turns it off.
+  double grow_height_a = 0.002;
+  double grow_height_b = 0.002;
+  int grow_steps = 4;
   double jump_a = 0.01;            ///< neighbours join if |z_i - z_j| < a + b z^2 (m)
   double jump_b = 0.01;
   /// Split at concave creases (a box standing on a box, a can beside a box): a pixel
@@ -180,6 +191,11 @@ struct SceneWorkspace {
   float height[capacity::kMaxFramePixels];          ///< signed distance to the plane (NaN: invalid)
   std::int32_t label[capacity::kMaxFramePixels];    ///< kLabel* or object index, per pixel
   std::uint32_t queue[capacity::kMaxFramePixels];   ///< flood-fill queue
+  /// find_support_plane's list of the pixels in the object band above the plane, or in the
+  /// lower grow band (the candidates of segment_objects), in scan order; above_count of them.
+  std::uint32_t above[capacity::kMaxFramePixels];
+  std::size_t above_count = 0;
+  std::size_t valid_points = 0;                     ///< pixels with a reading (find_support_plane)
   std::uint8_t crease[capacity::kMaxFramePixels];   ///< 1: on a concave crease
   Vec3f cluster_points[capacity::kMaxFramePixels];  ///< objects' points, object after object
   Vec3f samples[capacity::kMaxPlaneSamples];        ///< plane search lattice
@@ -217,15 +233,16 @@ Result<OrganisedCloud> depth_to_points(std::span<const float> depth_m, int width
                                        const Intrinsics& k, const SceneOptions& options,
                                        SceneWorkspace& ws);
 
-/// Finds the support plane and fills ws.height, ws.label (invalid / plane / background)
-/// and the plane's inlier hull. \return Errc::not_found when no valid pixel or no plane
+/// Finds the support plane and fills ws.height, ws.label (invalid / plane / background),
+/// ws.valid_points, the plane's inlier hull and ws.above (the pixels in the object band,
+/// from the object_height_* and max_height options: segment_objects' candidates). \return Errc::not_found when no valid pixel or no plane
 /// meets the conditions (the labels are still filled), Errc::invalid_argument for a
 /// malformed view. Allocation: none.
 Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOptions& options,
                                       SceneWorkspace& ws);
 
-/// Clusters the pixels above `plane` (after find_support_plane on the same cloud) and
-/// fills out.objects (unfitted, largest first), their points in ws.cluster_points, ws.label
+/// Clusters the pixels above `plane` (after find_support_plane on the same cloud and
+/// options: it uses ws.height and the candidate list ws.above) and fills out.objects (unfitted, largest first), their points in ws.cluster_points, ws.label
 /// and the reject counts. Allocation: none.
 Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
                        const SceneOptions& options, SceneWorkspace& ws, SceneResult& out);
