@@ -101,13 +101,21 @@ void BM_Scene(benchmark::State& state) {
 
 class TableReporter : public benchmark::ConsoleReporter {
  public:
-  std::map<std::string, double> ms;  ///< by name; with repetitions the fastest one (shared host)
+  /// Wall and CPU ms by name; with repetitions the fastest one (shared host: the CPU time
+  /// leaves out the time other processes held the core).
+  std::map<std::string, std::pair<double, double>> ms;
   void ReportRuns(const std::vector<Run>& runs) override {
     for (const auto& r : runs) {
       if (r.run_type != Run::RT_Iteration) continue;
-      const double t = r.GetAdjustedRealTime() / benchmark::GetTimeUnitMultiplier(r.time_unit) * 1e3;
+      const double unit = benchmark::GetTimeUnitMultiplier(r.time_unit);
+      const double wall = r.GetAdjustedRealTime() / unit * 1e3, cpu = r.GetAdjustedCPUTime() / unit * 1e3;
       auto it = ms.find(r.run_name.str());
-      if (it == ms.end() || t < it->second) ms[r.run_name.str()] = t;
+      if (it == ms.end()) {
+        ms[r.run_name.str()] = {wall, cpu};
+      } else {
+        it->second.first = std::min(it->second.first, wall);
+        it->second.second = std::min(it->second.second, cpu);
+      }
     }
     ConsoleReporter::ReportRuns(runs);
   }
@@ -224,20 +232,20 @@ int main(int argc, char** argv) {
   benchmark::RunSpecifiedBenchmarks(&reporter);
 
   auto table = [&](const std::string& suffix, const char* title) {
-    auto get = [&](const char* stage) -> double {
+    auto get = [&](const char* stage) -> std::pair<double, double> {
       for (const auto& [name, t] : reporter.ms)
         if (name.rfind(std::string(stage) + suffix + "/", 0) == 0) return t;
-      return -1.0;
+      return {-1.0, -1.0};
     };
-    const double frame = get("frame");
-    if (frame < 0) return;
-    std::printf("\n%s, one core (ms; the fastest repetition when repeated):\n", title);
+    const auto frame = get("frame");
+    if (frame.first < 0) return;
+    std::printf("\n%s, one core (ms, wall / CPU; the fastest repetition when repeated):\n", title);
     for (int s = 0; s < 4; ++s) {
-      const double t = get(kStages[s]);
-      if (t >= 0) std::printf("  %-18s %7.3f\n", kStages[s], t);
+      const auto t = get(kStages[s]);
+      if (t.first >= 0) std::printf("  %-18s %7.3f / %7.3f\n", kStages[s], t.first, t.second);
     }
-    std::printf("  %-18s %7.3f = %.2f x the 10 ms target, %.2f x the 33.3 ms frame period\n", "whole frame", frame,
-                frame / 10.0, frame / 33.3);
+    std::printf("  %-18s %7.3f / %7.3f = %.2f x the 10 ms target (wall), %.2f x the 33.3 ms frame period\n",
+                "whole frame", frame.first, frame.second, frame.first / 10.0, frame.first / 33.3);
   };
   char title[128];
   if (!g_frames[0].empty()) {
