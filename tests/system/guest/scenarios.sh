@@ -20,7 +20,7 @@ gpio_setup() {  # gpio-sim chip with the reference board's line names (see gpio_
     return 0
   fi
   modprobe gpio-sim-oot || return 1
-  mountpoint -q /sys/kernel/config || mount -t configfs none /sys/kernel/config || return 1
+  grep -q ' /sys/kernel/config ' /proc/mounts || mount -t configfs none /sys/kernel/config || return 1
   mkdir $C $C/bank0 && echo 4 > $C/bank0/num_lines && echo sqpose-sim > $C/bank0/label || return 1
   i=0
   for n in SQ_STATUS_LED SQ_SENSOR_PWR_EN SQ_ESTOP SQ_CAPTURE_TRIG; do
@@ -93,7 +93,9 @@ daemon_kinect() {
   ARM_STATE=/tmp/arm-kinect.state
   E=$SQPOSE_GPIO_SIM/sim_gpio2/pull   # SQ_ESTOP
   echo pull-down > $E                 # contact closed: run
-  sqpose-usbip-kinect /data/depth_m.f32 --port 1 > /tmp/usbip-kinect.log 2>&1 &
+  # 10 fps: a Debug daemon under TCG analyses a frame in seconds anyway, and a lighter
+  # stream leaves the emulated machine room to answer control transfers within 500 ms.
+  sqpose-usbip-kinect /data/depth_m.f32 --port 1 --fps 10 > /tmp/usbip-kinect.log 2>&1 &
   k_pid=$!
   i=0; while ! kinect_configured && [ $i -lt 100 ]; do usleep 100000; i=$((i + 1)); done
   kinect_configured || { echo "the emulated Kinect was not configured"; cat /tmp/usbip-kinect.log; return 1; }

@@ -353,8 +353,13 @@ bool UsbipKinect::complete_iso(Pending& p) {
     std::uint32_t* d = &p.iso[static_cast<std::size_t>(i) * 4];  // offset, length, actual, status
     d[2] = 0;
     d[3] = 0;
+    ++frame_slot_;
     if (slot_++ % 8 == 7) continue;  // an idle microframe: zero-length packet
-    if (stream_pos_ >= stream_.size()) refill();
+    if (stream_pos_ >= stream_.size()) {
+      if (frame_slot_ < options_.frame_slots) continue;  // idle until the next frame is due
+      refill();
+      frame_slot_ = 1;
+    }
     const std::vector<std::uint8_t>& pkt = stream_[stream_pos_++];
     const std::size_t n = pkt.size() < d[1] ? pkt.size() : d[1];
     data.insert(data.end(), pkt.begin(), pkt.begin() + static_cast<std::ptrdiff_t>(n));

@@ -29,6 +29,10 @@ class UsbipKinect {
     int vhci_port = 0;  ///< High-speed port of vhci_hcd.0 (0..7).
     std::string serial = "A00364A11700045A";
     bool pace = true;   ///< Complete iso URBs at 125 us per packet slot (false: at once).
+    /// Packet slots (125 us each) from one frame's start to the next; idle (zero-length)
+    /// packets fill what a frame does not use. 0: frames back to back (about 29 fps).
+    /// 800 = 10 fps, lighter on an emulated machine.
+    unsigned frame_slots = 0;
     /// Zero-plane constants reported by fixed_params / algorithm_params.
     hal::kinect::ZeroPlane zero_plane{7.5f, 2.4f, 120.0f, 0.1042f, 200};
   };
@@ -90,6 +94,7 @@ class UsbipKinect {
   std::atomic<std::uint64_t> frame_k_{0};
   std::uint8_t seq_ = 0;
   unsigned slot_ = 0;  // microframe counter: every eighth is idle
+  unsigned frame_slot_ = 0;  // slots since the current frame started
   std::vector<Pending> pending_;
   std::int64_t next_due_ns_ = 0;
   std::vector<std::uint8_t> reply_;

@@ -2,7 +2,7 @@
 // sqpose-usbip-kinect: the emulated Kinect camera (usbip_kinect.hpp) as a program, for the
 // daemon end-to-end scenario: attaches to vhci_hcd.0 and streams the rendered scene until
 // the port is detached or SIGTERM.
-//   sqpose-usbip-kinect DEPTH_M.f32 [--port N] [--loss-every N]
+//   sqpose-usbip-kinect DEPTH_M.f32 [--port N] [--loss-every N] [--fps F]   (F: 1..29)
 #include <signal.h>
 
 #include <cstdio>
@@ -25,7 +25,7 @@ void on_term(int) {
 int main(int argc, char** argv) {
   using namespace sqpose;
   if (argc < 2) {
-    std::fprintf(stderr, "usage: sqpose-usbip-kinect DEPTH_M.f32 [--port N] [--loss-every N]\n");
+    std::fprintf(stderr, "usage: sqpose-usbip-kinect DEPTH_M.f32 [--port N] [--loss-every N] [--fps F]\n");
     return 2;
   }
   systest::UsbipKinect::Options o;
@@ -33,6 +33,8 @@ int main(int argc, char** argv) {
   for (int i = 2; i + 1 < argc; i += 2) {
     if (!std::strcmp(argv[i], "--port")) o.vhci_port = std::atoi(argv[i + 1]);
     else if (!std::strcmp(argv[i], "--loss-every")) loss_every = static_cast<std::uint32_t>(std::atoi(argv[i + 1]));
+    else if (!std::strcmp(argv[i], "--fps") && std::atoi(argv[i + 1]) > 0)
+      o.frame_slots = static_cast<unsigned>(8000 / std::atoi(argv[i + 1]));
   }
   std::vector<float> z(hal::capacity::kDepthPixels);
   std::FILE* f = std::fopen(argv[1], "rb");
