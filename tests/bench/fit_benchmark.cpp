@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // Multi-scale (Duncan et al. 2013) against the classic full-cloud fit on the same
 // Kinect-like clouds of ~1.5k, ~15k and ~80k points: time per fit, their ratio, points
-// used, and both fits' accuracy against the ground truth, in one run.
+// used, and both fits' accuracy against the ground truth, in one run; and sqpose fit's
+// default (view) on the same clouds.
 //
 //   build/release/tests/bench/sqpose_fit_benchmark [--clouds N] [google-benchmark flags]
 //   (e.g. --benchmark_repetitions=5: the table then shows each fit's fastest repetition)
@@ -61,11 +62,11 @@ void make_classes(int per_class) {
   }
 }
 
-enum class Method { multiscale, paper, classic };
+enum class Method { view, multiscale, paper, classic };
 
 Result<FitResult> run(Method m, PointSpan points) {
   if (m == Method::classic) return fit_classic(points, ClassicOptions{}, *g_ws);
-  MultiscaleOptions o;
+  MultiscaleOptions o = m == Method::view ? view_options() : MultiscaleOptions{};
   if (m == Method::paper) {  // Duncan et al. as published
     o.robust_scale = 0.0;
     o.count_weights = false;
@@ -133,6 +134,7 @@ class TableReporter : public benchmark::ConsoleReporter {
 
 }  // namespace
 
+BENCHMARK(BM_Fit<Method::view>)->Name("view")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Fit<Method::multiscale>)->Name("multiscale")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Fit<Method::paper>)->Name("paper")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Fit<Method::classic>)->Name("classic")->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
@@ -180,6 +182,16 @@ int main(int argc, char** argv) {
   }
   std::printf("ratio = classic / multiscale time; used = points in the multiscale fit's last solve;"
               " time = mean per fit (the fastest repetition when repeated)\n");
+  std::printf("\nsqpose fit's default (view: multiscale + the one-view visual hull + three starts)\n");
+  std::printf("%-6s %7s | %10s %7s | %-24s\n", "cloud", "points", "view", "ratio", "view accuracy");
+  for (int k = 0; k < 3; ++k) {
+    const std::string v = "view/" + std::to_string(k), c = "classic/" + std::to_string(k);
+    if (!reporter.rows.count(v) || !reporter.rows.count(c)) continue;
+    const auto& rv = reporter.rows[v];
+    std::printf("%-6s %7.0f | %7.3f ms %6.1fx | %-24s\n", g_classes[static_cast<std::size_t>(k)].name,
+                rv.counters.at("points_in"), rv.ms, reporter.rows[c].ms / rv.ms, acc(rv).c_str());
+  }
+  std::printf("ratio = classic / view time\n");
   benchmark::Shutdown();
   return 0;
 }

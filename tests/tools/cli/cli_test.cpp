@@ -77,12 +77,20 @@ TEST_F(CliTest, FitPrintsOneJsonObjectWithEveryField) {
   }
 }
 
-TEST_F(CliTest, DefaultMethodIsMultiscaleAndOptionsApply) {
+TEST_F(CliTest, DefaultMethodIsViewAndOptionsApply) {
   const auto sample = synth::demo_sample();
   ASSERT_EQ(io::write_ply(path("demo.ply"), sample.points), "");
   const CliRun a = run_cli({"fit", path("demo.ply")});
   ASSERT_EQ(a.code, 0) << a.err;
-  EXPECT_NE(a.out.find("\"method\":\"multiscale\""), std::string::npos);
+  EXPECT_NE(a.out.find("\"method\":\"view\""), std::string::npos);
+  // Every method runs; the visual hull changes the result.
+  for (const char* m : {"multiscale", "radial", "paper", "classic"}) {
+    const CliRun r = run_cli({"fit", path("demo.ply"), "--method", m});
+    ASSERT_EQ(r.code, 0) << m << ": " << r.err;
+    EXPECT_NE(r.out.find(std::string("\"method\":\"") + m + "\""), std::string::npos) << r.out;
+    if (std::string(m) == "multiscale")
+      EXPECT_NE(r.out.substr(0, r.out.find("\"fit\"")), a.out.substr(0, a.out.find("\"fit\"")));
+  }
   const CliRun b = run_cli({"fit", path("demo.ply"), "--scales", "1", "--smax", "0.01", "--smin", "0.01"});
   ASSERT_EQ(b.code, 0) << b.err;
   EXPECT_NE(b.out.find("\"scales_used\":1"), std::string::npos) << b.out;
