@@ -8,6 +8,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <numbers>
 #include <sstream>
@@ -236,6 +237,19 @@ Result<Config> load_config(const std::string& path, std::string& error) {
   if (!in) {
     error = path + ": cannot open the configuration file";
     return unexpected(Errc::not_found, "cannot open the configuration file");
+  }
+  // Only a regular file of bounded size: /dev/zero, a FIFO or a huge file must not make
+  // the daemon read (and hold) without end.
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::is_regular_file(status)) {
+    error = path + ": not a regular file";
+    return unexpected(Errc::invalid_argument, "the configuration is not a regular file");
+  }
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec || size > kMaxConfigBytes) {
+    error = path + ": larger than " + std::to_string(kMaxConfigBytes) + " bytes: not a configuration file";
+    return unexpected(Errc::invalid_argument, "configuration file too large");
   }
   std::stringstream ss;
   ss << in.rdbuf();

@@ -70,8 +70,12 @@ struct Config {
 
 inline constexpr int kMaxModelSlots = 15;
 
+/// Largest configuration file load_config() reads (the shipped one is under 2 KB).
+inline constexpr std::uintmax_t kMaxConfigBytes = 1u << 20;
+
 /// Reads `path` over the defaults. \return the configuration, or Errc::not_found (no such
-/// file) / Errc::invalid_argument with `error` saying "FILE:LINE: [section] key: why".
+/// file) / Errc::invalid_argument with `error` saying "FILE:LINE: [section] key: why" (or
+/// "FILE: why" for a file that is not regular or is larger than kMaxConfigBytes).
 Result<Config> load_config(const std::string& path, std::string& error);
 /// The same for a configuration given as text (`name` is used in messages).
 Result<Config> parse_config(const std::string& text, const std::string& name, std::string& error);
