@@ -1135,6 +1135,20 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
       c.e_prev = e_i;
       any_left = any_left || !c.done;
     }
+    if (n_cand > 1 && o.prune_ratio > 0.0) {
+      // Candidates far behind the best on this scale's set stop here.
+      double sc[3], best_sc = kInf;
+      for (int j = 0; j < n_cand; ++j) {
+        sc[j] = cand[j].used > 0 ? score(cand[j].x, set, rb) : kInf;
+        best_sc = std::min(best_sc, sc[j]);
+      }
+      int kept = 0;
+      for (int j = 0; j < n_cand; ++j)
+        if (sc[j] <= o.prune_ratio * best_sc) cand[kept++] = cand[j];
+      n_cand = kept;
+      any_left = false;
+      for (int j = 0; j < n_cand; ++j) any_left = any_left || !cand[j].done;
+    }
     if (!any_left) break;
   }
   if (n_cand > 0) {

@@ -9,7 +9,7 @@
 //
 //   build/release/tests/bench/sqpose_accuracy_benchmark [--objects N] [--seed S]
 //       [--methods view,multiscale,geometric,radial,paper,classic] [--worst K]
-//   (SQPOSE_SILHOUETTE_WEIGHT overrides the visual hull's weight, for experiments)
+//   (SQPOSE_SILHOUETTE_WEIGHT and SQPOSE_KEEP_STARTS override those options, for experiments)
 //
 // Tests assert accuracy (tests/tools/fit); this prints it, with time, side by side.
 #include <algorithm>
@@ -62,6 +62,8 @@ Result<FitResult> run(const std::string& method, const synth::ObjectSample& s, b
   if (method == "geometric") o = geometric_options();  // radial + mixture + visual hull
   o.support = prior;
   if (const char* w = std::getenv("SQPOSE_SILHOUETTE_WEIGHT")) o.silhouette_weight = std::atof(w);
+  if (const char* k = std::getenv("SQPOSE_KEEP_STARTS")) o.keep_starts = std::atoi(k);
+  if (const char* k = std::getenv("SQPOSE_PRUNE_RATIO")) o.prune_ratio = std::atof(k);
   return fit_multiscale(s.points, o, ws);
 }
 

@@ -154,6 +154,7 @@ Result<FitResult> run_fit(PointSpan cloud, FitSettings& s, FitWorkspace& ws, dou
     s.multiscale.silhouette = v.silhouette;
     s.multiscale.silhouette_weight = v.silhouette_weight;
     s.multiscale.keep_starts = v.keep_starts;
+    s.multiscale.prune_ratio = v.prune_ratio;
   }
   if (s.method == "radial") {
     const MultiscaleOptions g = geometric_options();
@@ -161,6 +162,7 @@ Result<FitResult> run_fit(PointSpan cloud, FitSettings& s, FitWorkspace& ws, dou
     s.multiscale.silhouette = g.silhouette;
     s.multiscale.silhouette_weight = g.silhouette_weight;
     s.multiscale.keep_starts = g.keep_starts;
+    s.multiscale.prune_ratio = g.prune_ratio;
   }
   if (s.method == "paper") {
     // Duncan et al. as published: unweighted voxel centroids, least squares, the given

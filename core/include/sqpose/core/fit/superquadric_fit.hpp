@@ -96,6 +96,9 @@ struct MultiscaleOptions {
   /// in the paper: 1); the one with the best score on the evaluation set wins. More
   /// starts escape the local minima a single-view cloud is full of, for their cost.
   int keep_starts = 1;
+  /// With several candidates: after each scale, those whose score on the scale's set is
+  /// above this times the best one's stop (0: none stops early).
+  double prune_ratio = 0.0;
   double robust_scale = 0.005;  ///< as in ClassicOptions (not in the paper: 0 there)
   /// Weigh each voxel centroid by its point count (not in the paper, whose centroids
   /// weigh alike): voxelisation otherwise gives an isolated flying pixel the weight of a
@@ -127,6 +130,7 @@ inline MultiscaleOptions view_options() {
   MultiscaleOptions o;
   o.silhouette = true;
   o.keep_starts = 3;
+  o.prune_ratio = 1.2;
   return o;
 }
 
@@ -138,6 +142,7 @@ inline MultiscaleOptions geometric_options() {
   o.silhouette = true;
   o.silhouette_weight = 1.0;
   o.keep_starts = 3;
+  o.prune_ratio = 1.2;
   return o;
 }
 
