@@ -82,9 +82,10 @@ Status V4l2Camera::open_device() {
     return fail({Errc::unavailable, 0, "camera does not offer the requested pixel format"});
   }
   const std::uint32_t bpp = bytes_per_pixel(options_.requested.pixel_format);
+  // In 64 bits: a driver's 32-bit product may wrap and pass a check it fails.
   if (fmt.fmt.pix.width == 0 || fmt.fmt.pix.height == 0 ||
-      fmt.fmt.pix.bytesperline < fmt.fmt.pix.width * bpp ||
-      fmt.fmt.pix.sizeimage < fmt.fmt.pix.bytesperline * fmt.fmt.pix.height) {
+      fmt.fmt.pix.bytesperline < std::uint64_t{fmt.fmt.pix.width} * bpp ||
+      fmt.fmt.pix.sizeimage < std::uint64_t{fmt.fmt.pix.bytesperline} * fmt.fmt.pix.height) {
     return fail({Errc::unavailable, 0, "driver reported an inconsistent format"});
   }
   format_.width = fmt.fmt.pix.width;
