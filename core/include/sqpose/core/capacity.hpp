@@ -35,7 +35,7 @@ inline constexpr std::size_t kSilhouettePoints = 8192;
 
 /// Points of the multi-scale fit's evaluation set (the eq. 4 error after each scale):
 /// the finest voxel centroids, evenly subsampled down to this many when there are more.
-inline constexpr std::size_t kMaxEvalPoints = 1024;
+inline constexpr std::size_t kMaxEvalPoints = 512;
 
 /// Levenberg-Marquardt iterations per solve (a hard cap: no fit can hang).
 inline constexpr int kMaxLmIterations = 200;
