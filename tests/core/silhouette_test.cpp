@@ -46,15 +46,30 @@ TEST(Silhouette, ZeroInsideGrowingOutsideWithAGradientThatPointsOut) {
 }
 
 TEST(Silhouette, IsolatedOutliersDoNotWidenIt) {
+  // 5 % outliers spread over a box around the rectangle: a few fall close enough to form
+  // specks, but the directions 20 px outside the rectangle stay outside most of the way
+  // around (measured 49 of 60; with every outlier opening a blob, no density threshold:
+  // 0 of 60).
   auto f = std::make_unique<SilhouetteField>();
   Patch p = rectangle();
   std::mt19937 g(3);
   std::uniform_real_distribution<double> u(-30.0, 90.0), v(-30.0, 70.0);
-  for (int k = 0; k < 120; ++k) p.add(u(g) / 575.0, v(g) / 575.0, 1.0);  // 5 %
+  for (int k = 0; k < 120; ++k) p.add(u(g) / 575.0, v(g) / 575.0, 1.0);
   ASSERT_TRUE(f->build(p.x.data(), p.y.data(), p.z.data(), p.x.size(), Vec3d::Zero(), 1.0));
+  int outside = 0, probes = 0;
   double du, dv;
-  EXPECT_GT(f->distance(80 / 575.0, 20 / 575.0, du, dv), 15.0 / 575.0);
-  EXPECT_GT(f->distance(30 / 575.0, -20 / 575.0, du, dv), 15.0 / 575.0);
+  for (int i = -20; i <= 80; i += 5) {  // the rows 20 px above and below the rectangle
+    outside += f->distance(i / 575.0, -20 / 575.0, du, dv) > 10.0 / 575.0;
+    outside += f->distance(i / 575.0, 60 / 575.0, du, dv) > 10.0 / 575.0;
+    probes += 2;
+  }
+  for (int j = 0; j <= 40; j += 5) {  // the columns 20 px left and right of it
+    outside += f->distance(-20 / 575.0, j / 575.0, du, dv) > 10.0 / 575.0;
+    outside += f->distance(80 / 575.0, j / 575.0, du, dv) > 10.0 / 575.0;
+    probes += 2;
+  }
+  EXPECT_GE(outside, probes * 3 / 4) << outside << " of " << probes;
+  EXPECT_EQ(f->distance(30 / 575.0, 20 / 575.0, du, dv), 0.0);
 }
 
 TEST(Silhouette, RefusesViewsItCannotModel) {
