@@ -67,6 +67,43 @@ KernelParams unpack(const Vector& x, bool volume_factor) {
   return k;
 }
 
+/// What both kernels compute of a point q (superquadric frame): X, Y, Z = |q|/a floored,
+/// their logs, and log F by log-sum-exp: F = f1 + f2, f1 = u^(e2/e1), u = A + B,
+/// A = X^(2/e2), B = Y^(2/e2), f2 = Z^(2/e1), with log(a + b) = max + log(1 + e^-|log a -
+/// log b|). Three exps and five logs instead of five of each; the derivatives need only the
+/// shares A/u, B/u, f1/F, f2/F (shares()), and nothing overflows (A, u, F are never formed).
+struct LogF {
+  float X, Y, Z, lX, lY, lZ, hA, hB, d1, lu, h1, h2, d2, lF;
+  /// A/u, B/u, f1/F, f2/F.
+  [[gnu::always_inline]] void shares(float& wA, float& wB, float& w1, float& w2) const {
+    const float s1 = 1.0f / (1.0f + d1), s2 = 1.0f / (1.0f + d2);
+    wA = hA >= hB ? s1 : d1 * s1;
+    wB = hA >= hB ? d1 * s1 : s1;
+    w1 = h1 >= h2 ? s2 : d2 * s2;
+    w2 = h1 >= h2 ? d2 * s2 : s2;
+  }
+};
+
+[[gnu::always_inline]] inline LogF log_f(float qx, float qy, float qz, float ia1, float ia2, float ia3, float p1,
+                                         float p2, float r21) {
+  LogF f;
+  f.X = std::max(std::abs(qx) * ia1, kTiny);
+  f.Y = std::max(std::abs(qy) * ia2, kTiny);
+  f.Z = std::max(std::abs(qz) * ia3, kTiny);
+  f.lX = fast_logf(f.X);
+  f.lY = fast_logf(f.Y);
+  f.lZ = fast_logf(f.Z);
+  f.hA = p2 * f.lX;
+  f.hB = p2 * f.lY;
+  f.d1 = fast_expf(-std::abs(f.hA - f.hB));
+  f.lu = std::max(f.hA, f.hB) + fast_log1p_unitf(f.d1);
+  f.h1 = r21 * f.lu;
+  f.h2 = p1 * f.lZ;
+  f.d2 = fast_expf(-std::abs(f.h1 - f.h2));
+  f.lF = std::max(f.h1, f.h2) + fast_log1p_unitf(f.d2);
+  return f;
+}
+
 /// Residuals of points [0, m) of a block: r = vol * (min(F^e1, Gmax) - 1).
 /// With `jac`, also the 11 partial derivatives in rows 0..10 of `out` (row 11 = r);
 /// the rotation derivative is for R <- R Exp(dw), the translation one for t <- t + dt.
@@ -87,29 +124,16 @@ template <bool kJacobian>
     const float qx = R00 * dx + R10 * dy + R20 * dz;
     const float qy = R01 * dx + R11 * dy + R21 * dz;
     const float qz = R02 * dx + R12 * dy + R22 * dz;
-    const float X = std::max(std::abs(qx) * ia1, kTiny);
-    const float Y = std::max(std::abs(qy) * ia2, kTiny);
-    const float Z = std::max(std::abs(qz) * ia3, kTiny);
-    const float lX = fast_logf(X), lY = fast_logf(Y), lZ = fast_logf(Z);
-    // F = f1 + f2, f1 = u^(e2/e1), u = A + B, A = X^(2/e2), B = Y^(2/e2), f2 = Z^(2/e1),
-    // in the log domain: log(a + b) = max + log(1 + e^-|log a - log b|). Three exps and
-    // five logs instead of five of each; the derivatives need only the shares A/u, B/u,
-    // f1/F, f2/F, and nothing overflows before the cap (A, u, F are never formed).
-    const float hA = p2 * lX, hB = p2 * lY;
-    const float d1 = fast_expf(-std::abs(hA - hB));
-    const float lu = std::max(hA, hB) + fast_log1p_unitf(d1);
-    const float h1 = r21 * lu, h2 = p1 * lZ;  // log f1, log f2
-    const float d2 = fast_expf(-std::abs(h1 - h2));
-    const float lF = std::max(h1, h2) + fast_log1p_unitf(d2);
+    const LogF f = log_f(qx, qy, qz, ia1, ia2, ia3, p1, p2, r21);
+    const float X = f.X, Y = f.Y, Z = f.Z, lX = f.lX, lY = f.lY, lZ = f.lZ, lu = f.lu, lF = f.lF;
     const float Graw = fast_expf(e1 * lF);
     const bool capped = Graw > kGmax;
     const float G = capped ? kGmax : Graw;
     out[11][i] = vol * (G - 1.0f);
     if constexpr (kJacobian) {
       const float live = capped ? 0.0f : vol;  // no gradient beyond the cap
-      const float s1 = 1.0f / (1.0f + d1), s2 = 1.0f / (1.0f + d2);
-      const float wA = hA >= hB ? s1 : d1 * s1, wB = hA >= hB ? d1 * s1 : s1;  // A/u, B/u
-      const float w1 = h1 >= h2 ? s2 : d2 * s2, w2 = h1 >= h2 ? d2 * s2 : s2;  // f1/F, f2/F
+      float wA, wB, w1, w2;
+      f.shares(wA, wB, w1, w2);
       // X dG/dX etc.: dG/dlog F = e1 G, dlog F/dlog u = r21 w1, dlog u/dlog X = p2 wA.
       const float eG = e1 * G;
       const float gXX = eG * r21 * w1 * p2 * wA;
@@ -164,25 +188,16 @@ template <bool kJacobian>
     const float qx = R00 * dx + R10 * dy + R20 * dz;
     const float qy = R01 * dx + R11 * dy + R21 * dz;
     const float qz = R02 * dx + R12 * dy + R22 * dz;
-    const float X = std::max(std::abs(qx) * ia1, kTiny);
-    const float Y = std::max(std::abs(qy) * ia2, kTiny);
-    const float Z = std::max(std::abs(qz) * ia3, kTiny);
-    const float lX = fast_logf(X), lY = fast_logf(Y), lZ = fast_logf(Z);
-    const float hA = p2 * lX, hB = p2 * lY;  // as kernel(): log F by log-sum-exp
-    const float d1 = fast_expf(-std::abs(hA - hB));
-    const float lu = std::max(hA, hB) + fast_log1p_unitf(d1);
-    const float h1 = r21 * lu, h2 = p1 * lZ;
-    const float d2 = fast_expf(-std::abs(h1 - h2));
-    const float lF = std::max(h1, h2) + fast_log1p_unitf(d2);
+    const LogF f = log_f(qx, qy, qz, ia1, ia2, ia3, p1, p2, r21);
+    const float X = f.X, Y = f.Y, Z = f.Z, lX = f.lX, lY = f.lY, lZ = f.lZ, lu = f.lu, lF = f.lF;
     const float q2 = std::max(qx * qx + qy * qy + qz * qz, kTiny * kTiny);
     const float nq = std::sqrt(q2);
     const float rho = fast_expf(fast_logf(nq) - 0.5f * e1 * lF);
     const float r = nq - rho;
     out[11][i] = r;
     if constexpr (kJacobian) {
-      const float s1 = 1.0f / (1.0f + d1), s2 = 1.0f / (1.0f + d2);
-      const float wA = hA >= hB ? s1 : d1 * s1, wB = hA >= hB ? d1 * s1 : s1;
-      const float w1 = h1 >= h2 ? s2 : d2 * s2, w2 = h1 >= h2 ? d2 * s2 : s2;
+      float wA, wB, w1, w2;
+      f.shares(wA, wB, w1, w2);
       // dD/dlog X etc.
       const float DX = e1 * r21 * w1 * p2 * wA, DY = e1 * r21 * w1 * p2 * wB, DZ = e1 * w2 * p1;
       const float hr = 0.5f * rho;
