@@ -875,32 +875,47 @@ lm::Summary solve_set(const PointSet& set, const Vector& lower, const Vector& up
   return sum;
 }
 
-/// Runs the solve from each start on `set`; returns the best parameters (lowest score)
-/// and sets `which` to the start they came from.
-Vector best_of_starts(const Start& st, const PointSet& set, const lm::Options& lmo, const Objective& rb,
-                      int& iterations, lm::Termination& termination, bool& any_solved, int& which) {
-  Vector best = st.starts[0];
-  double best_score = kInf;
-  any_solved = false;
-  which = 0;
+/// The solves from each of the three starts on `set`, their scores (kInf: not solved) and
+/// the starts ordered by score, ties to the lower index.
+struct StartSolves {
+  Vector x[3];
+  lm::Termination term[3];
+  double score[3];
+  int order[3] = {0, 1, 2};
+};
+
+StartSolves solve_starts(const Start& st, const PointSet& set, const lm::Options& lmo, const Objective& rb,
+                         int& iterations) {
+  StartSolves r;
   // The short start solves skip the silhouette (it costs more than they gain); the score
   // that ranks them counts it.
   Objective solve_ob = rb;
   solve_ob.silhouette.field = nullptr;
   for (int k = 0; k < 3; ++k) {
-    Vector x = st.starts[k];
-    const lm::Summary sum = solve_set(set, st.lower[k], st.upper[k], x, lmo, solve_ob, iterations);
-    if (sum.termination == lm::Termination::evaluation_failed) continue;
-    const double sc = score(x, set, rb);
-    if (sc < best_score) {
-      best_score = sc;
-      best = x;
-      termination = sum.termination;
-      any_solved = true;
-      which = k;
-    }
+    r.x[k] = st.starts[k];
+    r.term[k] = solve_set(set, st.lower[k], st.upper[k], r.x[k], lmo, solve_ob, iterations).termination;
+    r.score[k] = r.term[k] == lm::Termination::evaluation_failed ? kInf : score(r.x[k], set, rb);
+    if (!(r.score[k] < kInf)) r.score[k] = kInf;  // NaN ranks last
   }
-  return best;
+  // An insertion sort: std::stable_sort allocates.
+  for (int a = 1; a < 3; ++a)
+    for (int b = a; b > 0 && r.score[r.order[b]] < r.score[r.order[b - 1]]; --b) std::swap(r.order[b], r.order[b - 1]);
+  return r;
+}
+
+/// Runs the solve from each start on `set`; returns the best parameters (lowest score)
+/// and sets `which` to the start they came from.
+Vector best_of_starts(const Start& st, const PointSet& set, const lm::Options& lmo, const Objective& rb,
+                      int& iterations, lm::Termination& termination, bool& any_solved, int& which) {
+  const StartSolves r = solve_starts(st, set, lmo, rb, iterations);
+  which = r.order[0];
+  any_solved = r.score[which] < kInf;
+  if (!any_solved) {
+    which = 0;
+    return st.starts[0];
+  }
+  termination = r.term[which];
+  return r.x[which];
 }
 
 }  // namespace
@@ -1099,28 +1114,14 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
       if (rb.radial) set_mixture(s_i * inv_scale, 0.0);
       lm::Options short_lm = o.lm;
       short_lm.max_iterations = std::min(o.start_iterations, o.lm.max_iterations);
-      Objective solve_ob = rb;  // the short solves skip the silhouette; the score counts it
-      solve_ob.silhouette.field = nullptr;
-      double scores[3];
-      Vector xs[3];
-      lm::Termination terms[3];
-      for (int k = 0; k < 3; ++k) {
-        xs[k] = st->starts[k];
-        const lm::Summary sum = solve_set(set, st->lower[k], st->upper[k], xs[k], short_lm, solve_ob, iterations);
-        terms[k] = sum.termination;
-        scores[k] = sum.termination == lm::Termination::evaluation_failed ? kInf : score(xs[k], set, rb);
-      }
-      // By score, ties to the lower index (an insertion sort: std::stable_sort allocates).
-      int order[3] = {0, 1, 2};
-      for (int a = 1; a < 3; ++a)
-        for (int b = a; b > 0 && scores[order[b]] < scores[order[b - 1]]; --b) std::swap(order[b], order[b - 1]);
+      const StartSolves r = solve_starts(*st, set, short_lm, rb, iterations);
       for (int j = 0; j < keep; ++j) {
-        const int k = order[j];
-        if (!(scores[k] < kInf)) break;
+        const int k = r.order[j];
+        if (!(r.score[k] < kInf)) break;
         Candidate& c = cand[n_cand++];
-        c.x = xs[k];
+        c.x = r.x[k];
         c.which = k;
-        c.term = terms[k];
+        c.term = r.term[k];
         c.e_prev = mean_algebraic(st->starts[k], eval_set);
       }
       if (n_cand == 0) continue;
