@@ -32,6 +32,9 @@ constexpr int kBlock = 128;         // points per kernel block
 constexpr float kTiny = 1e-12f;     // |x|/a floor: keeps logs finite at the axes
 constexpr float kGmax = 1e8f;       // F^e1 cap: far points stop contributing gradient
 constexpr double kInf = std::numeric_limits<double>::infinity();
+// The density filter's voxel edge, in s_min (MultiscaleOptions::density_filter; measured on
+// the 400-object benchmark: 2 beats 1 on both variants, and costs a quarter of the voxels).
+constexpr double kDensityLeaf = 2.0;
 
 /// Parameters unpacked for the kernel.
 struct KernelParams {
@@ -668,22 +671,31 @@ Superquadric unpack_superquadric(const Vector& x) {
 
 /// Bounds and the PCA starts (each principal axis as z in turn) in normalised units.
 struct Start {
+  std::size_t set_aside = 0;  ///< sample points the density filter set aside
   Pca pca;
   double max_extent = 0.0;  ///< robust largest extent (normalised units)
   Vector starts[3];
   Vector lower[3], upper[3];  ///< each start's box (sizes bounded along its own axes)
 };
 
-/// The q and 1 - q quantiles of the cloud along the PCA axes (k = 0..2) and the world
-/// axes (k = 3..5), from an even subsample of at most kQuantileSamples points.
-void robust_extents(FitWorkspace& ws, const Pca& pca, double q, Vec3d& pca_lo, Vec3d& pca_hi,
-                    Vec3d& box_lo, Vec3d& box_hi) {
-  const std::size_t m = std::min(ws.n, capacity::kQuantileSamples);
+/// The density filter of the start (MultiscaleOptions::density_filter), in normalised units.
+struct StartFilter {
+  double ratio = 0.0;
+  float leaf = 0.0f;
+  Vec3f origin = Vec3f::Zero();
+  VoxelGrid::Box box{};  ///< bounds every point
+};
+
+/// The q and 1 - q quantiles of the points (x, y, z)[0, n) along the PCA axes (k = 0..2)
+/// and the world axes (k = 3..5), from an even subsample of at most kQuantileSamples.
+void robust_extents(FitWorkspace& ws, const float* x, const float* y, const float* z, std::size_t n,
+                    const Pca& pca, double q, Vec3d& pca_lo, Vec3d& pca_hi, Vec3d& box_lo, Vec3d& box_hi) {
+  const std::size_t m = std::min(n, capacity::kQuantileSamples);
   const Eigen::Matrix3f At = pca.axes.transpose().cast<float>();
   const Vec3f c = pca.centroid.cast<float>();
   for (std::size_t j = 0; j < m; ++j) {
-    const std::size_t i = j * ws.n / m;
-    const Vec3f p(ws.x[i], ws.y[i], ws.z[i]);
+    const std::size_t i = j * n / m;
+    const Vec3f p(x[i], y[i], z[i]);
     const Vec3f pr = At * (p - c);
     for (int k = 0; k < 3; ++k) {
       ws.sample[k][j] = pr[k];
@@ -709,15 +721,45 @@ void robust_extents(FitWorkspace& ws, const Pca& pca, double q, Vec3d& pca_lo, V
   }
 }
 
-Result<Start> make_starts(FitWorkspace& ws, const FitBounds& b) {
+/// MultiscaleOptions::density_filter on the start's sample (x, y, z)[0, n): keeps, in
+/// place and in order, the points whose `leaf` voxel and its 26 neighbours hold at least
+/// `ratio` times the median of that count over the sample. Returns how many it kept
+/// (all when the grid does not fit its capacity at this leaf).
+std::size_t keep_dense(FitWorkspace& ws, float* x, float* y, float* z, std::size_t n, const StartFilter& f) {
+  VoxelGrid& g = ws.fine;  // scratch here: the scales build it again
+  if (!g.build({x, n}, {y, n}, {z, n}, f.leaf, f.origin, &f.box).ok()) return n;
+  g.neighbourhood_counts({ws.density, g.size()});
+  // Scratch: the scale weights and the evaluation set, unused until the scales run.
+  static_assert(capacity::kPcaSamples <= capacity::kMaxVoxels);
+  float* d = ws.sw;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t v = g.find(Vec3f(x[i], y[i], z[i]));  // always found: the grid holds them
+    d[i] = v < g.size() ? static_cast<float>(ws.density[v]) : 0.0f;
+  }
+  float* copy = ws.ex;
+  std::copy(d, d + n, copy);
+  std::nth_element(copy, copy + n / 2, copy + n);
+  const double threshold = f.ratio * copy[n / 2];
+  std::size_t kept = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!(d[i] >= threshold)) continue;
+    x[kept] = x[i];
+    y[kept] = y[i];
+    z[kept] = z[i];
+    ++kept;
+  }
+  return kept;
+}
+
+Result<Start> make_starts(FitWorkspace& ws, const FitBounds& b, const StartFilter* filter) {
   if (!(b.e_min > 0.0) || !(b.e_max >= b.e_min) || !(b.size_min_fraction > 0.0) ||
       !(b.size_margin_fraction >= 0.0))
     return unexpected(Errc::invalid_argument, "invalid fit bounds");
   // PCA of an even subsample of at most kPcaSamples points (copied into the scale-set
   // arrays, unused until the scales run): a start needs the axes, not every point's vote.
-  const std::size_t m = std::min(ws.n, capacity::kPcaSamples);
+  std::size_t m = std::min(ws.n, capacity::kPcaSamples);
   const float *px = ws.x, *py = ws.y, *pz = ws.z;
-  if (m < ws.n) {
+  if (m < ws.n || filter != nullptr) {
     for (std::size_t j = 0; j < m; ++j) {
       const std::size_t i = j * ws.n / m;
       ws.sx[j] = ws.x[i];
@@ -728,12 +770,21 @@ Result<Start> make_starts(FitWorkspace& ws, const FitBounds& b) {
     py = ws.sy;
     pz = ws.sz;
   }
+  Start s;
+  if (filter != nullptr) {
+    const std::size_t kept = keep_dense(ws, ws.sx, ws.sy, ws.sz, m, *filter);
+    s.set_aside = m - kept;
+    m = kept;
+  }
   auto pca_r = compute_pca({px, m}, {py, m}, {pz, m});
   if (!pca_r) return unexpected(pca_r.error());
-  Start s;
   s.pca = *pca_r;
   Vec3d pca_lo, pca_hi, lo, hi;
-  robust_extents(ws, s.pca, std::clamp(b.extent_quantile, 0.0, 0.49), pca_lo, pca_hi, lo, hi);
+  // The extents from the whole cloud, or from the filtered sample.
+  if (filter != nullptr)
+    robust_extents(ws, px, py, pz, m, s.pca, std::clamp(b.extent_quantile, 0.0, 0.49), pca_lo, pca_hi, lo, hi);
+  else
+    robust_extents(ws, ws.x, ws.y, ws.z, ws.n, s.pca, std::clamp(b.extent_quantile, 0.0, 0.49), pca_lo, pca_hi, lo, hi);
   Vec3d ext = pca_hi - pca_lo;
   if (!(ext.maxCoeff() > 0.0)) ext = s.pca.extent();  // fewer distinct points than quantiles
   s.max_extent = ext.maxCoeff();
@@ -948,7 +999,7 @@ double algebraic_error(const Superquadric& sq, PointSpan cloud) {
 Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, FitWorkspace& ws) {
   std::size_t finite = 0;
   SQPOSE_TRY(load_cloud(cloud, ws, finite));
-  auto st = make_starts(ws, options.bounds);
+  auto st = make_starts(ws, options.bounds, nullptr);
   if (!st) return unexpected(st.error());
   const PointSet all{ws.x, ws.y, ws.z, ws.n};
   int iterations = 0;
@@ -978,10 +1029,39 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   if (prior.enabled && (!(normal_length > 0.0) || !std::isfinite(normal_length) ||
                         !std::isfinite(prior.plane.d) || !(prior.weight >= 0.0) || !std::isfinite(prior.weight)))
     return unexpected(Errc::invalid_argument, "support plane needs a finite non-zero normal, finite d and weight >= 0");
+  if (!(o.density_filter >= 0.0 && o.density_filter <= 1.0))
+    return unexpected(Errc::invalid_argument, "density_filter must be in [0, 1]");
   std::size_t finite = 0;
   SQPOSE_TRY(load_cloud(cloud, ws, finite));
-  auto st = make_starts(ws, o.bounds);
+  auto st = make_starts(ws, o.bounds, nullptr);
   if (!st) return unexpected(st.error());
+
+  // Voxel sizes in normalised units. The normalised cloud lies in [-1, 1]^3 (up to
+  // rounding, hence the margin of the lattice origin).
+  const Vec3f origin(-1.001f, -1.001f, -1.001f);
+  const double inv_scale = 1.0 / ws.scale;
+  // The normalised points are finite and inside their box.
+  const VoxelGrid::Box box{ws.box_lo.cast<float>(), ws.box_hi.cast<float>()};
+  // Small objects: the coarsest voxel is at most relative_s_max of the object's size (in
+  // cloud units), and s_min at most a third of that, so every scale sees the shape.
+  double s_max = o.s_max, s_min = o.s_min;
+  auto set_leaves = [&] {
+    s_max = o.s_max;
+    s_min = o.s_min;
+    if (o.relative_s_max > 0.0) {
+      s_max = std::min(s_max, o.relative_s_max * st->max_extent * ws.scale);
+      s_min = std::min(s_min, s_max / 3.0);
+    }
+  };
+  set_leaves();
+  if (o.density_filter > 0.0) {
+    // The start again, from the sample without its sparse points, and the voxel sizes
+    // of that start's extent.
+    const StartFilter filter{o.density_filter, static_cast<float>(kDensityLeaf * s_min * inv_scale), origin, box};
+    st = make_starts(ws, o.bounds, &filter);
+    if (!st) return unexpected(st.error());
+    set_leaves();
+  }
   Objective rb{o.robust_scale};
   rb.radial = o.residual == Residual::radial;
   if (o.silhouette && o.silhouette_weight > 0.0 && ws.silhouette.build(ws.x, ws.y, ws.z, ws.n, ws.offset, ws.scale)) {
@@ -1017,20 +1097,6 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
                                                              : "the support plane is too far below the object");
   }
 
-  // Voxel sizes in normalised units. The normalised cloud lies in [-1, 1]^3 (up to
-  // rounding, hence the margin of the lattice origin).
-  const Vec3f origin(-1.001f, -1.001f, -1.001f);
-  const double inv_scale = 1.0 / ws.scale;
-  // The normalised points are finite and inside their box.
-  const VoxelGrid::Box box{ws.box_lo.cast<float>(), ws.box_hi.cast<float>()};
-
-  // Small objects: the coarsest voxel is at most relative_s_max of the object's size (in
-  // cloud units), and s_min at most a third of that, so every scale sees the shape.
-  double s_max = o.s_max, s_min = o.s_min;
-  if (o.relative_s_max > 0.0) {
-    s_max = std::min(s_max, o.relative_s_max * st->max_extent * ws.scale);
-    s_min = std::min(s_min, s_max / 3.0);
-  }
   // The evaluation set of eq. 4: the s_min voxel centroids, the same at every scale so the
   // errors compare. If they exceed the capacity the voxel is doubled until they fit.
   double s_eval = s_min;
@@ -1215,6 +1281,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   r.error = e_prev;
   r.points_in = cloud.size();
   r.points_finite = finite;
+  r.points_set_aside = st->set_aside;
   r.points_used = points_used;
   r.scales_used = used;
   r.iterations = iterations;

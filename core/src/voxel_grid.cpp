@@ -59,6 +59,7 @@ std::size_t VoxelGrid::add_key(std::uint64_t key, double sx, double sy, double s
     if (slot.generation != generation_) {
       if (count_ == capacity::kMaxVoxels) return kFull;
       slot = Slot{key, generation_, static_cast<std::uint32_t>(count_)};
+      keys_[count_] = key;
       sum_x_[count_] = sx;
       sum_y_[count_] = sy;
       sum_z_[count_] = sz;
@@ -205,6 +206,62 @@ Status VoxelGrid::build_from(const VoxelGrid& fine, float leaf, const Vec3f& ori
   for (std::size_t i = 0; i < fine.count_; ++i)
     SQPOSE_TRY(insert(fine.centroid(i), fine.sum_x_[i], fine.sum_y_[i], fine.sum_z_[i], fine.points_[i]));
   return {};
+}
+
+std::size_t VoxelGrid::find_key(std::uint64_t key) const noexcept {
+  std::size_t s = slot_of(key);
+  constexpr std::size_t kMask = capacity::kVoxelHashSlots - 1;
+  while (slots_[s].generation == generation_) {  // the load factor keeps an empty slot
+    if (slots_[s].key == key) return slots_[s].index;
+    s = (s + 1) & kMask;
+  }
+  return npos;
+}
+
+bool VoxelGrid::key_of(const Vec3f& p, std::uint64_t& key) const noexcept {
+  // The cell as add() computes it (the fast path's keys agree for points at or above
+  // the origin, the only ones it takes).
+  constexpr double kBias = static_cast<double>(kAxisCells / 2);
+  const double cx = (p.x() - origin_.x()) * inv_leaf_ + kBias;
+  const double cy = (p.y() - origin_.y()) * inv_leaf_ + kBias;
+  const double cz = (p.z() - origin_.z()) * inv_leaf_ + kBias;
+  constexpr double kTop = static_cast<double>(kAxisCells);
+  if (!(cx >= 0.0 && cx < kTop && cy >= 0.0 && cy < kTop && cz >= 0.0 && cz < kTop)) return false;  // NaN too
+  // Through int64: one conversion instruction (the value is in range).
+  const auto ix = static_cast<std::uint64_t>(static_cast<std::int64_t>(cx));
+  const auto iy = static_cast<std::uint64_t>(static_cast<std::int64_t>(cy));
+  const auto iz = static_cast<std::uint64_t>(static_cast<std::int64_t>(cz));
+  key = ix | (iy << 21) | (iz << 42);
+  return true;
+}
+
+std::size_t VoxelGrid::find(const Vec3f& p) const noexcept {
+  std::uint64_t key;
+  return count_ > 0 && key_of(p, key) ? find_key(key) : npos;
+}
+
+void VoxelGrid::neighbourhood_counts(std::span<std::uint32_t> out) const noexcept {
+  constexpr std::uint64_t kAxisMask = static_cast<std::uint64_t>(kAxisCells - 1);
+  constexpr auto kLast = static_cast<std::uint64_t>(kAxisCells - 1);
+  const std::size_t m = std::min(out.size(), count_);
+  for (std::size_t i = 0; i < m; ++i) {
+    const std::uint64_t key0 = keys_[i];
+    const std::uint64_t c[3] = {key0 & kAxisMask, (key0 >> 21) & kAxisMask, (key0 >> 42) & kAxisMask};
+    std::uint32_t sum = 0;
+    for (int dz = -1; dz <= 1; ++dz) {
+      if ((dz < 0 && c[2] == 0) || (dz > 0 && c[2] == kLast)) continue;
+      for (int dy = -1; dy <= 1; ++dy) {
+        if ((dy < 0 && c[1] == 0) || (dy > 0 && c[1] == kLast)) continue;
+        for (int dx = -1; dx <= 1; ++dx) {
+          if ((dx < 0 && c[0] == 0) || (dx > 0 && c[0] == kLast)) continue;
+          const std::uint64_t key = (c[0] + dx) | ((c[1] + dy) << 21) | ((c[2] + dz) << 42);
+          const std::size_t v = (dx | dy | dz) == 0 ? i : find_key(key);
+          if (v != npos) sum += points_[v];
+        }
+      }
+    }
+    out[i] = sum;
+  }
 }
 
 void VoxelGrid::centroids(std::span<float> x, std::span<float> y, std::span<float> z,

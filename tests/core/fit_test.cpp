@@ -74,6 +74,56 @@ TEST_F(FitTest, RadialResidualRecoversAFullNoisySurfaceDespiteOutliers) {
   EXPECT_EQ(fit_multiscale(cloud, bad, *ws_).error().code, Errc::invalid_argument);
 }
 
+TEST_F(FitTest, DensityFilterSetsAsideUniformOutliersAndKeepsTheSurface) {
+  // 5 % uniform outliers in the box around a noisy surface: of the start's sample (4096
+  // of the points, every ~3.8th), the radius-outlier filter sets aside those away from
+  // the surface (a few fall on it and stay) and almost no surface point; a clean cloud
+  // loses almost nothing.
+  const Superquadric truth = test::example_superquadric();
+  auto cloud = test::sample_cloud(truth, 15000, 0.001, 2);
+  MultiscaleOptions o;
+  o.density_filter = 0.05;
+  auto clean = fit_multiscale(cloud, o, *ws_);
+  ASSERT_TRUE(clean) << clean.error().detail;
+  EXPECT_LT(clean->points_set_aside, 40u);  // < 1 % of the sample
+  std::mt19937 g(5);
+  std::uniform_real_distribution<double> u(-0.12, 0.12);
+  std::vector<bool> is_away;
+  for (int i = 0; i < 750; ++i) {
+    const Vec3d p = truth.t + Vec3d(u(g), u(g), u(g));
+    is_away.push_back(std::abs(truth.radial_distance(p)) > 0.01);  // 1 cm off the surface
+    cloud.push_back(p.cast<float>());
+  }
+  // The outliers the sample holds (the same stride as the fit's).
+  const std::size_t n = cloud.size(), m = capacity::kPcaSamples;
+  std::size_t away = 0, in_sample = 0;
+  for (std::size_t j = 0; j < m; ++j) {
+    const std::size_t i = j * n / m;
+    if (i >= 15000) {
+      ++in_sample;
+      away += is_away[i - 15000];
+    }
+  }
+  ASSERT_GT(away, 100u);
+  auto r = fit_multiscale(cloud, o, *ws_);
+  ASSERT_TRUE(r) << r.error().detail;
+  EXPECT_TRUE(is_finite(*r));
+  EXPECT_GE(r->points_set_aside, away * 95 / 100);
+  EXPECT_LE(r->points_set_aside, in_sample + 40u);
+  EXPECT_EQ(r->points_finite, 15750u);
+  EXPECT_LT((r->superquadric.t - truth.t).norm(), 3e-3);
+  EXPECT_LT(surface_gap(r->superquadric, truth), 6e-3);
+  // Without it, nothing is set aside.
+  o.density_filter = 0.0;
+  auto plain = fit_multiscale(cloud, o, *ws_);
+  ASSERT_TRUE(plain);
+  EXPECT_EQ(plain->points_set_aside, 0u);
+  for (double bad : {-0.1, 1.5, double(NAN)}) {
+    o.density_filter = bad;
+    EXPECT_EQ(fit_multiscale(cloud, o, *ws_).error().code, Errc::invalid_argument) << bad;
+  }
+}
+
 TEST_F(FitTest, SingleViewFitKeepsTheVisibleSurface) {
   const Superquadric truth = test::example_superquadric();
   const Vec3d view = (truth.t).normalized();  // a camera at the origin

@@ -52,6 +52,60 @@ TEST(VoxelGrid, CentroidsMatchABruteForceReference) {
   EXPECT_EQ(total, pts.size() - 1);
 }
 
+TEST(VoxelGrid, FindAndNeighbourhoodCountsMatchABruteForceReference) {
+  // Clumps of different density plus sparse points, some in the lattice's first cells.
+  std::mt19937 g(7);
+  std::normal_distribution<float> n(0.0f, 0.03f);
+  std::uniform_real_distribution<float> u(0.0f, 0.5f);
+  std::vector<Vec3f> pts;
+  for (int k = 0; k < 3000; ++k) pts.emplace_back(0.2f + n(g), 0.25f + n(g), 0.3f + 0.3f * n(g));
+  for (int k = 0; k < 300; ++k) pts.emplace_back(u(g), u(g), u(g));
+  pts.emplace_back(0.0f, 0.0f, 0.0f);
+  const float leaf = 0.02f;
+  const Vec3f origin(0.0f, 0.0f, 0.0f);
+  auto cell = [&](const Vec3f& p) {
+    return std::array<int, 3>{int(std::floor((p.x() - origin.x()) / leaf)), int(std::floor((p.y() - origin.y()) / leaf)),
+                              int(std::floor((p.z() - origin.z()) / leaf))};
+  };
+  std::map<std::array<int, 3>, int> ref;
+  for (const auto& p : pts) ++ref[cell(p)];
+  auto grid = std::make_unique<VoxelGrid>();
+  ASSERT_TRUE(grid->build(pts, leaf, origin).ok());
+  ASSERT_EQ(grid->size(), ref.size());
+  // find(): every point's voxel is the one of its cell.
+  for (const auto& p : pts) {
+    const std::size_t v = grid->find(p);
+    ASSERT_NE(v, VoxelGrid::npos);
+    EXPECT_EQ(cell(grid->centroid(v)), cell(p));
+  }
+  EXPECT_EQ(grid->find(Vec3f(5.0f, 5.0f, 5.0f)), VoxelGrid::npos);  // an empty cell
+  EXPECT_EQ(grid->find(Vec3f(NAN, 0.1f, 0.1f)), VoxelGrid::npos);
+  EXPECT_EQ(grid->find(Vec3f(-1e30f, 0.1f, 0.1f)), VoxelGrid::npos);  // outside the lattice
+
+  std::vector<std::uint32_t> counts(grid->size(), 0xdeadbeefu);
+  grid->neighbourhood_counts(counts);
+  int sparse = 0, dense = 0;
+  for (std::size_t i = 0; i < grid->size(); ++i) {
+    const auto c = cell(grid->centroid(i));
+    int want = 0;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          auto it = ref.find({c[0] + dx, c[1] + dy, c[2] + dz});
+          if (it != ref.end()) want += it->second;
+        }
+    EXPECT_EQ(counts[i], static_cast<std::uint32_t>(want)) << "voxel " << i;
+    sparse += want == ref[c];
+    dense += want > 10 * ref[c];
+  }
+  EXPECT_GT(sparse, 50);  // the test sees both isolated voxels and crowded neighbourhoods
+  EXPECT_GT(dense, 10);
+  // A span shorter than size() is filled as far as it goes.
+  std::vector<std::uint32_t> few(3, 0u);
+  grid->neighbourhood_counts(few);
+  for (std::size_t i = 0; i < few.size(); ++i) EXPECT_EQ(few[i], counts[i]);
+}
+
 TEST(VoxelGrid, SoaBuildEqualsAosBuildAndIsReusable) {
   std::mt19937 g(4);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);

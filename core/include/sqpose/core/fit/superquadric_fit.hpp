@@ -104,6 +104,17 @@ struct MultiscaleOptions {
   /// weigh alike): voxelisation otherwise gives an isolated flying pixel the weight of a
   /// dense patch of surface.
   bool count_weights = true;
+  /// Not in the paper (0 turns it off): a radius-outlier filter for the start. Of the
+  /// start's sample (an even subsample of at most kPcaSamples points), a point whose
+  /// voxel (edge 2 s_min) and its 26 neighbours hold fewer than this times the sample
+  /// points of a typical point's neighbourhood (the median over the sample) is set
+  /// aside: the PCA start and the size and translation bounds do not see it. The
+  /// isolated returns of stray light, dust or clutter would otherwise widen the start and
+  /// the bounds; the scales still see every point, where the count weights and the
+  /// robust loss bound an outlier's pull, and the silhouette has its own density
+  /// threshold. A surface is dense on this scale (a voxel's neighbours share its points);
+  /// an outlier is mostly alone in its 27 voxels.
+  double density_filter = 0.0;
   FitBounds bounds{};
   PlanePrior support{};  ///< off by default
   Residual residual = Residual::algebraic;
@@ -131,6 +142,7 @@ inline MultiscaleOptions view_options() {
   o.silhouette = true;
   o.keep_starts = 3;
   o.prune_ratio = 1.2;
+  o.density_filter = 0.05;
   return o;
 }
 
@@ -153,6 +165,9 @@ struct FitResult {
   double error = 0.0;
   std::size_t points_in = 0;       ///< points given
   std::size_t points_finite = 0;   ///< of which finite (the others were skipped)
+  /// Of the start's sample (at most kPcaSamples of the finite points), those the density
+  /// filter set aside as outliers (MultiscaleOptions::density_filter)
+  std::size_t points_set_aside = 0;
   std::size_t points_used = 0;     ///< points in the last solve (voxels at the last scale)
   int scales_used = 0;             ///< scales run (classic: 1)
   int iterations = 0;              ///< LM iterations over all starts and scales
@@ -178,6 +193,7 @@ struct FitWorkspace {
   Vec3d box_hi = Vec3d::Zero();
   float sample[6][capacity::kQuantileSamples];  ///< scratch for the robust extents
   float sw[capacity::kMaxVoxels];  ///< weights of the scale set
+  std::uint32_t density[capacity::kMaxVoxels];  ///< neighbourhood counts (density_filter)
   SilhouetteField silhouette;      ///< the cloud's silhouette (MultiscaleOptions::silhouette)
 };
 

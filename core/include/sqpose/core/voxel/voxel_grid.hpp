@@ -56,6 +56,15 @@ class VoxelGrid {
   }
   /// Number of input points in voxel i.
   std::uint32_t points_in(std::size_t i) const noexcept { return points_[i]; }
+  /// "No voxel" (find()).
+  static constexpr std::size_t npos = ~std::size_t{0};
+  /// The index of the voxel that holds `p` (the cell build() puts it in), or npos when
+  /// that voxel is empty or `p` is outside the lattice. Allocation: none.
+  std::size_t find(const Vec3f& p) const noexcept;
+  /// For each voxel i < size() (as many as `out` holds): the points in it and in its 26
+  /// face-, edge- and corner-neighbours, the local density of a radius-outlier filter.
+  /// 27 lookups per voxel. Allocation: none.
+  void neighbourhood_counts(std::span<std::uint32_t> out) const noexcept;
   /// Writes the centroids of voxels first, first + 1, ... as three coordinate arrays
   /// (structure of arrays, for the fit kernels): as many as the spans hold, up to
   /// size(). Allocation: none.
@@ -72,6 +81,10 @@ class VoxelGrid {
   bool add(const Vec3f& c, double sx, double sy, double sz, std::uint32_t weight);
   // The voxel's index, or kFull when a new voxel does not fit.
   std::size_t add_key(std::uint64_t key, double sx, double sy, double sz, std::uint32_t weight);
+  // The voxel of `key`, or npos.
+  std::size_t find_key(std::uint64_t key) const noexcept;
+  // The packed key of p's cell (as add() computes it); false outside the lattice.
+  bool key_of(const Vec3f& p, std::uint64_t& key) const noexcept;
   static constexpr std::size_t kFull = ~std::size_t{0};
 
   struct Slot {
@@ -84,6 +97,7 @@ class VoxelGrid {
   double sum_y_[capacity::kMaxVoxels];
   double sum_z_[capacity::kMaxVoxels];
   std::uint32_t points_[capacity::kMaxVoxels];
+  std::uint64_t keys_[capacity::kMaxVoxels];  ///< each voxel's packed cell
   std::size_t count_ = 0;
   std::uint32_t generation_ = 0;
   float leaf_ = 0.0f;
