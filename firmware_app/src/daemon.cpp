@@ -245,7 +245,14 @@ void Daemon::on_request(const protocol::PoseRequest& r, hal::MonoNs now) {
       }
       if (io_.camera && (faults_ & protocol::fault::camera)) camera_retry_ns_ = now;  // retry at once
       reply(r.request_id, RequestState::accepted, now);
-      state_ = RequestState::idle;  // the cyclic status says IDLE from now on
+      if (active_) {
+        // A LOCATE / TRACK / LEARN still runs (CLEAR_FAULTS does not stop it): the cyclic
+        // status goes back to it, IN_PROGRESS, as its commits and its end will say.
+        state_request_id_ = req_.request_id;
+        state_ = RequestState::in_progress;
+      } else {
+        state_ = RequestState::idle;  // the cyclic status says IDLE from now on
+      }
       update_module(now);
       return;
     default: break;

@@ -352,6 +352,29 @@ TEST_F(SimTest, ClearFaultsRestartsAFailedDepthSource) {
   EXPECT_EQ(last_status().state, RequestState::idle);
 }
 
+TEST_F(SimTest, ClearFaultsDuringATrackKeepsReportingTheTrack) {
+  // Found by the daemon fuzz target (tests/fuzz/regressions/daemon): CLEAR_FAULTS does
+  // not stop a running TRACK, so after its ack the status must say IN_PROGRESS for the
+  // TRACK again, not IDLE while the TRACK's commits go on.
+  const std::uint8_t track = b->arm().request(Command::track);
+  ASSERT_TRUE(wait_results(1, 200));
+  const hal::MonoNs t = b->clock().now_ns();
+  const std::uint8_t clear = b->arm().request(Command::clear_faults);
+  b->run_for(2);
+  ASSERT_NE(b->arm().first_echo(clear, t), nullptr);
+  EXPECT_EQ(b->arm().first_echo(clear, t)->status.state, RequestState::accepted);
+  EXPECT_TRUE(b->daemon().request_running());
+  EXPECT_EQ(b->daemon().request_state(), RequestState::in_progress);
+  b->arm().clear();
+  b->run_for(300);
+  ASSERT_FALSE(b->arm().statuses().empty());
+  for (const StatusRecord& s : b->arm().statuses()) {
+    EXPECT_EQ(s.status.request_id, track);
+    EXPECT_TRUE(s.status.state == RequestState::in_progress || s.status.state == RequestState::result_ready);
+  }
+  EXPECT_FALSE(b->arm().results().empty()) << "the TRACK goes on";
+}
+
 TEST_F(SimTest, CyclicStatusEvery100msCommitsNothing) {
   b->arm().clear();
   b->run_for(1000);

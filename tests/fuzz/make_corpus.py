@@ -186,3 +186,70 @@ models = b"sqpose-models 1\nslot 1 a 0.030000 0.050000 0.100000 e 0.5000 1.0000\
 put("model_store", "complete_file", b"\x00" + models + b"end %08x\n" % fnv1a(models))
 put("model_store", "wrapped_lines", b"\x01slot 2 a 0.01 0.02 0.03 e 1.0 1.0\nslot 15 a 1 1 1 e 0.1 1.9\n")
 put("model_store", "torn_file", b"\x00" + models[:40])
+
+
+# ---- daemon: [flags] then operations (tests/fuzz/daemon_fuzz.cpp); bit 7 of an op byte =
+# delivered inside the next analysis (from the stage hook) ----
+def d_step():
+    return bytes([0])
+
+
+def d_advance(ms, hook=False):
+    return bytes([1 | (0x80 if hook else 0)]) + struct.pack("<H", ms)
+
+
+def d_run(n, k_ms, alive=True):
+    return bytes([2, n, k_ms | (0x80 if alive else 0)])
+
+
+def d_alive(state=1, counter=0):
+    return bytes([3, state, counter])
+
+
+def d_request(rid, cmd, cls=0, sel=0, timeout=0, counter=0, hook=False):
+    return bytes([4 | (0x80 if hook else 0), rid, cmd, cls, sel]) + struct.pack("<H", timeout) + bytes([counter])
+
+
+def d_raw(can_id, data, length=8, hook=False):
+    return bytes([5 | (0x80 if hook else 0)]) + struct.pack("<H", can_id) + bytes([0x80 | length]) + bytes(data)
+
+
+def d_estop(hook=False):
+    return bytes([6 | (0x80 if hook else 0)])
+
+
+def d_fault(k, arg=None, hook=False):
+    return bytes([7 | (0x80 if hook else 0), k]) + (bytes([arg]) if arg is not None else b"")
+
+
+LOCATE, TRACK, CANCEL, LEARN, CLEAR = 1, 2, 3, 4, 5
+warm = d_run(25, 10)  # 250 ms with AC_Alive: the controller is present, frames flow
+put("daemon", "locate", b"\x00" + warm + d_request(1, LOCATE, timeout=1000) + d_run(40, 5))
+put("daemon", "locate_base_largest", b"\x00" + warm + d_request(9, LOCATE, sel=0b011, timeout=800) + d_run(40, 5) +
+    d_request(9, LOCATE) + d_run(4, 5))  # the resend of an answered request
+put("daemon", "track_cancel_mid_analysis", b"\x00" + warm + d_request(2, TRACK) + d_run(12, 11) +
+    d_request(3, CANCEL, hook=True) + d_run(20, 5))
+put("daemon", "learn_then_locate_class", b"\x00" + warm + d_request(4, LEARN, cls=1) + d_run(30, 5) +
+    d_request(5, LOCATE, cls=1) + d_run(30, 5) + d_request(6, LOCATE, cls=2) + d_run(2, 5))
+put("daemon", "learn_store_failed", b"\x01" + warm + d_request(4, LEARN, cls=3) + d_run(30, 5))
+put("daemon", "estop_mid_analysis", b"\x00" + warm + d_request(7, LOCATE) + d_run(10, 5) + d_estop(hook=True) +
+    d_run(20, 5) + d_request(8, LOCATE) + d_run(2, 5) + d_estop() + d_request(8, TRACK) + d_run(20, 5))
+put("daemon", "arm_estop", b"\x00" + warm + d_request(10, TRACK) + d_run(6, 5, alive=False) + d_alive(4) +
+    d_run(10, 5, alive=False) + d_request(11, LOCATE) + d_alive(1) + d_request(12, LOCATE) + d_run(30, 5))
+put("daemon", "deadline_mid_analysis", b"\x00" + warm + d_request(13, LOCATE, timeout=60) + d_run(10, 5) +
+    d_advance(200, hook=True) + d_run(10, 5))
+put("daemon", "depth_fault_clear", b"\x00" + warm + d_request(14, LOCATE) + d_fault(0) + d_run(10, 5) +
+    d_request(15, LOCATE) + d_fault(3) + d_request(16, CLEAR) + d_run(30, 5) + d_request(17, LOCATE) + d_run(30, 5))
+put("daemon", "stall_timeout", b"\x00" + warm + d_fault(2) + d_request(18, LOCATE, timeout=100) + d_run(30, 10) +
+    d_fault(3) + d_request(19, TRACK) + d_fault(4, 30) + d_run(10, 5) + d_fault(4, 0) + d_fault(5, 60) + d_run(10, 5))
+put("daemon", "clear_faults_while_running", b"\x00" + warm + d_request(20, TRACK) + d_run(3, 5) +
+    d_request(21, CLEAR) + d_run(20, 5) + d_request(22, CANCEL) + d_run(2, 5))
+put("daemon", "controller_lost_track", b"\x00" + warm + d_request(23, TRACK) + d_run(10, 5) + d_run(40, 10, alive=False) +
+    d_alive(1, 0x85) + d_alive(1, 0x86) + d_run(10, 10))
+put("daemon", "tx_faults_bus_off", b"\x00" + warm + d_request(24, TRACK) + d_run(8, 5) + d_fault(7) + d_run(10, 5) +
+    d_fault(7) + d_fault(8) + d_run(10, 5) + d_fault(9) + d_run(10, 5) + d_fault(9 | 0x10) + d_run(20, 5))
+put("daemon", "garbage_frames", b"\x04" + d_raw(0x0, [0] * 8) + d_raw(0x1, [1] * 8, length=9) +
+    d_raw(0x4680, [0xAD, 1, 7, 1, 0, 1, 0xDC, 5]) + d_raw(0x8000 | 0x680, [0] * 8) + d_raw(0xC040, [0] * 8) +
+    d_request(0, LOCATE) + d_request(30, 6) + d_request(31, LOCATE, sel=0b110) + d_request(32, LEARN, cls=0) +
+    d_request(33, LOCATE, cls=10) + d_request(34, LOCATE, counter=0x8F) + d_run(20, 10) + d_estop() +
+    d_request(35, LOCATE) + d_run(5, 10))
