@@ -8,8 +8,8 @@
 if(CMAKE_CROSSCOMPILING OR NOT CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   return()  # the guest is x86-64 (an aarch64 guest is a later step: docs/system-tests.md)
 endif()
-if(SQPOSE_SANITIZE OR SQPOSE_FUZZ)
-  return()  # not tried with sanitizer runtimes in the guest; the debug preset runs them
+if(SQPOSE_FUZZ)
+  return()  # the fuzz preset builds the fuzzers only
 endif()
 
 find_package(Threads REQUIRED)
