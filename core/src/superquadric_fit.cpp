@@ -1107,19 +1107,22 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     if (vs.code() != Errc::capacity_exceeded && vs.code() != Errc::out_of_range) return unexpected(vs.error());
     s_eval *= 2.0;
   }
-  ws.ne = ws.fine.size();
-  ws.fine.centroids({ws.ex, ws.ne}, {ws.ey, ws.ne}, {ws.ez, ws.ne});
   // An even subsample of at most kMaxEvalPoints of them measures the error as well, for
-  // less (the centroids come in scan order, so a stride spreads them over the object).
-  if (ws.ne > capacity::kMaxEvalPoints) {
+  // less (the centroids come in scan order, so a stride spreads them over the object);
+  // only those centroids are computed.
+  const std::size_t voxels = ws.fine.size();
+  if (voxels > capacity::kMaxEvalPoints) {
     const std::size_t m = capacity::kMaxEvalPoints;
     for (std::size_t j = 0; j < m; ++j) {
-      const std::size_t i = j * ws.ne / m;  // i >= j: in place, front to back
-      ws.ex[j] = ws.ex[i];
-      ws.ey[j] = ws.ey[i];
-      ws.ez[j] = ws.ez[i];
+      const Vec3f c = ws.fine.centroid(j * voxels / m);
+      ws.ex[j] = c.x();
+      ws.ey[j] = c.y();
+      ws.ez[j] = c.z();
     }
     ws.ne = m;
+  } else {
+    ws.ne = voxels;
+    ws.fine.centroids({ws.ex, ws.ne}, {ws.ey, ws.ne}, {ws.ez, ws.ne});
   }
   const PointSet eval_set{ws.ex, ws.ey, ws.ez, ws.ne};
 
