@@ -1,10 +1,13 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // V4l2Camera specifics against the scripted driver: what it refuses at open, what it
 // reads back from the driver, errored and short buffers, timestamps, unplug with a frame
-// still held, back-off, and that stop() gives every resource back.
+// still held, a release that meets the unplug, frames held across several stops, back-off,
+// and that stop() gives every resource back.
 #include "sqpose/hal/v4l2_camera.hpp"
 
 #include <gtest/gtest.h>
+
+#include <vector>
 
 #include "fake_v4l2_driver.hpp"
 
@@ -144,6 +147,58 @@ TEST_F(V4l2, HeldFrameSurvivesAnUnplugUntilReleased) {
   EXPECT_EQ(driver.munmaps, driver.mmaps - 1);  // the held buffer stays mapped
   EXPECT_EQ(static_cast<std::uint8_t>(f->data[100]), FakeV4l2Driver::pixel(7, 100));
   EXPECT_TRUE(cam->release(*f).ok());
+  EXPECT_EQ(driver.munmaps, driver.mmaps);
+  EXPECT_EQ(driver.closes, driver.opens);
+}
+
+// A release whose QBUF meets the unplug still gives the buffer back: it is unmapped with
+// the stream, not kept as if the consumer held it (the fuzz regression
+// release-fails-on-unplug-leaks-mapping: such buffers piled up until the orphan table
+// overflowed and their mappings were lost for good).
+TEST_F(V4l2, ReleaseThatMeetsAnUnplugStillGivesTheBufferBack) {
+  auto cam = make();
+  ASSERT_TRUE(cam->start().ok());
+  driver.frames.push_back({0});
+  auto f = cam->next_frame(100);
+  ASSERT_TRUE(f.has_value());
+  driver.unplug();
+  EXPECT_EQ(cam->release(*f).code(), Errc::no_device);
+  EXPECT_EQ(cam->state(), SourceState::disconnected);
+  EXPECT_EQ(driver.munmaps, driver.mmaps);
+  EXPECT_EQ(driver.closes, driver.opens);
+}
+
+// Frames held across stops stay mapped until released, however many streams they come
+// from: a stream starts only while a teardown could keep all of its buffers.
+TEST_F(V4l2, FramesHeldAcrossStopsKeepTheirMappingsUntilReleased) {
+  auto cam = make();
+  std::vector<CameraFrame> held;
+  auto hold = [&](std::uint32_t n) {
+    for (std::uint32_t i = 0; i < n; ++i) {
+      driver.frames.push_back({i});
+      auto f = cam->next_frame(100);
+      ASSERT_TRUE(f.has_value());
+      held.push_back(*f);
+    }
+  };
+  ASSERT_TRUE(cam->start().ok());
+  hold(4);
+  EXPECT_EQ(cam->next_frame(100).error().code, Errc::busy);  // every buffer held
+  cam->stop();
+  ASSERT_TRUE(cam->start().ok());
+  hold(1);
+  cam->stop();
+  EXPECT_EQ(driver.munmaps, driver.mmaps - 5);  // the five held frames are still mapped
+  const int opens = driver.opens;
+  EXPECT_EQ(cam->start().code(), Errc::busy);   // a third stream could not keep all of its
+  EXPECT_EQ(driver.opens, opens);                // buffers: refused before touching the node
+  ASSERT_TRUE(cam->release(held.front()).ok());
+  held.erase(held.begin());
+  ASSERT_TRUE(cam->start().ok());
+  hold(4);
+  cam->stop();
+  EXPECT_EQ(driver.munmaps, driver.mmaps - 8);
+  for (const CameraFrame& f : held) EXPECT_TRUE(cam->release(f).ok());
   EXPECT_EQ(driver.munmaps, driver.mmaps);
   EXPECT_EQ(driver.closes, driver.opens);
 }

@@ -45,7 +45,18 @@ int V4l2Camera::xioctl(unsigned long request, void* arg) noexcept {
   return r;
 }
 
+std::uint32_t V4l2Camera::free_orphan_slots() const noexcept {
+  std::uint32_t n = 0;
+  for (const Buffer& o : orphans_) n += o.data == nullptr;
+  return n;
+}
+
 Status V4l2Camera::open_device() {
+  // Every buffer of the new stream may be held when it is torn down, and a held buffer
+  // must stay mapped: without a free orphan slot for each, its mapping would be lost.
+  if (free_orphan_slots() < capacity::kCameraBuffers) {
+    return Error{Errc::busy, 0, "too many frames held from before a stop or unplug; release them"};
+  }
   const int fd = sys_.open(options_.path.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0) {
     if (fd == -ENOENT || fd == -ENODEV || fd == -ENXIO) {
@@ -149,7 +160,8 @@ void V4l2Camera::teardown() noexcept {
     Buffer& b = buffers_[i];
     if (!b.data) continue;
     if (b.held) {
-      // The consumer still reads it: unmap when it is released.
+      // The consumer still reads it: unmap when it is released. open_device() kept a
+      // free slot for every buffer of this stream.
       for (Buffer& o : orphans_) {
         if (!o.data) {
           o = b;
@@ -193,6 +205,7 @@ Result<CameraFrame> V4l2Camera::next_frame(int timeout_ms) {
   if (state_ == SourceState::disconnected) {
     if (clock_.now_ns() < next_reopen_ns_) return unexpected(Errc::no_device, "camera unplugged");
     const Status s = open_device();
+    if (s.code() == Errc::busy) return unexpected(s.error());  // the consumer's move, not the camera's
     if (!s.ok()) {
       backoff_ns_ = backoff_ns_ * 2 > options_.reopen_backoff_max_ns ? options_.reopen_backoff_max_ns
                                                                      : backoff_ns_ * 2;
@@ -302,7 +315,12 @@ Status V4l2Camera::release(const CameraFrame& frame) {
     return Status(Errc::invalid_argument, "frame is not held");
   }
   const Status s = queue(frame.slot);
-  if (s.code() == Errc::no_device) return device_lost(s.error().sys_errno);
+  if (!s.ok()) {
+    // The consumer has given the frame back whatever QBUF said: it must not be kept as
+    // held, or a teardown would orphan a mapping nobody will ever release.
+    buffers_[frame.slot].held = false;
+    if (s.code() == Errc::no_device) return device_lost(s.error().sys_errno);
+  }
   return s;
 }
 

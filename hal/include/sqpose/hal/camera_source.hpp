@@ -60,7 +60,8 @@ class CameraSource {
 
   /// Opens, negotiates the format and starts streaming.
   /// \return ok; Errc::not_found (no such node); Errc::unavailable (not a capture device or
-  ///         the format is not offered); Errc::io.
+  ///         the format is not offered); Errc::busy (too many frames still held from
+  ///         before a stop or an unplug: release them first); Errc::io.
   virtual Status start() = 0;
   virtual void stop() noexcept = 0;
 
@@ -69,8 +70,9 @@ class CameraSource {
   /// \return the frame; Errc::timeout; Errc::no_device after an unplug (the source keeps
   ///         trying to reopen with back-off on later calls); Errc::unavailable if stopped.
   virtual Result<CameraFrame> next_frame(int timeout_ms) = 0;
-  /// Requeues the frame's buffer. \return ok, or Errc::invalid_argument for a frame that
-  ///         is not held.
+  /// Requeues the frame's buffer. The frame is given back even when the requeue fails.
+  /// \return ok; Errc::invalid_argument for a frame that is not held; the requeue's error
+  ///         (Errc::no_device after an unplug).
   virtual Status release(const CameraFrame& frame) = 0;
 
   virtual ImageFormat format() const noexcept = 0;

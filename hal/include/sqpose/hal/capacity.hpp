@@ -20,6 +20,11 @@ inline constexpr std::size_t kDepthRingSlots = 3;
 /// V4L2 mmap buffers requested (the driver may grant fewer; at least 2 are required).
 inline constexpr std::uint32_t kCameraBuffers = 4;
 
+/// V4L2 buffers a consumer may still hold from earlier streams (frames kept across a
+/// stop() or an unplug stay mapped until released). A stream starts only while
+/// kCameraBuffers of these are free, so a teardown always finds room for every held one.
+inline constexpr std::uint32_t kCameraOrphans = 2 * kCameraBuffers;
+
 /// Received CAN frames an in-memory mock bus end holds before it drops (like a socket's
 /// receive queue overflowing).
 inline constexpr std::size_t kMockCanQueue = 64;

@@ -6,7 +6,10 @@
 // sequence gaps are counted as dropped frames, timestamps are CLOCK_MONOTONIC. ENODEV, EIO
 // or POLLERR/POLLHUP mean the camera is gone: the stream is torn down, Errc::no_device is
 // reported, and later calls reopen it with exponential back-off. Buffers a consumer still
-// holds at an unplug stay mapped until released, so a frame view never dangles.
+// holds at an unplug or a stop() stay mapped until released, so a frame view never
+// dangles; a released frame is given back even when its requeue fails (unplug), and a
+// stream does not start while so many old frames are held that a teardown could not keep
+// them all (Errc::busy: release them).
 // After libcamera's V4L2VideoDevice and v4l2-ctl's streaming loop (read, not copied).
 // Allocation: none after start(); the buffers are the driver's. Thread-safety: one thread.
 #pragma once
@@ -56,6 +59,7 @@ class V4l2Camera final : public CameraSource {
   void teardown() noexcept;
   Error device_lost(int err) noexcept;
   Status queue(std::uint32_t index) noexcept;
+  std::uint32_t free_orphan_slots() const noexcept;
   int xioctl(unsigned long request, void* arg) noexcept;
 
   Options options_;
@@ -65,7 +69,7 @@ class V4l2Camera final : public CameraSource {
   ImageFormat format_{};
   std::array<Buffer, capacity::kCameraBuffers> buffers_{};
   std::uint32_t buffer_count_ = 0;
-  std::array<Buffer, capacity::kCameraBuffers> orphans_{};  // held across an unplug
+  std::array<Buffer, capacity::kCameraOrphans> orphans_{};  // held across a stop or an unplug
   SourceState state_ = SourceState::stopped;
   CameraStats stats_{};
   bool have_sequence_ = false;
