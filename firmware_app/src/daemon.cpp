@@ -195,8 +195,11 @@ void Daemon::reply(std::uint8_t request_id, RequestState s, hal::MonoNs now) {
 }
 
 void Daemon::on_request(const protocol::PoseRequest& r, hal::MonoNs now) {
-  // A resend of the request we answered last: answer again, do not run it again.
-  if (have_last_reply_ && r.request_id == last_reply_id_) {
+  // A resend of the running request, or of the request we answered last: answer again
+  // (the current status), do not run it again. The running one is checked by its own id:
+  // a refusal (BUSY) in between made another id the last answered.
+  const bool resends_running = active_ && r.request_id == req_.request_id;
+  if (resends_running || (have_last_reply_ && r.request_id == last_reply_id_)) {
     ++stats_.request_resends;
     send_status(0, now, last_confidence_, last_class_);
     return;

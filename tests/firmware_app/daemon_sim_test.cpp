@@ -177,6 +177,34 @@ TEST_F(SimTest, ResendOfTheSameRequestIsAnsweredNotRerun) {
   EXPECT_GE(echoes, 3);
 }
 
+TEST_F(SimTest, AResendOfTheRunningRequestAfterABusyRefusalIsAResendNotBusy) {
+  // TRACK runs; a LOCATE is refused BUSY (now the last id answered); then the arm resends
+  // the TRACK (its echo was lost): the running request's id, so a resend (docs/can-protocol.md:
+  // "the running (or last) request"), answered with the current status, not BUSY.
+  const protocol::MessageIds ids = b->config().ids;
+  const std::uint8_t track = b->arm().request(Command::track);
+  ASSERT_TRUE(wait_results(1, 200));
+  const hal::MonoNs t = b->clock().now_ns();
+  const std::uint8_t loc = b->arm().request(Command::locate);
+  b->run_for(2);
+  ASSERT_NE(b->arm().first_echo(loc, t), nullptr);
+  ASSERT_EQ(b->arm().first_echo(loc, t)->status.state, RequestState::busy);
+  const std::uint64_t refused = b->daemon().stats().refused, resends = b->daemon().stats().request_resends;
+  const hal::MonoNs t2 = b->clock().now_ns();
+  const protocol::PoseRequest again{track, Command::track, 0, FrameSel::camera, SelectMode::nearest, 0};
+  b->arm().send_raw(protocol::encode(ids, again, b->arm().counters().next(protocol::Offset::request)));
+  b->run_for(2);
+  EXPECT_EQ(b->daemon().stats().refused, refused) << "not refused BUSY";
+  EXPECT_EQ(b->daemon().stats().request_resends, resends + 1);
+  const StatusRecord* echo = b->arm().first_echo(track, t2);
+  ASSERT_NE(echo, nullptr);
+  EXPECT_EQ(echo->status.state, RequestState::in_progress);
+  EXPECT_TRUE(b->daemon().request_running());
+  const std::size_t n = b->arm().results().size();
+  ASSERT_TRUE(wait_results(n + 2, 200)) << "TRACK goes on";
+  EXPECT_EQ(b->arm().results().back().status.request_id, track);
+}
+
 TEST_F(SimTest, ASecondRequestWhileTrackingIsBusyAndInvalidOnesAreInvalid) {
   const std::uint8_t track = b->arm().request(Command::track);
   ASSERT_TRUE(wait_results(1, 200));
