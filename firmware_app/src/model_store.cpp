@@ -26,16 +26,22 @@ std::uint32_t fnv1a(const char* p, std::size_t n) noexcept {
 
 constexpr const char* kHeader = "sqpose-models 1\n";
 
-/// What a model of a graspable object can be: finite, positive semi-axes of at most
-/// kMaxSemiAxis metres and exponents in (0, kMaxExponent]. Anything else in a file (one
-/// whose checksum was recomputed after an edit) is refused, and store() never formats it.
+/// What a model of a graspable object can be: finite semi-axes in [kMinSemiAxis,
+/// kMaxSemiAxis] metres and exponents in [kMinExponent, kMaxExponent]. Anything else in a
+/// file (one whose checksum was recomputed after an edit) is refused, and store() never
+/// formats it. The lower bounds sit above the file's resolution (semi-axes written to
+/// 1 um, exponents to 1e-4), so every model store() writes loads back: a 1e-90 m
+/// semi-axis, once accepted, was written as 0 and the file then refused (found by the
+/// model_store fuzz target).
+constexpr double kMinSemiAxis = 1e-5;
 constexpr double kMaxSemiAxis = 10.0;
+constexpr double kMinExponent = 1e-3;
 constexpr double kMaxExponent = 10.0;
 bool plausible(const Model& m) noexcept {
   for (int k = 0; k < 3; ++k) {
-    if (!(m.semi_axes[k] > 0 && m.semi_axes[k] <= kMaxSemiAxis)) return false;
+    if (!(m.semi_axes[k] >= kMinSemiAxis && m.semi_axes[k] <= kMaxSemiAxis)) return false;
   }
-  return m.e1 > 0 && m.e1 <= kMaxExponent && m.e2 > 0 && m.e2 <= kMaxExponent;
+  return m.e1 >= kMinExponent && m.e1 <= kMaxExponent && m.e2 >= kMinExponent && m.e2 <= kMaxExponent;
 }
 
 }  // namespace

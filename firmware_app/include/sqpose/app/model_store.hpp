@@ -37,7 +37,7 @@ class ModelStore {
 
   /// Sets slot k and persists every slot atomically. On failure nothing changes, in memory
   /// or on disk. \return Errc::out_of_range (k), Errc::invalid_argument (a model that is not
-  /// finite, semi-axes in (0, 10] m and exponents in (0, 10]; load() refuses such lines
+  /// finite, semi-axes in [1e-5, 10] m and exponents in [1e-3, 10] (above the file's resolution); load() refuses such lines
   /// too), Errc::io (sys_errno set).
   Status store(int k, const Model& m) noexcept;
 
