@@ -193,6 +193,12 @@ std::string parse_header(std::string_view file, PcdHeader& h) {
     return "POINTS " + std::to_string(h.points) + " != WIDTH * HEIGHT (" +
            std::to_string(h.width) + " x " + std::to_string(h.height) + ")";
   }
+  // An empty cloud (WIDTH or HEIGHT 0, POINTS 0) is read as 0 x 1, the one shape of
+  // an empty Cloud (height >= 1; found by the pcd fuzz target: 2 x 0).
+  if (h.points == 0) {
+    h.width = 0;
+    h.height = 1;
+  }
   return {};
 }
 
