@@ -781,10 +781,9 @@ Result<Start> make_starts(FitWorkspace& ws, const FitBounds& b, const StartFilte
   s.pca = *pca_r;
   Vec3d pca_lo, pca_hi, lo, hi;
   // The extents from the whole cloud, or from the filtered sample.
-  if (filter != nullptr)
-    robust_extents(ws, px, py, pz, m, s.pca, std::clamp(b.extent_quantile, 0.0, 0.49), pca_lo, pca_hi, lo, hi);
-  else
-    robust_extents(ws, ws.x, ws.y, ws.z, ws.n, s.pca, std::clamp(b.extent_quantile, 0.0, 0.49), pca_lo, pca_hi, lo, hi);
+  const bool sampled = filter != nullptr;
+  robust_extents(ws, sampled ? px : ws.x, sampled ? py : ws.y, sampled ? pz : ws.z, sampled ? m : ws.n, s.pca,
+                 std::clamp(b.extent_quantile, 0.0, 0.49), pca_lo, pca_hi, lo, hi);
   Vec3d ext = pca_hi - pca_lo;
   if (!(ext.maxCoeff() > 0.0)) ext = s.pca.extent();  // fewer distinct points than quantiles
   s.max_extent = ext.maxCoeff();

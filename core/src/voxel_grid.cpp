@@ -40,14 +40,8 @@ Status VoxelGrid::begin(float leaf, const Vec3f& origin) {
 }
 
 bool VoxelGrid::add(const Vec3f& c, double sx, double sy, double sz, std::uint32_t weight) {
-  // Cells relative to the origin, biased by half the axis range so that truncation
-  // (one instruction) is floor; points below the origin still get a valid cell.
-  constexpr double kBias = static_cast<double>(kAxisCells / 2);
-  const std::int64_t ix = static_cast<std::int64_t>((c.x() - origin_.x()) * inv_leaf_ + kBias);
-  const std::int64_t iy = static_cast<std::int64_t>((c.y() - origin_.y()) * inv_leaf_ + kBias);
-  const std::int64_t iz = static_cast<std::int64_t>((c.z() - origin_.z()) * inv_leaf_ + kBias);
-  const std::uint64_t key = static_cast<std::uint64_t>(ix) | (static_cast<std::uint64_t>(iy) << 21) |
-                            (static_cast<std::uint64_t>(iz) << 42);
+  std::uint64_t key;
+  if (!key_of(c, key)) return false;  // insert() range-checked c: cannot happen
   return add_key(key, sx, sy, sz, weight) != kFull;
 }
 
@@ -219,8 +213,10 @@ std::size_t VoxelGrid::find_key(std::uint64_t key) const noexcept {
 }
 
 bool VoxelGrid::key_of(const Vec3f& p, std::uint64_t& key) const noexcept {
-  // The cell as add() computes it (the fast path's keys agree for points at or above
-  // the origin, the only ones it takes).
+  // Cells relative to the origin, biased by half the axis range so that truncation
+  // (one instruction) is floor; points below the origin still get a valid cell. The
+  // fast path's block_keys() agree for points at or above the origin, the only ones it
+  // takes.
   constexpr double kBias = static_cast<double>(kAxisCells / 2);
   const double cx = (p.x() - origin_.x()) * inv_leaf_ + kBias;
   const double cy = (p.y() - origin_.y()) * inv_leaf_ + kBias;

@@ -83,7 +83,7 @@ class VoxelGrid {
   std::size_t add_key(std::uint64_t key, double sx, double sy, double sz, std::uint32_t weight);
   // The voxel of `key`, or npos.
   std::size_t find_key(std::uint64_t key) const noexcept;
-  // The packed key of p's cell (as add() computes it); false outside the lattice.
+  // The packed key of p's cell (add() and find() use it); false outside the lattice.
   bool key_of(const Vec3f& p, std::uint64_t& key) const noexcept;
   static constexpr std::size_t kFull = ~std::size_t{0};
 
