@@ -5,7 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
+
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 
 namespace sqpose::lm {
@@ -127,6 +130,53 @@ TEST(LevenbergMarquardt, NonFiniteStartIsReportedNotIterated) {
   Rosenbrock::Vector x(std::nan(""), 1.0);
   const Summary s = solve(p, x, Options{});
   EXPECT_EQ(s.termination, Termination::evaluation_failed);
+}
+
+// The solver's own fixed-size Cholesky against Eigen's on damped normal equations like the
+// fits' (11 parameters, scales from 1e-6 to 1e3), and its refusals.
+TEST(LevenbergMarquardt, CholeskySolveMatchesEigenOnSpdSystems) {
+  using M = Eigen::Matrix<double, 11, 11>;
+  using V = Eigen::Matrix<double, 11, 1>;
+  std::srand(7);
+  for (int trial = 0; trial < 50; ++trial) {
+    const Eigen::Matrix<double, 20, 11> j = Eigen::Matrix<double, 20, 11>::Random();
+    V scale;
+    for (int i = 0; i < 11; ++i) scale[i] = std::pow(10.0, -6.0 + 9.0 * i / 10.0);
+    M a = scale.asDiagonal() * (j.transpose() * j) * scale.asDiagonal();
+    a.diagonal() *= 1.0 + 1e-4;  // Marquardt damping
+    const V b = V::Random();
+    V x = V::Constant(42.0);
+    ASSERT_TRUE(cholesky_solve<11>(a, b, x)) << "trial " << trial;
+    const V ref = a.llt().solve(b);
+    EXPECT_LE((x - ref).norm(), 1e-8 * ref.norm()) << "trial " << trial;
+    EXPECT_LE((a * x - b).norm(), 1e-12 * a.norm() * x.norm()) << "trial " << trial;  // backward stable
+  }
+  // Only the lower triangle is read.
+  M a = M::Identity() * 2.0;
+  a(0, 10) = 1e300;
+  V x;
+  ASSERT_TRUE(cholesky_solve<11>(a, V::Ones(), x));
+  EXPECT_TRUE(x.isApprox(V::Constant(0.5)));
+}
+
+TEST(LevenbergMarquardt, CholeskySolveRefusesWhatIsNotPositiveDefinite) {
+  using M = Eigen::Matrix<double, 3, 3>;
+  using V = Eigen::Matrix<double, 3, 1>;
+  const V b(1.0, 2.0, 3.0);
+  const V untouched(7.0, 7.0, 7.0);
+  M indefinite;
+  indefinite << 1, 2, 0, 2, 1, 0, 0, 0, 1;  // eigenvalues 3, -1, 1
+  M singular = M::Zero();
+  singular(0, 0) = 1.0;
+  M nan = M::Identity();
+  nan(2, 1) = std::numeric_limits<double>::quiet_NaN();
+  M inf = M::Identity();
+  inf(1, 1) = kInf;
+  for (const M& a : {indefinite, singular, nan, inf}) {
+    V x = untouched;
+    EXPECT_FALSE(cholesky_solve<3>(a, b, x)) << a;
+    EXPECT_EQ(x, untouched);
+  }
 }
 
 }  // namespace

@@ -11,7 +11,9 @@
 // box bounds by projection with an active set (a parameter at a bound whose gradient
 // points outwards is held fixed for the step), a manifold "plus" supplied by the problem
 // (e.g. for rotations), the gain ratio computed on the step actually taken after
-// projection, a relative (not absolute) cost-change test, and an LDLT success check.
+// projection, a relative (not absolute) cost-change test, and a checked linear solve (a
+// Cholesky factorisation unrolled for the fixed size: Eigen's LDLT took 6 % of a 15k-point
+// multi-scale fit in its dynamic-size inner blocks).
 #pragma once
 
 #include <algorithm>
@@ -19,7 +21,6 @@
 #include <cstdint>
 #include <limits>
 
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include "sqpose/core/capacity.hpp"
@@ -33,7 +34,7 @@ enum class Termination : std::uint8_t {
   cost_change_small,  ///< an accepted step changed the cost by <= cost_tolerance * cost
   max_iterations,     ///< the iteration cap was reached (not necessarily converged)
   deadline,           ///< the caller's deadline expired
-  linear_solve_failed,///< LDLT of the damped system failed for every damping tried
+  linear_solve_failed,///< the damped system could not be solved at any damping tried
   evaluation_failed,  ///< the problem could not evaluate the start point (non-finite)
 };
 
@@ -79,6 +80,42 @@ struct Summary {
   double initial_cost = 0.0;    ///< 0.5 * sum r^2 at the start
   double final_cost = 0.0;      ///< 0.5 * sum r^2 at the returned parameters
 };
+
+/// Solves a x = b for a symmetric positive definite `a` (only its lower triangle is read)
+/// by Cholesky factorisation, every loop bound a compile-time constant. False, and x
+/// untouched, when a pivot is not positive and finite (a not positive definite, or NaN).
+template <int N>
+bool cholesky_solve(const Eigen::Matrix<double, N, N>& a, const Eigen::Matrix<double, N, 1>& b,
+                    Eigen::Matrix<double, N, 1>& x) {
+  double l[N][N];  // the factor L, row-major, lower triangle
+  double inv_diag[N];
+  for (int j = 0; j < N; ++j) {
+    double d = a(j, j);
+    for (int k = 0; k < j; ++k) d -= l[j][k] * l[j][k];
+    if (!(d > 0.0) || !std::isfinite(d)) return false;
+    const double ljj = std::sqrt(d);
+    l[j][j] = ljj;
+    inv_diag[j] = 1.0 / ljj;
+    for (int i = j + 1; i < N; ++i) {
+      double s = a(i, j);
+      for (int k = 0; k < j; ++k) s -= l[i][k] * l[j][k];
+      l[i][j] = s * inv_diag[j];
+    }
+  }
+  double y[N];
+  for (int i = 0; i < N; ++i) {  // L y = b
+    double s = b[i];
+    for (int k = 0; k < i; ++k) s -= l[i][k] * y[k];
+    y[i] = s * inv_diag[i];
+  }
+  for (int i = N - 1; i >= 0; --i) {  // L^T x = y
+    double s = y[i];
+    for (int k = i + 1; k < N; ++k) s -= l[k][i] * y[k];
+    y[i] = s * inv_diag[i];
+  }
+  for (int i = 0; i < N; ++i) x[i] = y[i];
+  return true;
+}
 
 /// Solves min 0.5 * sum r_i(x)^2 over the box [problem.lower(), problem.upper()].
 ///
@@ -146,13 +183,9 @@ Summary solve(const Problem& problem, typename Problem::Vector& x, const Options
         rhs[i] = 0.0;
       }
     }
-    Eigen::LDLT<Matrix> ldlt(a);
+    // Positive definite unless jtj is broken: mu > 0 lifts every free diagonal entry.
     Vector dx;
-    bool solved = ldlt.info() == Eigen::Success;
-    if (solved) {
-      dx = ldlt.solve(rhs);
-      solved = dx.allFinite();
-    }
+    const bool solved = cholesky_solve<N>(a, rhs, dx) && dx.allFinite();
     ++summary.iterations;
     if (!solved) {
       // Heavier damping makes the system diagonally dominant; give up only when even
