@@ -9,7 +9,8 @@
 //
 //   build/release/tests/bench/sqpose_accuracy_benchmark [--objects N] [--seed S]
 //       [--methods view,multiscale,geometric,radial,paper,classic] [--worst K]
-//   (SQPOSE_SILHOUETTE_WEIGHT and SQPOSE_KEEP_STARTS override those options, for experiments)
+//   (SQPOSE_SILHOUETTE_WEIGHT, _KEEP_STARTS, _PRUNE_RATIO, _ROBUST_SCALE, _START_ITERATIONS,
+//   _DENSITY_FILTER, _SMIN and _SCALES override those options, for experiments)
 //
 // Tests assert accuracy (tests/tools/fit); this prints it, with time, side by side.
 #include <algorithm>
@@ -64,6 +65,11 @@ Result<FitResult> run(const std::string& method, const synth::ObjectSample& s, b
   if (const char* w = std::getenv("SQPOSE_SILHOUETTE_WEIGHT")) o.silhouette_weight = std::atof(w);
   if (const char* k = std::getenv("SQPOSE_KEEP_STARTS")) o.keep_starts = std::atoi(k);
   if (const char* k = std::getenv("SQPOSE_PRUNE_RATIO")) o.prune_ratio = std::atof(k);
+  if (const char* k = std::getenv("SQPOSE_ROBUST_SCALE")) o.robust_scale = std::atof(k);
+  if (const char* k = std::getenv("SQPOSE_START_ITERATIONS")) o.start_iterations = std::atoi(k);
+  if (const char* k = std::getenv("SQPOSE_DENSITY_FILTER")) o.density_filter = std::atof(k);
+  if (const char* k = std::getenv("SQPOSE_SMIN")) o.s_min = std::atof(k);
+  if (const char* k = std::getenv("SQPOSE_SCALES")) o.scales = std::atoi(k);
   return fit_multiscale(s.points, o, ws);
 }
 
