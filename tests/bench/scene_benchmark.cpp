@@ -19,6 +19,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <map>
@@ -46,7 +47,16 @@ enum class Set { synthetic = 0, real = 1 };
 std::vector<Frame> g_frames[2];
 std::unique_ptr<scene::SceneWorkspace> g_ws;
 std::unique_ptr<scene::SceneResult> g_res;
-const scene::SceneOptions g_opt;
+// SQPOSE_SCENE_KEEP_STARTS, SQPOSE_SCENE_PRUNE_RATIO and SQPOSE_SCENE_DENSITY_FILTER
+// override the objects' fit options, for experiments.
+scene::SceneOptions make_options() {
+  scene::SceneOptions o;
+  if (const char* k = std::getenv("SQPOSE_SCENE_KEEP_STARTS")) o.fit.keep_starts = std::atoi(k);
+  if (const char* k = std::getenv("SQPOSE_SCENE_PRUNE_RATIO")) o.fit.prune_ratio = std::atof(k);
+  if (const char* k = std::getenv("SQPOSE_SCENE_DENSITY_FILTER")) o.fit.density_filter = std::atof(k);
+  return o;
+}
+const scene::SceneOptions g_opt = make_options();
 
 scene::OrganisedCloud to_points(const Frame& f) {
   if (!f.cloud.empty()) return {PointSpan(f.cloud), f.w, f.h};
