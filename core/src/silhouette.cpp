@@ -65,7 +65,7 @@ void SilhouetteField::chamfer() {
 }
 
 bool SilhouetteField::build(const float* x, const float* y, const float* z, std::size_t n, const Vec3d& offset,
-                            double scale) {
+                            double scale, const OccludedDirections& occluded) {
   valid_ = false;
   if (n < 32 || !(scale > 0.0)) return false;
   // Directions of the points and their box (float: a cell is far coarser than its
@@ -135,6 +135,17 @@ bool SilhouetteField::build(const float* x, const float* y, const float* z, std:
   const int r = std::clamp(static_cast<int>(std::lround(spacing / h_)), 1, 8);
   box_threshold(r, kMinPoints);  // cells whose window holds kMinPoints points
   box_threshold(r, 1);           // the dilation: cells whose window holds one of them
+  // Where something stood in front, the camera could not see whether the object is there.
+  for (std::size_t j = 0; j < occluded.n; ++j) {
+    const float fu = (occluded.u[j] - cu0) * inv_h, fv = (occluded.v[j] - cv0) * inv_h;
+    if (!(fu >= -1.0f && fu < kSide + 1.0f && fv >= -1.0f && fv < kSide + 1.0f)) continue;  // NaN too
+    const int cu = static_cast<int>(std::floor(fu)), cv = static_cast<int>(std::floor(fv));
+    for (int dv = -1; dv <= 1; ++dv)
+      for (int du = -1; du <= 1; ++du) {
+        const int a = cu + du, b = cv + dv;
+        if (a >= 0 && a < kSide && b >= 0 && b < kSide) mask_[b * kSide + a] = 1;
+      }
+  }
   chamfer();
   // The median depth, from an even subsample.
   constexpr std::size_t kSamples = 255;

@@ -1063,7 +1063,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   }
   Objective rb{o.robust_scale};
   rb.radial = o.residual == Residual::radial;
-  if (o.silhouette && o.silhouette_weight > 0.0 && ws.silhouette.build(ws.x, ws.y, ws.z, ws.n, ws.offset, ws.scale)) {
+  if (o.silhouette && o.silhouette_weight > 0.0 && ws.silhouette.build(ws.x, ws.y, ws.z, ws.n, ws.offset, ws.scale, o.occluded)) {
     rb.silhouette = SilhouetteTerm{&ws.silhouette, ws.offset, ws.scale, 0.0};
     rb.silhouette_weight = o.silhouette_weight;
   }

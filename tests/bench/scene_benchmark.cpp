@@ -47,13 +47,15 @@ enum class Set { synthetic = 0, real = 1 };
 std::vector<Frame> g_frames[2];
 std::unique_ptr<scene::SceneWorkspace> g_ws;
 std::unique_ptr<scene::SceneResult> g_res;
-// SQPOSE_SCENE_KEEP_STARTS, SQPOSE_SCENE_PRUNE_RATIO and SQPOSE_SCENE_DENSITY_FILTER
+// SQPOSE_SCENE_KEEP_STARTS, _PRUNE_RATIO, _DENSITY_FILTER and SQPOSE_SCENE_HULL (0/1)
 // override the objects' fit options, for experiments.
 scene::SceneOptions make_options() {
   scene::SceneOptions o;
   if (const char* k = std::getenv("SQPOSE_SCENE_KEEP_STARTS")) o.fit.keep_starts = std::atoi(k);
   if (const char* k = std::getenv("SQPOSE_SCENE_PRUNE_RATIO")) o.fit.prune_ratio = std::atof(k);
   if (const char* k = std::getenv("SQPOSE_SCENE_DENSITY_FILTER")) o.fit.density_filter = std::atof(k);
+  if (const char* k = std::getenv("SQPOSE_SCENE_HULL")) o.frame_hull = std::atoi(k) != 0;
+  if (const char* k = std::getenv("SQPOSE_HULL_MIN")) o.frame_hull_min_points = std::atoi(k);
   return o;
 }
 const scene::SceneOptions g_opt = make_options();

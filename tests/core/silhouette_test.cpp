@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <memory>
 #include <random>
 #include <vector>
@@ -43,6 +44,38 @@ TEST(Silhouette, ZeroInsideGrowingOutsideWithAGradientThatPointsOut) {
   // Far beyond the grid it keeps growing.
   EXPECT_GT(f->distance(1.0, 20 / 575.0, du, dv), 0.8);
   EXPECT_GT(du, 0.0);
+}
+
+// Directions where something stood in front (a neighbour hiding the object) count as
+// inside: the object may continue behind the occluder. Elsewhere the field is unchanged.
+TEST(Silhouette, OccludedDirectionsCountAsInside) {
+  auto plain = std::make_unique<SilhouetteField>();
+  auto occl = std::make_unique<SilhouetteField>();
+  Patch p = rectangle();
+  ASSERT_TRUE(plain->build(p.x.data(), p.y.data(), p.z.data(), p.x.size(), Vec3d::Zero(), 1.0));
+  // An occluder covering pixels 60..74 right of the rectangle, rows 0..39, one direction a
+  // pixel; and garbage that must be ignored (NaN, far outside the grid).
+  std::vector<float> ou, ov;
+  for (int i = 60; i < 75; ++i)
+    for (int j = 0; j < 40; ++j) {
+      ou.push_back(static_cast<float>(i / 575.0));
+      ov.push_back(static_cast<float>(j / 575.0));
+    }
+  ou.push_back(std::numeric_limits<float>::quiet_NaN());
+  ov.push_back(0.0f);
+  ou.push_back(1e6f);
+  ov.push_back(-1e6f);
+  ASSERT_TRUE(occl->build(p.x.data(), p.y.data(), p.z.data(), p.x.size(), Vec3d::Zero(), 1.0,
+                          OccludedDirections{ou.data(), ov.data(), ou.size()}));
+  double du, dv;
+  // Behind the occluder: outside the plain silhouette, inside the occluded one.
+  EXPECT_GT(plain->distance(70 / 575.0, 20 / 575.0, du, dv), 5.0 / 575.0);
+  EXPECT_EQ(occl->distance(70 / 575.0, 20 / 575.0, du, dv), 0.0);
+  // Beyond it, the distance is measured from the occluder's edge (~pixel 75).
+  EXPECT_NEAR(occl->distance(85 / 575.0, 20 / 575.0, du, dv), 10.0 / 575.0, 2.5 / 575.0);
+  // On the other side nothing changed.
+  for (double u : {-20.0, -10.0})
+    EXPECT_EQ(occl->distance(u / 575.0, 20 / 575.0, du, dv), plain->distance(u / 575.0, 20 / 575.0, du, dv));
 }
 
 TEST(Silhouette, IsolatedOutliersDoNotWidenIt) {

@@ -5,6 +5,8 @@
 //    the object-only fit of the same frame's true object pixels;
 //  - the OSD scenes in ../shared (per-point labels): objects found, over/under-segmentation;
 //  - the PCL milk/Clorox scene: the carton (milk.pcd is its exact segmentation) is found.
+// and, for the frame's hull, the same clusters through the view fit, whose hull knows
+// nothing of the neighbours in front.
 // The numbers are printed and recorded (RecordProperty); the thresholds are what the
 // pipeline reaches today with a margin, not targets (docs/scene.md has both).
 #include <gtest/gtest.h>
@@ -57,7 +59,7 @@ void print_summary(const char* what, const std::vector<eval::ObjectError>& e) {
 TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   constexpr int kScenes = 48, kFirst = 12;
   std::size_t objects = 0, found = 0, over = 0, under = 0, spurious = 0, first_objects = 0;
-  std::vector<eval::ObjectError> scene_err, alone_err;
+  std::vector<eval::ObjectError> scene_err, alone_err, blind_err;
   auto fit_ws = std::make_unique<FitWorkspace>();
   for (int s = 0; s < kScenes; ++s) {
     const synth::TableScene ts = synth::make_table_scene(1000 + static_cast<std::uint64_t>(s));
@@ -94,11 +96,17 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
       std::vector<Vec3f> alone;
       for (std::size_t i = 0; i < n; ++i)
         if (truth[i] == k) alone.push_back(pts[i]);
-      auto r = fit_multiscale(alone, opt.fit, *fit_ws);
+      // The multi-scale fit with one start (the scene's fit before the frame's hull): the
+      // view fit's hull on these pixels would take the neighbours in front for free space.
+      auto r = fit_multiscale(alone, MultiscaleOptions{}, *fit_ws);
       if (!r) continue;
+      // The scene's cluster through the view fit, blind to occlusion.
+      auto b = fit_multiscale(PointSpan(ws().cluster_points + obj.first, obj.points), view_options(), *fit_ws);
+      if (!b) continue;
       const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];
       scene_err.push_back(eval::evaluate(obj.fit.superquadric, gt));
       alone_err.push_back(eval::evaluate(r->superquadric, gt));
+      blind_err.push_back(eval::evaluate(b->superquadric, gt));
     }
     if (s + 1 == kFirst) first_objects = scene_err.size();
   }
@@ -108,6 +116,7 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   std::printf(" all %d scenes (%zu fitted objects):\n", kScenes, scene_err.size());
   print_summary("scene fit:", scene_err);
   print_summary("alone fit:", alone_err);
+  print_summary("blind hull:", blind_err);
   std::printf(" the first %d scenes (%zu fitted objects):\n", kFirst, first_objects);
   print_summary("scene fit:", {scene_err.begin(), scene_err.begin() + static_cast<long>(first_objects)});
   print_summary("alone fit:", {alone_err.begin(), alone_err.begin() + static_cast<long>(first_objects)});
@@ -117,13 +126,23 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   RecordProperty("alone_centroid_mm", std::to_string(al.median_centroid_mm));
   RecordProperty("alone_iou", std::to_string(al.median_iou));
   // Measured (docs/scene.md): 190 of 191 objects found (one pair of touching objects stays
-  // one cluster); over the 48 scenes the scene fit's median centroid error is about 0.2 mm
-  // above the object-only fit's, its IoU within 0.005.
+  // one cluster); over the 48 scenes the scene fit (frame hull, three starts) 0.74 mm
+  // (p75 1.80, p90 9.1), IoU 0.972, against the true pixels' one-start fit 0.80 mm (p75
+  // 3.6, p90 17.3), IoU 0.967, and the occlusion-blind view fit 1.43 mm (p75 18.3).
+  auto p75 = [](const std::vector<eval::ObjectError>& e) {
+    std::vector<double> c;
+    for (const eval::ObjectError& x : e) c.push_back(x.centroid_m * 1e3);
+    std::sort(c.begin(), c.end());
+    return c.empty() ? 0.0 : c[c.size() * 3 / 4];
+  };
   EXPECT_GE(double(found) / double(objects), 0.95);
   EXPECT_LE(under, 1u);
-  EXPECT_LE(sc.median_centroid_mm, al.median_centroid_mm + 0.4);
+  EXPECT_LE(sc.median_centroid_mm, al.median_centroid_mm + 0.1);
+  EXPECT_LE(p75(scene_err), p75(alone_err));
   EXPECT_LT(sc.median_axis_deg, 1.0);
-  EXPECT_GE(sc.median_iou, al.median_iou - 0.01);
+  EXPECT_GE(sc.median_iou, al.median_iou - 0.003);
+  // Occlusion matters: the hull that takes the neighbours in front for free space cuts.
+  EXPECT_LT(p75(scene_err), 0.5 * p75(blind_err));
   EXPECT_EQ(scene_err.size(), found);  // every found object was fitted
 }
 

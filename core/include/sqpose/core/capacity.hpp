@@ -60,6 +60,9 @@ inline constexpr std::size_t kMaxSceneObjects = 32;
 
 /// Points of one object cluster; larger clusters are not graspable and are rejected.
 inline constexpr std::size_t kMaxClusterPoints = 120'000;
+/// Directions in front of one object that the scene hands its fit (the neighbours'
+/// pixels around it, SceneOptions::frame_hull); an even subsample when there are more.
+inline constexpr std::size_t kMaxOccludedDirections = 16'384;
 
 static_assert(kMaxClusterPoints <= kMaxCloudPoints, "a cluster must fit the fit's workspace");
 static_assert(kMaxPlaneSamples <= kMaxFramePixels, "plane samples come from the frame");

@@ -21,6 +21,15 @@
 
 namespace sqpose {
 
+/// Directions (u, v) = (x/z, y/z) in the camera frame where something stood in front of
+/// the object (a neighbour in a scene): the object may be hidden there, so the field
+/// counts them as inside the silhouette. The caller owns the arrays.
+struct OccludedDirections {
+  const float* u = nullptr;
+  const float* v = nullptr;
+  std::size_t n = 0;
+};
+
 class SilhouetteField {
  public:
   static constexpr int kSide = static_cast<int>(capacity::kSilhouetteSide);
@@ -28,7 +37,10 @@ class SilhouetteField {
   /// Rasterises (an even subsample of at most capacity::kSilhouettePoints of) the n points (cloud frame: p = offset + scale * (x, y, z)[i]). False (and
   /// valid() false) when the view does not apply: fewer than 32 points, a point at or
   /// behind the camera plane (z <= 0), or a silhouette spanning more than 90 degrees.
-  bool build(const float* x, const float* y, const float* z, std::size_t n, const Vec3d& offset, double scale);
+  /// With `occluded`, the cells of those directions and their 8 neighbours join the
+  /// silhouette after its dilation (a distance of 0 there: no evidence of free space).
+  bool build(const float* x, const float* y, const float* z, std::size_t n, const Vec3d& offset, double scale,
+             const OccludedDirections& occluded = {});
 
   bool valid() const noexcept { return valid_; }
   /// The typical depth of the points (their median z, cloud units).

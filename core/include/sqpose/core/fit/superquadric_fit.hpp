@@ -129,6 +129,10 @@ struct MultiscaleOptions {
   /// are not in their camera's frame, or whose object is occluded by something in front.
   bool silhouette = false;
   double silhouette_weight = 0.1;
+  /// With the silhouette: directions where something stood in front of the object (the
+  /// scene pipeline passes its neighbours' pixels), counted as inside the silhouette. The
+  /// arrays must outlive the fit.
+  OccludedDirections occluded{};
   /// Per scale. Each scale only needs to bring the next one close: looser tolerances
   /// than a single full fit (measured: 1e-3 costs no accuracy on the rendered set and
   /// halves the iterations; docs/fitting.md).

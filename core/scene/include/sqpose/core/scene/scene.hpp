@@ -125,13 +125,26 @@ struct SceneOptions {
   double max_object_extent = 0.5;  ///< the largest box side of a graspable object (m)
   bool require_support = true;     ///< the object's centre projects inside the plane's inliers
 
-  MultiscaleOptions fit{};  ///< the fit of each object
+  /// The fit of each object: the view fit's three starts, pruned as there (its density
+  /// filter costs more time than the frame has). Without frame_hull use one start: the
+  /// start score alone can prefer a solid that balloons into the hidden side.
+  MultiscaleOptions fit{.keep_starts = 3, .prune_ratio = 1.2};
   /// Objects whose lowest point is within support_contact of the plane are fitted with
   /// the support-plane prior (MultiscaleOptions::support); stacked ones are not. Off by
   /// default: on the synthetic scenes it measured 1.02 mm / IoU 0.963 against 0.91 mm /
   /// 0.966 without (docs/scene.md).
   bool use_support_prior = false;
   double support_contact = 0.02;
+  /// The objects are fitted with the one-view visual hull of the frame: the hull
+  /// (MultiscaleOptions::silhouette) counts as unseen the pixels around the object where
+  /// something else stood in front of it — another object's pixels nearer than the
+  /// object's farthest point, or any other reading nearer than its nearest — so a
+  /// neighbour that hides part of it does not cut the solid. Off: `fit` as given.
+  bool frame_hull = true;
+  /// Smaller clusters (small or far objects) are fitted with one start and no hull: the
+  /// hull's fixed cost (its 128 x 128 field) and the three starts would take a frame with
+  /// many of them over its time (docs/scene.md).
+  std::size_t frame_hull_min_points = 1000;
 };
 
 /// Ok, or Errc::invalid_argument naming the first option out of its domain.
@@ -154,6 +167,7 @@ struct SceneObject {
   std::size_t points = 0;   ///< pixels of the cluster
   int u0 = 0, v0 = 0, u1 = 0, v1 = 0;  ///< pixel bounding box, inclusive
   std::size_t first = 0;    ///< its points are SceneWorkspace::cluster_points[first, first + points)
+  std::int32_t label = -1;  ///< its pixels' value in SceneWorkspace::label
   double base_height = 0;   ///< height of its lowest point above the plane (m)
   double top_height = 0;    ///< height of its highest point above the plane (m)
 };
@@ -217,6 +231,11 @@ struct SceneWorkspace {
   Component components[capacity::kMaxSceneComponents];
   std::size_t component_count = 0;
   FitWorkspace fit;
+  /// segment_objects' input (the caller's memory), read by fit_object for the hull's
+  /// occlusion test: keep it alive from segmentation to fit.
+  OrganisedCloud frame{};
+  float occluded_u[capacity::kMaxOccludedDirections];  ///< fit_object's occluded directions
+  float occluded_v[capacity::kMaxOccludedDirections];
 };
 
 static_assert(sizeof(SceneWorkspace) < 24u * 1024u * 1024u, "SceneWorkspace grew: update the docs");
