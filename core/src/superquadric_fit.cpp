@@ -1123,7 +1123,21 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     ws.ne = voxels;
     ws.fine.centroids({ws.ex, ws.ne}, {ws.ey, ws.ne}, {ws.ez, ws.ne});
   }
-  const PointSet eval_set{ws.ex, ws.ey, ws.ez, ws.ne};
+  if (o.count_weights && o.eval_weights && ws.ne > 0) {
+    // As the scales' voxels: each centroid weighs the points it holds (mean 1), so eq. 4
+    // and the scores are per point of the cloud, and a voxel holding one stray point
+    // weighs as little there as in the solves.
+    const std::size_t m = ws.ne;
+    double total = 0.0;
+    for (std::size_t j = 0; j < m; ++j) {
+      const std::size_t v = m == voxels ? j : j * voxels / m;
+      ws.ew[j] = static_cast<float>(ws.fine.points_in(v));
+      total += ws.ew[j];
+    }
+    const float inv_mean = static_cast<float>(static_cast<double>(m) / total);
+    for (std::size_t j = 0; j < m; ++j) ws.ew[j] *= inv_mean;
+  }
+  const PointSet eval_set{ws.ex, ws.ey, ws.ez, ws.ne, o.count_weights && o.eval_weights ? ws.ew : nullptr};
 
   // The candidates that go through the scales: the keep_starts best of the three PCA
   // starts after their short solves at the first usable scale (by the start score), each

@@ -10,7 +10,8 @@
 //   build/release/tests/bench/sqpose_accuracy_benchmark [--objects N] [--seed S]
 //       [--methods view,multiscale,geometric,radial,paper,classic] [--worst K]
 //   (SQPOSE_SILHOUETTE_WEIGHT, _KEEP_STARTS, _PRUNE_RATIO, _ROBUST_SCALE, _START_ITERATIONS,
-//   _DENSITY_FILTER, _SMIN and _SCALES override those options, for experiments)
+//   _DENSITY_FILTER, _SMIN, _SCALES and _EVAL_WEIGHTS (0/1) override those options, for
+//   experiments)
 //
 // Tests assert accuracy (tests/tools/fit); this prints it, with time, side by side.
 #include <algorithm>
@@ -70,6 +71,7 @@ Result<FitResult> run(const std::string& method, const synth::ObjectSample& s, b
   if (const char* k = std::getenv("SQPOSE_DENSITY_FILTER")) o.density_filter = std::atof(k);
   if (const char* k = std::getenv("SQPOSE_SMIN")) o.s_min = std::atof(k);
   if (const char* k = std::getenv("SQPOSE_SCALES")) o.scales = std::atoi(k);
+  if (const char* k = std::getenv("SQPOSE_EVAL_WEIGHTS")) o.eval_weights = std::atoi(k) != 0;
   return fit_multiscale(s.points, o, ws);
 }
 

@@ -104,6 +104,12 @@ struct MultiscaleOptions {
   /// weigh alike): voxelisation otherwise gives an isolated flying pixel the weight of a
   /// dense patch of surface.
   bool count_weights = true;
+  /// With count_weights (not in the paper): the evaluation set's centroids weigh their
+  /// points too, so eq. 4 (the stopping test) and the scores that rank the candidates are
+  /// per point of the cloud. Unweighted, every s_min voxel counts alike, and with stray
+  /// returns a fifth of them hold one outlier each (5 % of the points): they then decide
+  /// when the scales stop and which candidate wins.
+  bool eval_weights = false;
   /// Not in the paper (0 turns it off): a radius-outlier filter for the start. Of the
   /// start's sample (an even subsample of at most kPcaSamples points), a point whose
   /// voxel (edge 2 s_min) and its 26 neighbours hold fewer than this times the sample
@@ -147,6 +153,7 @@ inline MultiscaleOptions view_options() {
   o.keep_starts = 3;
   o.prune_ratio = 1.2;
   o.density_filter = 0.05;
+  o.eval_weights = true;
   return o;
 }
 
@@ -197,6 +204,7 @@ struct FitWorkspace {
   Vec3d box_hi = Vec3d::Zero();
   float sample[6][capacity::kQuantileSamples];  ///< scratch for the robust extents
   float sw[capacity::kMaxVoxels];  ///< weights of the scale set
+  float ew[capacity::kMaxVoxels];  ///< weights of the evaluation set
   std::uint32_t density[capacity::kMaxVoxels];  ///< neighbourhood counts (density_filter)
   SilhouetteField silhouette;      ///< the cloud's silhouette (MultiscaleOptions::silhouette)
 };
