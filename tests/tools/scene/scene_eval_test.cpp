@@ -128,7 +128,7 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   // Measured (docs/scene.md): 190 of 191 objects found (one pair of touching objects stays
   // one cluster); over the 48 scenes the scene fit (frame hull, three starts) 0.74 mm
   // (p75 1.80, p90 9.1), IoU 0.972, against the true pixels' one-start fit 0.80 mm (p75
-  // 3.6, p90 17.3), IoU 0.967, and the occlusion-blind view fit 1.43 mm (p75 18.3).
+  // 3.6, p90 17.3), IoU 0.967, and the occlusion-blind view fit 1.41 mm (p75 18.3).
   auto p75 = [](const std::vector<eval::ObjectError>& e) {
     std::vector<double> c;
     for (const eval::ObjectError& x : e) c.push_back(x.centroid_m * 1e3);
