@@ -47,7 +47,7 @@ void print_summary(const char* what, const std::vector<eval::ObjectError>& e) {
   for (const eval::ObjectError& x : e) c.push_back(x.centroid_m * 1e3);
   std::sort(c.begin(), c.end());
   const eval::Summary s = eval::summarise(e);
-  std::printf("  %-11s centroid %.2f mm (p75 %.2f, p90 %.2f), axis %.2f deg, IoU %.3f\n", what, s.median_centroid_mm,
+  std::printf("  %-22s centroid %.2f mm (p75 %.2f, p90 %.2f), axis %.2f deg, IoU %.3f\n", what, s.median_centroid_mm,
               c.empty() ? 0.0 : c[c.size() * 3 / 4], c.empty() ? 0.0 : c[c.size() * 9 / 10], s.median_axis_deg,
               s.median_iou);
 }
@@ -59,7 +59,7 @@ void print_summary(const char* what, const std::vector<eval::ObjectError>& e) {
 TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   constexpr int kScenes = 48, kFirst = 12;
   std::size_t objects = 0, found = 0, over = 0, under = 0, spurious = 0, first_objects = 0;
-  std::vector<eval::ObjectError> scene_err, alone_err, blind_err;
+  std::vector<eval::ObjectError> scene_err, alone_err, blind_err, same_err, isolated_err;
   auto fit_ws = std::make_unique<FitWorkspace>();
   for (int s = 0; s < kScenes; ++s) {
     const synth::TableScene ts = synth::make_table_scene(1000 + static_cast<std::uint64_t>(s));
@@ -103,10 +103,54 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
       // The scene's cluster through the view fit, blind to occlusion.
       auto b = fit_multiscale(PointSpan(ws().cluster_points + obj.first, obj.points), view_options(), *fit_ws);
       if (!b) continue;
+      // The scene's own fit on the true pixels, its hull told the truth: what a perfect
+      // segmentation would give (occluded directions as the scene finds them, from the
+      // true labels).
+      const int w = ts.frame.width, h = ts.frame.height;
+      int u0 = w, v0 = h, u1 = -1, v1 = -1;
+      float zmin = INFINITY, zmax = -INFINITY;
+      for (int v = 0; v < h; ++v)
+        for (int u = 0; u < w; ++u) {
+          const std::size_t i = static_cast<std::size_t>(v) * w + u;
+          if (truth[i] != k || !(pts[i].z() > 0.0f)) continue;
+          u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+          zmin = std::min(zmin, pts[i].z()), zmax = std::max(zmax, pts[i].z());
+        }
+      const int grow = static_cast<int>(0.3 * std::max(u1 - u0, v1 - v0)) + 2;
+      std::vector<float> ou, ov;
+      for (int v = std::max(v0 - grow, 0); v <= std::min(v1 + grow, h - 1); ++v)
+        for (int u = std::max(u0 - grow, 0); u <= std::min(u1 + grow, w - 1); ++u) {
+          const std::size_t i = static_cast<std::size_t>(v) * w + u;
+          if (truth[i] == k || ts.frame.label[i] == synth::label_table || !(pts[i].z() > 0.0f)) continue;
+          if (pts[i].z() < (truth[i] >= 0 ? zmax : zmin) - 0.01f) {
+            ou.push_back(pts[i].x() / pts[i].z());
+            ov.push_back(pts[i].y() / pts[i].z());
+          }
+        }
+      MultiscaleOptions same = opt.fit;
+      same.silhouette = alone.size() >= opt.frame_hull_min_points;
+      if (!same.silhouette) same.keep_starts = 1;
+      same.occluded = {ou.data(), ov.data(), ou.size()};
+      auto t = fit_multiscale(alone, same, *fit_ws);
+      if (!t) continue;
       const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];
       scene_err.push_back(eval::evaluate(obj.fit.superquadric, gt));
       alone_err.push_back(eval::evaluate(r->superquadric, gt));
       blind_err.push_back(eval::evaluate(b->superquadric, gt));
+      same_err.push_back(eval::evaluate(t->superquadric, gt));
+      if (s < kFirst) {
+        // The object rendered alone on the table (no neighbour to hide it), the view fit:
+        // what occlusion and segmentation cost together.
+        synth::Scene one = ts.scene;
+        one.objects = {gt};
+        const synth::DepthFrame f1 = synth::render(one, ts.camera, 77 + static_cast<std::uint64_t>(s));
+        const std::vector<Vec3f> p1 = synth::back_project(f1, ts.camera);
+        std::vector<Vec3f> iso;
+        for (std::size_t i = 0; i < p1.size(); ++i)
+          if (f1.label[i] == synth::object_label(0)) iso.push_back(p1[i]);
+        auto q = fit_multiscale(iso, view_options(), *fit_ws);
+        if (q) isolated_err.push_back(eval::evaluate(q->superquadric, gt));
+      }
     }
     if (s + 1 == kFirst) first_objects = scene_err.size();
   }
@@ -117,18 +161,27 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   print_summary("scene fit:", scene_err);
   print_summary("alone fit:", alone_err);
   print_summary("blind hull:", blind_err);
+  print_summary("same fit, true pixels:", same_err);
   std::printf(" the first %d scenes (%zu fitted objects):\n", kFirst, first_objects);
   print_summary("scene fit:", {scene_err.begin(), scene_err.begin() + static_cast<long>(first_objects)});
   print_summary("alone fit:", {alone_err.begin(), alone_err.begin() + static_cast<long>(first_objects)});
+  print_summary("same fit, true pixels:", {same_err.begin(), same_err.begin() + static_cast<long>(first_objects)});
+  print_summary("rendered alone (view):", isolated_err);
   RecordProperty("found_fraction", std::to_string(double(found) / double(objects)));
   RecordProperty("scene_centroid_mm", std::to_string(sc.median_centroid_mm));
   RecordProperty("scene_iou", std::to_string(sc.median_iou));
   RecordProperty("alone_centroid_mm", std::to_string(al.median_centroid_mm));
   RecordProperty("alone_iou", std::to_string(al.median_iou));
+  RecordProperty("same_fit_true_pixels_centroid_mm", std::to_string(eval::summarise(same_err).median_centroid_mm));
+  RecordProperty("rendered_alone_centroid_mm", std::to_string(eval::summarise(isolated_err).median_centroid_mm));
   // Measured (docs/scene.md): 190 of 191 objects found (one pair of touching objects stays
   // one cluster); over the 48 scenes the scene fit (frame hull, three starts) 0.74 mm
   // (p75 1.80, p90 9.1), IoU 0.972, against the true pixels' one-start fit 0.80 mm (p75
   // 3.6, p90 17.3), IoU 0.967, and the occlusion-blind view fit 1.41 mm (p75 18.3).
+  // Printed, not asserted: the scene's own fit on the true pixels with the truth's
+  // occluders, 0.53 mm (p75 1.48, p90 5.9), IoU 0.977 — what perfect segmentation would
+  // give; the scene fit is not there yet (issue 3); and the first 12 scenes' objects
+  // rendered alone, 0.40 mm.
   auto p75 = [](const std::vector<eval::ObjectError>& e) {
     std::vector<double> c;
     for (const eval::ObjectError& x : e) c.push_back(x.centroid_m * 1e3);
