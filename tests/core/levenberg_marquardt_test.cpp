@@ -132,8 +132,8 @@ TEST(LevenbergMarquardt, NonFiniteStartIsReportedNotIterated) {
   EXPECT_EQ(s.termination, Termination::evaluation_failed);
 }
 
-// The solver's own fixed-size Cholesky against Eigen's on damped normal equations like the
-// fits' (11 parameters, scales from 1e-6 to 1e3), and its refusals.
+// The solver's checked Cholesky solve against Eigen's plain LLT on damped normal equations
+// like the fits' (11 parameters, scales from 1e-6 to 1e3), and its refusals.
 TEST(LevenbergMarquardt, CholeskySolveMatchesEigenOnSpdSystems) {
   using M = Eigen::Matrix<double, 11, 11>;
   using V = Eigen::Matrix<double, 11, 1>;

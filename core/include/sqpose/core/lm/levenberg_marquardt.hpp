@@ -11,9 +11,9 @@
 // box bounds by projection with an active set (a parameter at a bound whose gradient
 // points outwards is held fixed for the step), a manifold "plus" supplied by the problem
 // (e.g. for rotations), the gain ratio computed on the step actually taken after
-// projection, a relative (not absolute) cost-change test, and a checked linear solve (a
-// Cholesky factorisation unrolled for the fixed size: Eigen's LDLT took 6 % of a 15k-point
-// multi-scale fit in its dynamic-size inner blocks).
+// projection, a relative (not absolute) cost-change test, and a checked linear solve
+// (Eigen's LLT: the damped system is positive definite, so the pivoting of LDLT, 6 % of a
+// 15k-point multi-scale fit, buys nothing).
 #pragma once
 
 #include <algorithm>
@@ -21,6 +21,7 @@
 #include <cstdint>
 #include <limits>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include "sqpose/core/capacity.hpp"
@@ -82,38 +83,21 @@ struct Summary {
 };
 
 /// Solves a x = b for a symmetric positive definite `a` (only its lower triangle is read)
-/// by Cholesky factorisation, every loop bound a compile-time constant. False, and x
-/// untouched, when a pivot is not positive and finite (a not positive definite, or NaN).
+/// by Eigen's fixed-size Cholesky (LLT). False, and x untouched, when `a` is not positive
+/// definite or the factor or the solution is not finite (Eigen's LLT only reports
+/// non-positive pivots, and a NaN compares as neither).
 template <int N>
 bool cholesky_solve(const Eigen::Matrix<double, N, N>& a, const Eigen::Matrix<double, N, 1>& b,
                     Eigen::Matrix<double, N, 1>& x) {
-  double l[N][N];  // the factor L, row-major, lower triangle
-  double inv_diag[N];
-  for (int j = 0; j < N; ++j) {
-    double d = a(j, j);
-    for (int k = 0; k < j; ++k) d -= l[j][k] * l[j][k];
-    if (!(d > 0.0) || !std::isfinite(d)) return false;
-    const double ljj = std::sqrt(d);
-    l[j][j] = ljj;
-    inv_diag[j] = 1.0 / ljj;
-    for (int i = j + 1; i < N; ++i) {
-      double s = a(i, j);
-      for (int k = 0; k < j; ++k) s -= l[i][k] * l[j][k];
-      l[i][j] = s * inv_diag[j];
-    }
-  }
-  double y[N];
-  for (int i = 0; i < N; ++i) {  // L y = b
-    double s = b[i];
-    for (int k = 0; k < i; ++k) s -= l[i][k] * y[k];
-    y[i] = s * inv_diag[i];
-  }
-  for (int i = N - 1; i >= 0; --i) {  // L^T x = y
-    double s = y[i];
-    for (int k = i + 1; k < N; ++k) s -= l[k][i] * y[k];
-    y[i] = s * inv_diag[i];
-  }
-  for (int i = 0; i < N; ++i) x[i] = y[i];
+  const Eigen::LLT<Eigen::Matrix<double, N, N>, Eigen::Lower> llt(a);
+  if (llt.info() != Eigen::Success) return false;
+  const auto& f = llt.matrixLLT();
+  for (int j = 0; j < N; ++j)
+    for (int i = j; i < N; ++i)
+      if (!std::isfinite(f(i, j))) return false;
+  const Eigen::Matrix<double, N, 1> y = llt.solve(b);
+  if (!y.allFinite()) return false;
+  x = y;
   return true;
 }
 
@@ -185,7 +169,7 @@ Summary solve(const Problem& problem, typename Problem::Vector& x, const Options
     }
     // Positive definite unless jtj is broken: mu > 0 lifts every free diagonal entry.
     Vector dx;
-    const bool solved = cholesky_solve<N>(a, rhs, dx) && dx.allFinite();
+    const bool solved = cholesky_solve<N>(a, rhs, dx);
     ++summary.iterations;
     if (!solved) {
       // Heavier damping makes the system diagonally dominant; give up only when even
