@@ -1130,8 +1130,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     const std::size_t m = ws.ne;
     double total = 0.0;
     for (std::size_t j = 0; j < m; ++j) {
-      const std::size_t v = m == voxels ? j : j * voxels / m;
-      ws.ew[j] = static_cast<float>(ws.fine.points_in(v));
+      ws.ew[j] = static_cast<float>(ws.fine.points_in(j * voxels / m));  // the centroids' voxels
       total += ws.ew[j];
     }
     const float inv_mean = static_cast<float>(static_cast<double>(m) / total);

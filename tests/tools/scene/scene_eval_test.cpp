@@ -42,14 +42,18 @@ std::vector<int> cluster_labels(std::size_t n) {
 
 scene::Intrinsics intrinsics_of(const synth::KinectModel& m) { return {m.fx, m.fy, m.cx, m.cy}; }
 
-void print_summary(const char* what, const std::vector<eval::ObjectError>& e) {
+/// The q-quantile (lower) of the centroid errors, mm; 0 when empty.
+double centroid_quantile_mm(const std::vector<eval::ObjectError>& e, double q) {
   std::vector<double> c;
   for (const eval::ObjectError& x : e) c.push_back(x.centroid_m * 1e3);
   std::sort(c.begin(), c.end());
+  return c.empty() ? 0.0 : c[static_cast<std::size_t>(q * static_cast<double>(c.size()))];
+}
+
+void print_summary(const char* what, const std::vector<eval::ObjectError>& e) {
   const eval::Summary s = eval::summarise(e);
   std::printf("  %-22s centroid %.2f mm (p75 %.2f, p90 %.2f), axis %.2f deg, IoU %.3f\n", what, s.median_centroid_mm,
-              c.empty() ? 0.0 : c[c.size() * 3 / 4], c.empty() ? 0.0 : c[c.size() * 9 / 10], s.median_axis_deg,
-              s.median_iou);
+              centroid_quantile_mm(e, 0.75), centroid_quantile_mm(e, 0.9), s.median_axis_deg, s.median_iou);
 }
 
 // 48 scenes (the first 12 are the set docs/scene.md reported first): the fit's outcome
@@ -182,12 +186,7 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   // occluders, 0.53 mm (p75 1.48, p90 5.9), IoU 0.977 — what perfect segmentation would
   // give; the scene fit is not there yet (issue 3); and the first 12 scenes' objects
   // rendered alone, 0.40 mm.
-  auto p75 = [](const std::vector<eval::ObjectError>& e) {
-    std::vector<double> c;
-    for (const eval::ObjectError& x : e) c.push_back(x.centroid_m * 1e3);
-    std::sort(c.begin(), c.end());
-    return c.empty() ? 0.0 : c[c.size() * 3 / 4];
-  };
+  auto p75 = [](const std::vector<eval::ObjectError>& e) { return centroid_quantile_mm(e, 0.75); };
   EXPECT_GE(double(found) / double(objects), 0.95);
   EXPECT_LE(under, 1u);
   EXPECT_LE(sc.median_centroid_mm, al.median_centroid_mm + 0.1);

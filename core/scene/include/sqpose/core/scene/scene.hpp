@@ -139,7 +139,8 @@ struct SceneOptions {
   /// (MultiscaleOptions::silhouette) counts as unseen the pixels around the object where
   /// something else stood in front of it — another object's pixels nearer than the
   /// object's farthest point, or any other reading nearer than its nearest — so a
-  /// neighbour that hides part of it does not cut the solid. Off: `fit` as given.
+  /// neighbour that hides part of it does not cut the solid. Off, and for clusters under
+  /// frame_hull_min_points: `fit` with one start and no hull.
   bool frame_hull = true;
   /// Smaller clusters (small or far objects) are fitted with one start and no hull: the
   /// hull's fixed cost (its 128 x 128 field) and the three starts would take a frame with
