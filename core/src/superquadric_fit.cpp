@@ -14,6 +14,7 @@
 #include "kernel_clones.hpp"
 #include "sqpose/core/fit/pca.hpp"
 #include "sqpose/core/math/fast_math.hpp"
+#include "sqpose/core/math/order_statistics.hpp"
 
 namespace sqpose {
 namespace {
@@ -703,14 +704,9 @@ void robust_extents(FitWorkspace& ws, const float* x, const float* y, const floa
     }
   }
   const std::size_t lo_i = static_cast<std::size_t>(q * static_cast<double>(m - 1));
-  const std::size_t hi_i = m - 1 - lo_i;
   for (int k = 0; k < 6; ++k) {
-    float* v = ws.sample[k];
-    std::nth_element(v, v + lo_i, v + m);
-    const double lo = v[lo_i];
-    // Everything after lo_i is at least v[lo_i]: the upper quantile is among them.
-    if (hi_i > lo_i) std::nth_element(v + lo_i + 1, v + hi_i, v + m);
-    const double hi = v[hi_i];
+    float lo, hi;
+    tail_order_statistics(ws.sample[k], m, lo_i, lo, hi);
     if (k < 3) {
       pca_lo[k] = lo;
       pca_hi[k] = hi;
@@ -1089,8 +1085,9 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
       h[j] = static_cast<float>(rb.support.height(Vec3d(ws.x[i], ws.y[i], ws.z[i])));
     }
     const std::size_t lo_i = static_cast<std::size_t>(0.02 * static_cast<double>(m - 1));
-    std::nth_element(h, h + lo_i, h + m);
-    const double lowest = h[lo_i] / st->max_extent;
+    float h_lo, h_hi;
+    tail_order_statistics(h, m, lo_i, h_lo, h_hi);
+    const double lowest = h_lo / st->max_extent;
     if (!(lowest >= -0.25 && lowest <= 1.0))
       return unexpected(Errc::invalid_argument, lowest < 0.0 ? "the object's points lie below the support plane"
                                                              : "the support plane is too far below the object");

@@ -4,10 +4,15 @@
 // used, and both fits' accuracy against the ground truth, in one run; and sqpose fit's
 // default (view) on the same clouds.
 //
-//   build/release/tests/bench/sqpose_fit_benchmark [--clouds N] [google-benchmark flags]
-//   (e.g. --benchmark_repetitions=5: the table then shows each fit's fastest repetition)
+//   build/release/tests/bench/sqpose_fit_benchmark [--clouds N] [--paired-rounds R]
+//       [google-benchmark flags]
+//   (e.g. --benchmark_repetitions=5: the table then shows each fit's fastest repetition;
+//   after the table, R rounds (default 5, 0: none) time the multi-scale and the classic
+//   fit back to back and print the rounds' ratios)
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <map>
@@ -107,6 +112,53 @@ void BM_Fit(benchmark::State& state) {
   state.SetLabel(c.name);
 }
 
+/// Mean time per fit of `m` over every cloud of the class, in ms, over at least `min_ms`
+/// (whole passes over the clouds).
+double time_pass(Method m, const CloudClass& c, double min_ms) {
+  using Clock = std::chrono::steady_clock;
+  const auto t0 = Clock::now();
+  std::size_t fits = 0;
+  double ms = 0.0;
+  do {
+    for (const auto& s : c.samples) {
+      auto r = run(m, s.points);
+      benchmark::DoNotOptimize(r);
+      ++fits;
+    }
+    ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  } while (ms < min_ms);
+  return ms / static_cast<double>(fits);
+}
+
+/// The ratio measured in pairs: each round times the multi-scale fit, then the classic
+/// fit, on the same clouds back to back, so a host that slows down or speeds up between
+/// two benchmarks moves both; prints the rounds' median, lowest and highest ratio.
+void paired_ratios(int rounds) {
+  if (rounds <= 0) return;
+  std::printf("\npaired rounds (multi-scale then classic on the same clouds, back to back), %d rounds\n", rounds);
+  std::printf("%-6s | %10s %10s | %7s %7s %7s | %7s\n", "cloud", "multiscale", "classic", "median", "lowest",
+              "highest", "fastest");
+  for (const CloudClass& c : g_classes) {
+    std::vector<double> ratio, tm, tc;
+    for (int r = 0; r < rounds; ++r) {
+      tm.push_back(time_pass(Method::multiscale, c, 50.0));
+      tc.push_back(time_pass(Method::classic, c, 0.0));
+      ratio.push_back(tc.back() / tm.back());
+    }
+    auto median = [](std::vector<double> v) {
+      std::sort(v.begin(), v.end());
+      const std::size_t h = v.size() / 2;
+      return v.size() % 2 ? v[h] : 0.5 * (v[h - 1] + v[h]);
+    };
+    std::printf("%-6s | %7.3f ms %7.2f ms | %6.1fx %6.1fx %6.1fx | %6.1fx\n", c.name, median(tm), median(tc),
+                median(ratio), *std::min_element(ratio.begin(), ratio.end()),
+                *std::max_element(ratio.begin(), ratio.end()),
+                *std::min_element(tc.begin(), tc.end()) / *std::min_element(tm.begin(), tm.end()));
+  }
+  std::printf("time = median over the rounds of the mean per fit; ratio per round = classic / multiscale;"
+              " fastest = fastest classic round / fastest multiscale round\n");
+}
+
 /// Keeps each run's time and counters for the closing table.
 class TableReporter : public benchmark::ConsoleReporter {
  public:
@@ -141,10 +193,15 @@ BENCHMARK(BM_Fit<Method::classic>)->Name("classic")->DenseRange(0, 2)->Unit(benc
 
 int main(int argc, char** argv) {
   int per_class = 10;
+  int rounds = 5;
   std::vector<char*> rest;
   for (int i = 0; i < argc; ++i) {
     if (std::strcmp(argv[i], "--clouds") == 0 && i + 1 < argc) {
       per_class = std::max(1, std::atoi(argv[++i]));
+      continue;
+    }
+    if (std::strcmp(argv[i], "--paired-rounds") == 0 && i + 1 < argc) {
+      rounds = std::max(0, std::atoi(argv[++i]));
       continue;
     }
     rest.push_back(argv[i]);
@@ -192,6 +249,7 @@ int main(int argc, char** argv) {
                 rv.counters.at("points_in"), rv.ms, reporter.rows[c].ms / rv.ms, acc(rv).c_str());
   }
   std::printf("ratio = classic / view time\n");
+  paired_ratios(rounds);
   benchmark::Shutdown();
   return 0;
 }

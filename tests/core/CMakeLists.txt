@@ -9,6 +9,7 @@ sqpose_add_test(sqpose_core_tests
     fit_test.cpp
     support_plane_test.cpp
     silhouette_test.cpp
+    order_statistics_test.cpp
   LIBS sqpose::core)
 
 # Allocation counting: its own executable, since it replaces the global allocator.
