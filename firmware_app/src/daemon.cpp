@@ -571,7 +571,7 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
     if (!yield(Stage::segment)) return;
     if (segmented) {
       for (scene::SceneObject& obj : out.objects) {
-        scene::fit_object(*plane, opt, *ws_, obj);
+        scene::fit_object(*cloud, *plane, opt, *ws_, obj);
         lap(st.fit_ms);
         if (!yield(Stage::fit_object)) return;
       }

@@ -75,7 +75,7 @@ void run_stages_once(const Frame& f) {
   g_res->plane = *p;
   g_res->has_plane = true;
   (void)scene::segment_objects(c, *p, g_opt, *g_ws, *g_res);
-  scene::fit_objects(*p, g_opt, *g_ws, *g_res);
+  scene::fit_objects(c, *p, g_opt, *g_ws, *g_res);
 }
 
 template <Stage kStage>
@@ -98,7 +98,7 @@ void BM_Scene(benchmark::State& state) {
       state.ResumeTiming();
       if constexpr (kStage == Stage::plane) benchmark::DoNotOptimize(scene::find_support_plane(c, g_opt, *g_ws));
       if constexpr (kStage == Stage::segment) benchmark::DoNotOptimize(scene::segment_objects(c, g_res->plane, g_opt, *g_ws, *g_res));
-      if constexpr (kStage == Stage::fit) scene::fit_objects(g_res->plane, g_opt, *g_ws, *g_res);
+      if constexpr (kStage == Stage::fit) scene::fit_objects(c, g_res->plane, g_opt, *g_ws, *g_res);
     } else if constexpr (kStage == Stage::points) {
       benchmark::DoNotOptimize(to_points(f));
     } else {

@@ -440,7 +440,6 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
   SQPOSE_TRY(validate_view(cloud));
   SQPOSE_TRY(validate(o));
   (void)plane;  // ws.height and ws.above hold the distances to it (find_support_plane)
-  ws.frame = cloud;
   const int w = cloud.width, h = cloud.height;
   const std::uint32_t uw = static_cast<std::uint32_t>(w);
   const std::size_t sw = static_cast<std::size_t>(w);
@@ -677,6 +676,8 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
     obj.label = static_cast<std::int32_t>(k2);
     obj.base_height = c.min_height;
     obj.top_height = c.max_height;
+    obj.lo = c.lo;
+    obj.hi = c.hi;
     first += c.count;
     out.objects.push_back(obj);
   }
@@ -703,35 +704,23 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
   return {};
 }
 
-namespace {
-
-/// The directions around `obj` where something stood in front of it, into
-/// ws.occluded_u/v: in the window the hull's grid covers (the pixel box and 30 % of its
-/// larger side around it), another object's pixels nearer than obj's farthest point and
-/// any other valid pixel (background, rejected specks) nearer than its nearest, minus
-/// 1 cm. Plane pixels and pixels without a reading are evidence of free space (the
-/// table is below the object; a shadow is where the projector's light was blocked).
-OccludedDirections occluded_directions(const SceneObject& obj, SceneWorkspace& ws) {
-  const OrganisedCloud& f = ws.frame;
-  if (f.width <= 0 || f.height <= 0 || f.points.size() != static_cast<std::size_t>(f.width) * f.height ||
-      obj.label < 0)
+OccludedDirections occluded_directions(const OrganisedCloud& f, std::span<const std::int32_t> labels,
+                                       std::int32_t self, const PixelBox& box, float zmin, float zmax,
+                                       std::span<float> out_u, std::span<float> out_v) {
+  const std::size_t pixels = static_cast<std::size_t>(std::max(f.width, 0)) * static_cast<std::size_t>(std::max(f.height, 0));
+  if (pixels == 0 || f.points.size() != pixels || labels.size() != pixels || box.u1 < box.u0 || box.v1 < box.v0)
     return {};
-  float zmin = INFINITY, zmax = -INFINITY;
-  for (std::size_t i = 0; i < obj.points; ++i) {
-    const float z = ws.cluster_points[obj.first + i].z();
-    zmin = std::min(zmin, z);
-    zmax = std::max(zmax, z);
-  }
-  const int grow = static_cast<int>(0.3 * std::max(obj.u1 - obj.u0, obj.v1 - obj.v0)) + 2;
-  const int u0 = std::max(obj.u0 - grow, 0), u1 = std::min(obj.u1 + grow, f.width - 1);
-  const int v0 = std::max(obj.v0 - grow, 0), v1 = std::min(obj.v1 + grow, f.height - 1);
+  const int grow = static_cast<int>(0.3 * std::max(box.u1 - box.u0, box.v1 - box.v0)) + 2;
+  const int u0 = std::max(box.u0 - grow, 0), u1 = std::min(box.u1 + grow, f.width - 1);
+  const int v0 = std::max(box.v0 - grow, 0), v1 = std::min(box.v1 + grow, f.height - 1);
+  const std::size_t cap = std::min(out_u.size(), out_v.size());
+  if (u1 < u0 || v1 < v0 || cap == 0) return {};
   constexpr float kMargin = 0.01f;
   const float near_other = zmax - kMargin, near_any = zmin - kMargin;
   // One pass over every stride-th pixel of the window, the stride so that the capacity
   // holds them all (the hull's cells are about a pixel; their 3 x 3 marking closes the
   // gaps of a stride of 2 or 3).
   const std::size_t area = static_cast<std::size_t>(u1 - u0 + 1) * static_cast<std::size_t>(v1 - v0 + 1);
-  const std::size_t cap = capacity::kMaxOccludedDirections;
   const int stride = static_cast<int>((area + cap - 1) / cap);
   const std::size_t fw = static_cast<std::size_t>(f.width);
   const std::size_t ww = static_cast<std::size_t>(u1 - u0 + 1);
@@ -743,27 +732,29 @@ OccludedDirections occluded_directions(const SceneObject& obj, SceneWorkspace& w
     const int phase = static_cast<int>((stride - k0 % stride) % stride);
     for (int u = u0 + phase; u <= u1; u += stride) {
       const std::size_t i = row + static_cast<std::size_t>(u);
-      const std::int32_t l = ws.label[i];
-      if (l == obj.label || l == kLabelPlane || l == kLabelInvalid) continue;
+      const std::int32_t l = labels[i];
+      if (l == self || l == kLabelPlane || l == kLabelInvalid) continue;
       const Vec3f& q = f.points[i];
       if (!(q.z() < (l >= 0 ? near_other : near_any)) || !(q.z() > 0.0f)) continue;  // NaN too
-      ws.occluded_u[n] = q.x() / q.z();
-      ws.occluded_v[n] = q.y() / q.z();
+      out_u[n] = q.x() / q.z();
+      out_v[n] = q.y() / q.z();
       ++n;
     }
   }
-  return OccludedDirections{ws.occluded_u, ws.occluded_v, n};
+  return OccludedDirections{out_u.data(), out_v.data(), n};
 }
 
-}  // namespace
-
-void fit_object(const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
+void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
                 SceneObject& obj) {
   const PointSpan pts(ws.cluster_points + obj.first, obj.points);
   MultiscaleOptions fo = o.fit;
   if (o.frame_hull && obj.points >= o.frame_hull_min_points) {
     fo.silhouette = true;
-    fo.occluded = occluded_directions(obj, ws);
+    const std::size_t pixels = static_cast<std::size_t>(std::max(cloud.width, 0)) *
+                               static_cast<std::size_t>(std::max(cloud.height, 0));
+    if (obj.label >= 0 && pixels <= capacity::kMaxFramePixels)
+      fo.occluded = occluded_directions(cloud, {ws.label, pixels}, obj.label, {obj.u0, obj.v0, obj.u1, obj.v1},
+                                        obj.lo.z(), obj.hi.z(), ws.occluded_u, ws.occluded_v);
   } else {
     fo.keep_starts = 1;
   }
@@ -783,9 +774,9 @@ void fit_object(const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& 
   }
 }
 
-void fit_objects(const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
+void fit_objects(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
                  SceneResult& out) {
-  for (SceneObject& obj : out.objects) fit_object(plane, o, ws, obj);
+  for (SceneObject& obj : out.objects) fit_object(cloud, plane, o, ws, obj);
 }
 
 void conclude(SceneResult& out) {
@@ -815,7 +806,7 @@ Status analyse_scene(const OrganisedCloud& cloud, const SceneOptions& o, SceneWo
   out.has_plane = true;
   out.plane = *plane;
   SQPOSE_TRY(segment_objects(cloud, *plane, o, ws, out));
-  fit_objects(*plane, o, ws, out);
+  fit_objects(cloud, *plane, o, ws, out);
   conclude(out);
   return {};
 }

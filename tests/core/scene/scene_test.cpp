@@ -250,3 +250,49 @@ TEST(SceneBadInput, MalformedViewsAndOptionsAreErrors) {
 
 }  // namespace
 }  // namespace sqpose
+
+namespace sqpose {
+namespace {
+
+// The hull's occluders on a hand-made 40 x 30 frame: the object (label 0) at 1.00-1.10 m
+// in pixels 15..24 x 10..19; around it one pixel of every kind.
+TEST(SceneOccluders, ReportExactlyWhatStoodInFront) {
+  constexpr int w = 40, h = 30;
+  std::vector<Vec3f> pts(static_cast<std::size_t>(w) * h, Vec3f(NAN, NAN, NAN));
+  std::vector<std::int32_t> labels(pts.size(), scene::kLabelInvalid);
+  auto at = [&](int u, int v, float z, std::int32_t l) {
+    const std::size_t i = static_cast<std::size_t>(v) * w + u;
+    pts[i] = Vec3f((static_cast<float>(u) - 20.0f) * z / 50.0f, (static_cast<float>(v) - 15.0f) * z / 50.0f, z);
+    labels[i] = l;
+  };
+  for (int v = 10; v <= 19; ++v)
+    for (int u = 15; u <= 24; ++u) at(u, v, 1.0f + 0.01f * static_cast<float>(u - 15), 0);
+  at(12, 12, 1.05f, 1);                          // another object, nearer than zmax - 1 cm: occludes
+  at(13, 12, 1.095f, 1);                         // another object, within the margin: does not
+  at(26, 14, 0.98f, scene::kLabelBackground);    // background nearer than zmin - 1 cm: occludes
+  at(27, 14, 1.02f, scene::kLabelBackground);    // background behind zmin - 1 cm: does not
+  at(26, 16, 0.50f, scene::kLabelRejected);      // a rejected speck in front: occludes
+  at(20, 22, 0.50f, scene::kLabelPlane);         // plane: free space, never
+  at(0, 0, 0.50f, 1);                            // outside the window (box grown by 4 px): never
+  const scene::OrganisedCloud frame{PointSpan(pts), w, h};
+  const scene::PixelBox box{15, 10, 24, 19};
+  std::vector<float> u(1024), v(1024);  // more than the window's 18 x 18 pixels: no stride
+  const OccludedDirections d = scene::occluded_directions(frame, labels, 0, box, 1.0f, 1.09f, u, v);
+  ASSERT_EQ(d.n, 3u);
+  const float want[3][2] = {{12, 12}, {26, 14}, {26, 16}};  // scan order
+  for (std::size_t k = 0; k < 3; ++k) {
+    EXPECT_NEAR(d.u[k], (want[k][0] - 20.0f) / 50.0f, 1e-6f) << k;
+    EXPECT_NEAR(d.v[k], (want[k][1] - 15.0f) / 50.0f, 1e-6f) << k;
+  }
+  // Capacity smaller than the window: a stride, never past the spans.
+  std::vector<float> su(5), sv(5);
+  const OccludedDirections s = scene::occluded_directions(frame, labels, 0, box, 1.0f, 1.09f, su, sv);
+  EXPECT_LE(s.n, 5u);
+  // Malformed input: nothing.
+  EXPECT_EQ(scene::occluded_directions(frame, std::span<const std::int32_t>(labels).first(10), 0, box, 1.0f, 1.09f, u, v).n, 0u);
+  EXPECT_EQ(scene::occluded_directions(frame, labels, 0, scene::PixelBox{}, 1.0f, 1.09f, u, v).n, 0u);
+  EXPECT_EQ(scene::occluded_directions(frame, labels, 0, box, 1.0f, 1.09f, {}, {}).n, 0u);
+}
+
+}  // namespace
+}  // namespace sqpose

@@ -108,33 +108,29 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
       auto b = fit_multiscale(PointSpan(ws().cluster_points + obj.first, obj.points), view_options(), *fit_ws);
       if (!b) continue;
       // The scene's own fit on the true pixels, its hull told the truth: what a perfect
-      // segmentation would give (occluded directions as the scene finds them, from the
-      // true labels).
+      // segmentation would give (occluded directions by the scene's rule, from the true
+      // labels).
       const int w = ts.frame.width, h = ts.frame.height;
-      int u0 = w, v0 = h, u1 = -1, v1 = -1;
+      scene::PixelBox box{w, h, -1, -1};
       float zmin = INFINITY, zmax = -INFINITY;
+      std::vector<std::int32_t> labels(n);
       for (int v = 0; v < h; ++v)
         for (int u = 0; u < w; ++u) {
           const std::size_t i = static_cast<std::size_t>(v) * w + u;
+          labels[i] = !(pts[i].z() > 0.0f)                        ? scene::kLabelInvalid
+                      : ts.frame.label[i] == synth::label_table ? scene::kLabelPlane
+                      : truth[i] >= 0                           ? truth[i]
+                                                                : scene::kLabelBackground;
           if (truth[i] != k || !(pts[i].z() > 0.0f)) continue;
-          u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+          box.u0 = std::min(box.u0, u), box.u1 = std::max(box.u1, u);
+          box.v0 = std::min(box.v0, v), box.v1 = std::max(box.v1, v);
           zmin = std::min(zmin, pts[i].z()), zmax = std::max(zmax, pts[i].z());
         }
-      const int grow = static_cast<int>(0.3 * std::max(u1 - u0, v1 - v0)) + 2;
-      std::vector<float> ou, ov;
-      for (int v = std::max(v0 - grow, 0); v <= std::min(v1 + grow, h - 1); ++v)
-        for (int u = std::max(u0 - grow, 0); u <= std::min(u1 + grow, w - 1); ++u) {
-          const std::size_t i = static_cast<std::size_t>(v) * w + u;
-          if (truth[i] == k || ts.frame.label[i] == synth::label_table || !(pts[i].z() > 0.0f)) continue;
-          if (pts[i].z() < (truth[i] >= 0 ? zmax : zmin) - 0.01f) {
-            ou.push_back(pts[i].x() / pts[i].z());
-            ov.push_back(pts[i].y() / pts[i].z());
-          }
-        }
+      std::vector<float> ou(capacity::kMaxOccludedDirections), ov(capacity::kMaxOccludedDirections);
       MultiscaleOptions same = opt.fit;
       same.silhouette = alone.size() >= opt.frame_hull_min_points;
       if (!same.silhouette) same.keep_starts = 1;
-      same.occluded = {ou.data(), ov.data(), ou.size()};
+      same.occluded = scene::occluded_directions({pts, w, h}, labels, k, box, zmin, zmax, ou, ov);
       auto t = fit_multiscale(alone, same, *fit_ws);
       if (!t) continue;
       const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];

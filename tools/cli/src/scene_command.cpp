@@ -260,7 +260,7 @@ int cmd_scene(const std::vector<std::string_view>& positional,
     }
     for (scene::SceneObject& obj : res.objects) {
       const auto tf = Clock::now();
-      scene::fit_object(*plane, opt, *ws, obj);
+      scene::fit_object(cloud, *plane, opt, *ws, obj);
       fit_ms.push_back(ms_since(tf));
     }
   } else if (plane.error().code != Errc::not_found) {

@@ -171,6 +171,7 @@ struct SceneObject {
   std::int32_t label = -1;  ///< its pixels' value in SceneWorkspace::label
   double base_height = 0;   ///< height of its lowest point above the plane (m)
   double top_height = 0;    ///< height of its highest point above the plane (m)
+  Vec3f lo = Vec3f::Zero(), hi = Vec3f::Zero();  ///< camera-frame box of its points
 };
 
 /// Pixel labels of SceneWorkspace::label (>= 0: the index of the object in the result).
@@ -232,9 +233,6 @@ struct SceneWorkspace {
   Component components[capacity::kMaxSceneComponents];
   std::size_t component_count = 0;
   FitWorkspace fit;
-  /// segment_objects' input (the caller's memory), read by fit_object for the hull's
-  /// occlusion test: keep it alive from segmentation to fit.
-  OrganisedCloud frame{};
   float occluded_u[capacity::kMaxOccludedDirections];  ///< fit_object's occluded directions
   float occluded_v[capacity::kMaxOccludedDirections];
 };
@@ -267,14 +265,36 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
 Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
                        const SceneOptions& options, SceneWorkspace& ws, SceneResult& out);
 
-/// Fits one object of a segment_objects result. A failed fit is recorded in the object
-/// (fitted = false, fit_error), never an error of the frame. Allocation: none.
-void fit_object(const ScenePlane& plane, const SceneOptions& options, SceneWorkspace& ws,
-                SceneObject& object);
+/// A window of pixels, inclusive.
+struct PixelBox {
+  int u0 = 0, v0 = 0, u1 = -1, v1 = -1;
+};
+
+/// The directions around an object where something stood in front of it, which its fit's
+/// hull counts as inside the silhouette (MultiscaleOptions::occluded): in the window the
+/// hull's grid covers (`box`, the object's pixel box, grown by 30 % of its larger side),
+/// the pixels labelled as another object (label >= 0, not `self`) nearer than `zmax`, and
+/// any other valid pixel (background, rejected specks) nearer than `zmin`, minus 1 cm
+/// each. Plane and invalid pixels are evidence of free space (the table is below the
+/// object; a shadow is where the projector's light was blocked). `labels` has one value
+/// per pixel of `frame` (kLabel* or an object index); zmin, zmax: the object's depth
+/// range. Writes x/z and y/z into u and v: every pixel of the window that qualifies, or
+/// those of every stride-th pixel when the window holds more pixels than u and v.
+/// Returns them (empty for a malformed frame). Allocation: none.
+OccludedDirections occluded_directions(const OrganisedCloud& frame, std::span<const std::int32_t> labels,
+                                       std::int32_t self, const PixelBox& box, float zmin, float zmax,
+                                       std::span<float> u, std::span<float> v);
+
+/// Fits one object of a segment_objects result on `cloud` (the frame it came from: with
+/// SceneOptions::frame_hull the fit's hull looks at the pixels around the object). A
+/// failed fit is recorded in the object (fitted = false, fit_error), never an error of the
+/// frame. Allocation: none.
+void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& options,
+                SceneWorkspace& ws, SceneObject& object);
 
 /// fit_object for every object of `out`. Allocation: none.
-void fit_objects(const ScenePlane& plane, const SceneOptions& options, SceneWorkspace& ws,
-                 SceneResult& out);
+void fit_objects(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& options,
+                 SceneWorkspace& ws, SceneResult& out);
 
 /// Sets out.outcome from its plane and objects (after the stages run one by one).
 void conclude(SceneResult& out);
