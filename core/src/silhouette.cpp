@@ -92,11 +92,11 @@ bool SilhouetteField::build(const float* x, const float* y, const float* z, std:
     lvlo[l] = std::min(lvlo[l], v);
     lvhi[l] = std::max(lvhi[l], v);
   };
-  std::size_t j = 0;
+  std::size_t first = 0;  // lanes of L points while the sample is the whole cloud
   if (m == n)
-    for (; j + L <= m; j += L)
-      for (int l = 0; l < L; ++l) visit(j + l, l);
-  for (; j < m; ++j) visit(j * n / m, 0);
+    for (; first + L <= m; first += L)
+      for (int l = 0; l < L; ++l) visit(first + l, l);
+  for (std::size_t j = first; j < m; ++j) visit(j * n / m, 0);
   float ulo = lulo[0], uhi = luhi[0], vlo = lvlo[0], vhi = lvhi[0], zmin = lzmin[0];
   for (int l = 1; l < L; ++l) {
     ulo = std::min(ulo, lulo[l]);
