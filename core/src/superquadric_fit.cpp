@@ -445,11 +445,22 @@ double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix
   const Mat3d R = rotation_of(x);
   const Vec3d a = x.segment<3>(kA), t = x.segment<3>(kT);
   const double e1 = x[kE1], e2 = x[kE2];
+  // The signed powers of the samples' cosines and sines: those of eta depend on the row
+  // i only, those of omega on the column j only (k = i kSilOmega + j).
+  double C[kSilEta], S[kSilEta], Cw[kSilOmega], Sw[kSilOmega];
+  for (int i = 0; i < kSilEta; ++i) {
+    const int k = i * kSilOmega;
+    C[i] = A.sce[k] * fastmath::fast_exp(e1 * A.lce[k]);
+    S[i] = A.sse[k] * fastmath::fast_exp(e1 * A.lse[k]);
+  }
+  for (int j = 0; j < kSilOmega; ++j) {
+    Cw[j] = A.sco[j] * fastmath::fast_exp(e2 * A.lco[j]);
+    Sw[j] = A.sso[j] * fastmath::fast_exp(e2 * A.lso[j]);
+  }
   double plain = 0.0;
   for (int k = 0; k < kSilSamples; ++k) {
-    const double C = A.sce[k] * fastmath::fast_exp(e1 * A.lce[k]), S = A.sse[k] * fastmath::fast_exp(e1 * A.lse[k]);
-    const double Cw = A.sco[k] * fastmath::fast_exp(e2 * A.lco[k]), Sw = A.sso[k] * fastmath::fast_exp(e2 * A.lso[k]);
-    const Vec3d q(a.x() * C * Cw, a.y() * C * Sw, a.z() * S);
+    const int i = k / kSilOmega, j = k % kSilOmega;
+    const Vec3d q(a.x() * C[i] * Cw[j], a.y() * C[i] * Sw[j], a.z() * S[i]);
     const Vec3d sp = R * q + t;
     const Vec3d sc = term.offset + term.scale * sp;
     if (!(sc.z() > 1e-9)) continue;
@@ -465,7 +476,7 @@ double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix
     const Vec3d g = term.lambda * Vec3d(du * iz, dv * iz, -(du * sc.x() + dv * sc.y()) * iz * iz);
     const Vec3d Rg = R.transpose() * g;
     FitGradient J;
-    for (int i = 0; i < 3; ++i) J[kA + i] = Rg[i] * q[i] / a[i];
+    for (int d = 0; d < 3; ++d) J[kA + d] = Rg[d] * q[d] / a[d];
     J[kE1] = Rg.dot(Vec3d(q.x() * A.lce[k], q.y() * A.lce[k], q.z() * A.lse[k]));
     J[kE2] = Rg.dot(Vec3d(q.x() * A.lco[k], q.y() * A.lso[k], 0.0));
     J.segment<3>(kRot) = q.cross(Rg);
