@@ -172,8 +172,8 @@ double SilhouetteField::distance(double u, double v, double& d_du, double& d_dv)
   double gv = (fv == cv) ? (1 - tu) * (d01 - d00) + tu * (d11 - d10) : 0.0;
   // Beyond the grid: the straight-line distance to its edge on top.
   const double eu = fu - cu, ev = fv - cv;
-  const double e = std::sqrt(eu * eu + ev * ev);
-  if (e > 0.0) {
+  if (eu != 0.0 || ev != 0.0) {
+    const double e = std::sqrt(eu * eu + ev * ev);
     d += e;
     gu += eu / e;
     gv += ev / e;

@@ -458,6 +458,7 @@ double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix
     Sw[j] = A.sso[j] * fastmath::fast_exp(e2 * A.lso[j]);
   }
   double plain = 0.0;
+  Matrix h = Matrix::Zero();  // the samples' J^T J, upper triangle
   for (int k = 0; k < kSilSamples; ++k) {
     const int i = k / kSilOmega, j = k % kSilOmega;
     const Vec3d q(a.x() * C[i] * Cw[j], a.y() * C[i] * Sw[j], a.z() * S[i]);
@@ -481,10 +482,11 @@ double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix
     J[kE2] = Rg.dot(Vec3d(q.x() * A.lco[k], q.y() * A.lso[k], 0.0));
     J.segment<3>(kRot) = q.cross(Rg);
     J.segment<3>(kT) = g;
-    jtj->noalias() += J * J.transpose();
+    h.selfadjointView<Eigen::Upper>().rankUpdate(J);
     *jtr += r * J;
     *cost += 0.5 * r * r;
   }
+  if (jtj != nullptr) *jtj += h.selfadjointView<Eigen::Upper>();
   return plain;
 }
 
