@@ -201,6 +201,8 @@ Status validate(const SceneOptions& o) {
       !nonneg(o.object_height_b) || !pos(o.jump_a) || !nonneg(o.jump_b) || !pos(o.max_height) ||
       !nonneg(o.crease_a) || !nonneg(o.crease_b) || !nonneg(o.grow_height_a) || !nonneg(o.grow_height_b))
     return Status(Errc::invalid_argument, "distance bands must be finite, a > 0, b >= 0");
+  if (o.absorb_specks < 0 || o.absorb_specks > 64)
+    return Status(Errc::invalid_argument, "absorb_specks must be in 0..64");
   if (o.grow_steps < 0 || o.grow_steps > 64)
     return Status(Errc::invalid_argument, "grow_steps must be in 0..64");
   if (o.ransac_iterations < 1 || o.ransac_iterations > 100000)
@@ -662,10 +664,47 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
     order[pos] = static_cast<std::uint32_t>(ci);
     ++kept;
   }
+  for (std::size_t k2 = 0; k2 < kept; ++k2) ws.components[order[k2]].object = static_cast<std::int32_t>(k2);
+  // Specks next to a kept cluster at its depth join it, a pixel ring at a time (the ring's
+  // pixels are found first, then moved, so each step reaches one pixel further).
+  for (int step = 0; step < o.absorb_specks; ++step) {
+    std::size_t moved = 0;
+    for (std::size_t c = 0; c < nc; ++c) {
+      const std::size_t i = cand[c];
+      const std::int32_t l = ws.label[i];
+      if (l < 0 || ws.components[static_cast<std::size_t>(l)].object >= 0) continue;  // not in a speck
+      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+      const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
+      std::int32_t to = -1;
+      auto look = [&](std::size_t j) {
+        const std::int32_t lj = ws.label[j];
+        if (to >= 0 || lj < 0) return;
+        const SceneWorkspace::Component& cj = ws.components[static_cast<std::size_t>(lj)];
+        if (cj.object >= 0 && p[i].z() > cj.lo.z() - 0.01f && p[i].z() < cj.hi.z() + 0.01f) to = lj;
+      };
+      if (u > 0) look(i - 1);
+      if (u + 1 < w) look(i + 1);
+      if (v > 0) look(i - sw);
+      if (v + 1 < h) look(i + sw);
+      if (to < 0 || 2 * moved + 2 > capacity::kMaxFramePixels) continue;
+      ws.queue[2 * moved] = static_cast<std::uint32_t>(i);
+      ws.queue[2 * moved + 1] = static_cast<std::uint32_t>(to);
+      ++moved;
+    }
+    for (std::size_t m = 0; m < moved; ++m) {
+      const std::size_t i = ws.queue[2 * m];
+      const std::int32_t to = static_cast<std::int32_t>(ws.queue[2 * m + 1]);
+      SceneWorkspace::Component& from = ws.components[static_cast<std::size_t>(ws.label[i])];
+      --from.count;
+      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+      absorb(ws.components[static_cast<std::size_t>(to)], i, static_cast<int>(i - static_cast<std::size_t>(v) * sw), v);
+      ws.label[i] = to;
+    }
+    if (moved == 0) break;
+  }
   std::size_t first = 0;
   for (std::size_t k2 = 0; k2 < kept; ++k2) {
     SceneWorkspace::Component& c = ws.components[order[k2]];
-    c.object = static_cast<std::int32_t>(k2);
     SceneObject obj;
     obj.points = c.count;
     obj.u0 = c.u0;
@@ -705,7 +744,7 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
 }
 
 OccludedDirections occluded_directions(const OrganisedCloud& f, std::span<const std::int32_t> labels,
-                                       std::int32_t self, const PixelBox& box, float zmin, float zmax,
+                                       std::int32_t self, const PixelBox& box, float zmax,
                                        std::span<float> out_u, std::span<float> out_v) {
   const std::size_t pixels = static_cast<std::size_t>(std::max(f.width, 0)) * static_cast<std::size_t>(std::max(f.height, 0));
   if (pixels == 0 || f.points.size() != pixels || labels.size() != pixels || box.u1 < box.u0 || box.v1 < box.v0)
@@ -716,7 +755,11 @@ OccludedDirections occluded_directions(const OrganisedCloud& f, std::span<const 
   const std::size_t cap = std::min(out_u.size(), out_v.size());
   if (u1 < u0 || v1 < v0 || cap == 0) return {};
   constexpr float kMargin = 0.01f;
-  const float near_other = zmax - kMargin, near_any = zmin - kMargin;
+  // Another object's pixel hides this one where it is nearer than this one's farthest
+  // point; any other reading is evidence of free space only when it lies behind the
+  // object (the ray passed the object's place): at the object's depth it may be the
+  // object itself, its flying pixels and the specks the segmentation cut off.
+  const float near_other = zmax - kMargin, near_any = zmax + kMargin;
   // One pass over every stride-th pixel of the window, the stride so that the capacity
   // holds them all (the hull's cells are about a pixel; their 3 x 3 marking closes the
   // gaps of a stride of 2 or 3).
@@ -754,7 +797,7 @@ void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const Scen
                                static_cast<std::size_t>(std::max(cloud.height, 0));
     if (obj.label >= 0 && pixels <= capacity::kMaxFramePixels)
       fo.occluded = occluded_directions(cloud, {ws.label, pixels}, obj.label, {obj.u0, obj.v0, obj.u1, obj.v1},
-                                        obj.lo.z(), obj.hi.z(), ws.occluded_u, ws.occluded_v);
+                                        obj.hi.z(), ws.occluded_u, ws.occluded_v);
   } else {
     fo.keep_starts = 1;
   }

@@ -177,6 +177,74 @@ TEST(Scene, StackedBoxesAreSplitAtTheConcaveCrease) {
   EXPECT_EQ(without->result.objects.size(), 1u) << "without creases the stack is one cluster";
 }
 
+// A speck cut off from an object by a depth step (as its flying pixels are) joins it when
+// it touches the object and lies in its depth range, a pixel ring per step of
+// absorb_specks; a speck behind the object never does.
+TEST(Scene, SpecksBesideAnObjectAtItsDepthJoinIt) {
+  synth::KinectModel cam;  // an ideal camera: no specks but the test's own
+  cam.sigma_k = 0.0;
+  cam.disparity_step = 0.0;
+  cam.flying_pixels = false;
+  cam.grazing_dropout = false;
+  synth::DepthFrame f = synth::render(test::two_objects(), cam, 7);
+  scene::SceneOptions none;
+  none.absorb_specks = 0;
+  auto base = analyse(f.depth, f.width, f.height, test::intrinsics_of(cam), none);
+  ASSERT_TRUE(base->status.ok());
+  ASSERT_EQ(base->result.objects.size(), 2u);
+  const scene::SceneObject obj = base->result.objects[0];
+  const std::size_t rejected = base->result.rejected_small;
+  // On three rows through the middle of the object: 3 pixels right of its rightmost
+  // pixel, 2.5 cm nearer than that pixel (a step the clusters do not cross; inside the
+  // object's depth range). And 3 x 3 pixels on top of its topmost pixel, 3 cm behind its
+  // farthest point (and in front of the table there).
+  const int vm = (obj.v0 + obj.v1) / 2;
+  auto rightmost = [&](int v) {
+    int ue = -1;
+    for (int u = obj.u0; u <= obj.u1; ++u)
+      if (ws().label[static_cast<std::size_t>(v) * 640 + static_cast<std::size_t>(u)] == obj.label) ue = u;
+    return ue;
+  };
+  for (int dv = -1; dv <= 1; ++dv) {
+    const int v = vm + dv, ue = rightmost(v);
+    ASSERT_GE(ue, 0);
+    ASSERT_LT(ue + 3, f.width);
+    const float z = f.depth[f.index(ue, v)];
+    ASSERT_GT(z - 0.025f, obj.lo.z() - 0.01f) << "the speck must lie in the object's depth range";
+    for (int k = 1; k <= 3; ++k) f.depth[f.index(ue + k, v)] = z - 0.025f;
+  }
+  int ut = -1;
+  for (int u = obj.u0; u <= obj.u1 && ut < 0; ++u)
+    if (ws().label[static_cast<std::size_t>(obj.v0) * 640 + static_cast<std::size_t>(u)] == obj.label) ut = u;
+  ASSERT_GE(ut, 0);
+  ASSERT_GE(obj.v0, 3);
+  for (int v = obj.v0 - 3; v < obj.v0; ++v)
+    for (int u = ut; u < ut + 3; ++u) {
+      ASSERT_GT(f.depth[f.index(u, v)], obj.hi.z() + 0.05f) << "the table there lies farther";
+      f.depth[f.index(u, v)] = obj.hi.z() + 0.03f;
+    }
+  std::size_t points[3] = {};
+  for (int steps : {0, 1, 5}) {
+    scene::SceneOptions o;
+    o.absorb_specks = steps;
+    auto run = analyse(f.depth, f.width, f.height, test::intrinsics_of(cam), o);
+    ASSERT_TRUE(run->status.ok());
+    ASSERT_EQ(run->result.objects.size(), 2u);
+    const scene::SceneObject& got = run->result.objects[0];
+    points[steps == 0 ? 0 : steps == 1 ? 1 : 2] = got.points;
+    if (steps == 0) EXPECT_EQ(run->result.rejected_small, rejected + 2) << "both specks are their own clusters";
+    // The labels and the point count agree.
+    std::size_t labelled = 0;
+    for (int v = got.v0; v <= got.v1; ++v)
+      for (int u = got.u0; u <= got.u1; ++u)
+        labelled += ws().label[static_cast<std::size_t>(v) * 640 + static_cast<std::size_t>(u)] == got.label;
+    EXPECT_EQ(labelled, got.points) << steps;
+  }
+  EXPECT_EQ(points[0], obj.points);
+  EXPECT_EQ(points[1], obj.points + 3) << "one ring: the speck's column next to the object";
+  EXPECT_EQ(points[2], obj.points + 9) << "the whole speck in front, none of the one behind";
+}
+
 TEST(SceneBadInput, EverythingInvalidIsNoValidPoints) {
   const std::vector<float> zero(640 * 480, 0.0f);
   auto run = analyse(zero, 640, 480, {525, 525, 319.5, 239.5});
@@ -246,6 +314,9 @@ TEST(SceneBadInput, MalformedViewsAndOptionsAreErrors) {
   o = {};
   o.up_hint = Vec3d::Zero();
   EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
+  o = {};
+  o.absorb_specks = -1;
+  EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
 }
 
 }  // namespace
@@ -269,15 +340,15 @@ TEST(SceneOccluders, ReportExactlyWhatStoodInFront) {
     for (int u = 15; u <= 24; ++u) at(u, v, 1.0f + 0.01f * static_cast<float>(u - 15), 0);
   at(12, 12, 1.05f, 1);                          // another object, nearer than zmax - 1 cm: occludes
   at(13, 12, 1.095f, 1);                         // another object, within the margin: does not
-  at(26, 14, 0.98f, scene::kLabelBackground);    // background nearer than zmin - 1 cm: occludes
-  at(27, 14, 1.02f, scene::kLabelBackground);    // background behind zmin - 1 cm: does not
+  at(26, 14, 1.095f, scene::kLabelBackground);   // background at the object's depth: may be it
+  at(27, 14, 1.105f, scene::kLabelBackground);   // background behind zmax + 1 cm: free space
   at(26, 16, 0.50f, scene::kLabelRejected);      // a rejected speck in front: occludes
   at(20, 22, 0.50f, scene::kLabelPlane);         // plane: free space, never
   at(0, 0, 0.50f, 1);                            // outside the window (box grown by 4 px): never
   const scene::OrganisedCloud frame{PointSpan(pts), w, h};
   const scene::PixelBox box{15, 10, 24, 19};
   std::vector<float> u(1024), v(1024);  // more than the window's 18 x 18 pixels: no stride
-  const OccludedDirections d = scene::occluded_directions(frame, labels, 0, box, 1.0f, 1.09f, u, v);
+  const OccludedDirections d = scene::occluded_directions(frame, labels, 0, box, 1.09f, u, v);
   ASSERT_EQ(d.n, 3u);
   const float want[3][2] = {{12, 12}, {26, 14}, {26, 16}};  // scan order
   for (std::size_t k = 0; k < 3; ++k) {
@@ -286,12 +357,12 @@ TEST(SceneOccluders, ReportExactlyWhatStoodInFront) {
   }
   // Capacity smaller than the window: a stride, never past the spans.
   std::vector<float> su(5), sv(5);
-  const OccludedDirections s = scene::occluded_directions(frame, labels, 0, box, 1.0f, 1.09f, su, sv);
+  const OccludedDirections s = scene::occluded_directions(frame, labels, 0, box, 1.09f, su, sv);
   EXPECT_LE(s.n, 5u);
   // Malformed input: nothing.
-  EXPECT_EQ(scene::occluded_directions(frame, std::span<const std::int32_t>(labels).first(10), 0, box, 1.0f, 1.09f, u, v).n, 0u);
-  EXPECT_EQ(scene::occluded_directions(frame, labels, 0, scene::PixelBox{}, 1.0f, 1.09f, u, v).n, 0u);
-  EXPECT_EQ(scene::occluded_directions(frame, labels, 0, box, 1.0f, 1.09f, {}, {}).n, 0u);
+  EXPECT_EQ(scene::occluded_directions(frame, std::span<const std::int32_t>(labels).first(10), 0, box, 1.09f, u, v).n, 0u);
+  EXPECT_EQ(scene::occluded_directions(frame, labels, 0, scene::PixelBox{}, 1.09f, u, v).n, 0u);
+  EXPECT_EQ(scene::occluded_directions(frame, labels, 0, box, 1.09f, {}, {}).n, 0u);
 }
 
 }  // namespace

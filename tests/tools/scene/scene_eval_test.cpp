@@ -112,7 +112,7 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
       // labels).
       const int w = ts.frame.width, h = ts.frame.height;
       scene::PixelBox box{w, h, -1, -1};
-      float zmin = INFINITY, zmax = -INFINITY;
+      float zmax = -INFINITY;
       std::vector<std::int32_t> labels(n);
       for (int v = 0; v < h; ++v)
         for (int u = 0; u < w; ++u) {
@@ -124,13 +124,13 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
           if (truth[i] != k || !(pts[i].z() > 0.0f)) continue;
           box.u0 = std::min(box.u0, u), box.u1 = std::max(box.u1, u);
           box.v0 = std::min(box.v0, v), box.v1 = std::max(box.v1, v);
-          zmin = std::min(zmin, pts[i].z()), zmax = std::max(zmax, pts[i].z());
+          zmax = std::max(zmax, pts[i].z());
         }
       std::vector<float> ou(capacity::kMaxOccludedDirections), ov(capacity::kMaxOccludedDirections);
       MultiscaleOptions same = opt.fit;
       same.silhouette = alone.size() >= opt.frame_hull_min_points;
       if (!same.silhouette) same.keep_starts = 1;
-      same.occluded = scene::occluded_directions({pts, w, h}, labels, k, box, zmin, zmax, ou, ov);
+      same.occluded = scene::occluded_directions({pts, w, h}, labels, k, box, zmax, ou, ov);
       auto t = fit_multiscale(alone, same, *fit_ws);
       if (!t) continue;
       const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];
@@ -175,13 +175,13 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   RecordProperty("same_fit_true_pixels_centroid_mm", std::to_string(eval::summarise(same_err).median_centroid_mm));
   RecordProperty("rendered_alone_centroid_mm", std::to_string(eval::summarise(isolated_err).median_centroid_mm));
   // Measured (docs/scene.md): 190 of 191 objects found (one pair of touching objects stays
-  // one cluster); over the 48 scenes the scene fit (frame hull, three starts) 0.74 mm
-  // (p75 1.80, p90 9.1), IoU 0.972, against the true pixels' one-start fit 0.80 mm (p75
-  // 3.6, p90 17.3), IoU 0.967, and the occlusion-blind view fit 1.41 mm (p75 18.3).
-  // Printed, not asserted: the scene's own fit on the true pixels with the truth's
-  // occluders, 0.53 mm (p75 1.48, p90 5.9), IoU 0.977 — what perfect segmentation would
-  // give; the scene fit is not there yet (issue 3); and the first 12 scenes' objects
-  // rendered alone, 0.40 mm.
+  // one cluster); over the 48 scenes the scene fit (frame hull, three starts, specks
+  // absorbed) 0.62 mm (p75 1.51, p90 7.0), IoU 0.974, against the true pixels' one-start
+  // fit 0.80 mm (p75 3.6, p90 17.3), IoU 0.967, and the occlusion-blind view fit 1.27 mm
+  // (p75 17.7). Printed, not asserted: the scene's own fit on the true pixels with the
+  // truth's occluders, 0.53 mm (p75 1.48, p90 5.9), IoU 0.977 — what perfect segmentation
+  // would give; the scene fit's tail is not there yet (issue 3); and the first 12 scenes'
+  // objects rendered alone, 0.40 mm (the scene fit there: 0.43 mm).
   auto p75 = [](const std::vector<eval::ObjectError>& e) { return centroid_quantile_mm(e, 0.75); };
   EXPECT_GE(double(found) / double(objects), 0.95);
   EXPECT_LE(under, 1u);

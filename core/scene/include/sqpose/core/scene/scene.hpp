@@ -120,6 +120,12 @@ struct SceneOptions {
   int crease_step = 8;
   double crease_a = 0.0025;
   double crease_b = 0.0025;
+  /// The pixels of rejected clusters (specks of fewer than min_cluster_points: mostly an
+  /// object's flying pixels, which the depth-step rule cuts off) within this many pixels
+  /// of a kept cluster, and at its depth (its box's, 1 cm margin), join it. 0: none do.
+  /// (5 on the 48 synthetic scenes: centroid p75 1.82 -> 1.51 mm, p90 8.2 -> 7.0 mm; see
+  /// docs/scene.md.)
+  int absorb_specks = 5;
   std::size_t min_cluster_points = 150;
   std::size_t max_cluster_points = capacity::kMaxClusterPoints;
   double max_object_extent = 0.5;  ///< the largest box side of a graspable object (m)
@@ -270,19 +276,22 @@ struct PixelBox {
   int u0 = 0, v0 = 0, u1 = -1, v1 = -1;
 };
 
-/// The directions around an object where something stood in front of it, which its fit's
-/// hull counts as inside the silhouette (MultiscaleOptions::occluded): in the window the
+/// The directions around an object where the view does not show free space (something
+/// stood in front of it, or a reading may be the object itself), which its fit's hull
+/// counts as inside the silhouette (MultiscaleOptions::occluded): in the window the
 /// hull's grid covers (`box`, the object's pixel box, grown by 30 % of its larger side),
-/// the pixels labelled as another object (label >= 0, not `self`) nearer than `zmax`, and
-/// any other valid pixel (background, rejected specks) nearer than `zmin`, minus 1 cm
-/// each. Plane and invalid pixels are evidence of free space (the table is below the
+/// the pixels labelled as another object (label >= 0, not `self`) nearer than `zmax` - 1 cm,
+/// and any other valid pixel (background, rejected specks) nearer than `zmax` + 1 cm: at
+/// the object's depth it may be the object itself (its flying pixels, specks the
+/// segmentation cut off); only a reading behind the object shows the ray passed its
+/// place. Plane and invalid pixels are evidence of free space (the table is below the
 /// object; a shadow is where the projector's light was blocked). `labels` has one value
-/// per pixel of `frame` (kLabel* or an object index); zmin, zmax: the object's depth
-/// range. Writes x/z and y/z into u and v: every pixel of the window that qualifies, or
+/// per pixel of `frame` (kLabel* or an object index); zmax: the depth of the object's
+/// farthest point. Writes x/z and y/z into u and v: every pixel of the window that qualifies, or
 /// those of every stride-th pixel when the window holds more pixels than u and v.
 /// Returns them (empty for a malformed frame). Allocation: none.
 OccludedDirections occluded_directions(const OrganisedCloud& frame, std::span<const std::int32_t> labels,
-                                       std::int32_t self, const PixelBox& box, float zmin, float zmax,
+                                       std::int32_t self, const PixelBox& box, float zmax,
                                        std::span<float> u, std::span<float> v);
 
 /// Fits one object of a segment_objects result on `cloud` (the frame it came from: with
