@@ -665,14 +665,17 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
     ++kept;
   }
   for (std::size_t k2 = 0; k2 < kept; ++k2) ws.components[order[k2]].object = static_cast<std::int32_t>(k2);
-  // Specks next to a kept cluster at its depth join it, a pixel ring at a time (the ring's
-  // pixels are found first, then moved, so each step reaches one pixel further).
+  // Specks and unreached candidates next to a kept cluster at its depth join it, a pixel
+  // ring at a time (the ring's pixels are found first, then moved, so each step reaches
+  // one pixel further).
   for (int step = 0; step < o.absorb_specks; ++step) {
     std::size_t moved = 0;
     for (std::size_t c = 0; c < nc; ++c) {
       const std::size_t i = cand[c];
       const std::int32_t l = ws.label[i];
-      if (l < 0 || ws.components[static_cast<std::size_t>(l)].object >= 0) continue;  // not in a speck
+      // In a rejected speck, or a candidate no cluster reached (a crease pixel); not a
+      // grow-band pixel (measured: those add the table's, p90 7.2 -> 8.0 mm).
+      if (l < 0 ? l != kCandidate : ws.components[static_cast<std::size_t>(l)].object >= 0) continue;
       const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
       const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
       std::int32_t to = -1;
@@ -694,8 +697,7 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
     for (std::size_t m = 0; m < moved; ++m) {
       const std::size_t i = ws.queue[2 * m];
       const std::int32_t to = static_cast<std::int32_t>(ws.queue[2 * m + 1]);
-      SceneWorkspace::Component& from = ws.components[static_cast<std::size_t>(ws.label[i])];
-      --from.count;
+      if (ws.label[i] >= 0) --ws.components[static_cast<std::size_t>(ws.label[i])].count;
       const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
       absorb(ws.components[static_cast<std::size_t>(to)], i, static_cast<int>(i - static_cast<std::size_t>(v) * sw), v);
       ws.label[i] = to;

@@ -175,13 +175,14 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   RecordProperty("same_fit_true_pixels_centroid_mm", std::to_string(eval::summarise(same_err).median_centroid_mm));
   RecordProperty("rendered_alone_centroid_mm", std::to_string(eval::summarise(isolated_err).median_centroid_mm));
   // Measured (docs/scene.md): 190 of 191 objects found (one pair of touching objects stays
-  // one cluster); over the 48 scenes the scene fit (frame hull, three starts, specks
-  // absorbed) 0.62 mm (p75 1.51, p90 7.0), IoU 0.974, against the true pixels' one-start
-  // fit 0.80 mm (p75 3.6, p90 17.3), IoU 0.967, and the occlusion-blind view fit 1.27 mm
-  // (p75 17.7). Printed, not asserted: the scene's own fit on the true pixels with the
-  // truth's occluders, 0.53 mm (p75 1.48, p90 5.9), IoU 0.977 — what perfect segmentation
-  // would give; the scene fit's tail is not there yet (issue 3); and the first 12 scenes'
-  // objects rendered alone, 0.40 mm (the scene fit there: 0.43 mm).
+  // one cluster); over the 48 scenes the scene fit (frame hull, three starts, specks and
+  // crease pixels absorbed) 0.54 mm (p75 1.20, p90 7.2), IoU 0.980, against the true
+  // pixels' one-start fit 0.80 mm (p75 3.6, p90 17.3), IoU 0.967, and the occlusion-blind
+  // view fit 1.26 mm (p75 18.6). Printed, not asserted: the scene's own fit on the true
+  // pixels with the truth's occluders, 0.53 mm (p75 1.48, p90 5.9), IoU 0.977 — what
+  // perfect segmentation would give (the scene fit's p90 and axis are not there yet,
+  // issue 3); and the first 12 scenes' objects rendered alone, 0.40 mm (the scene fit
+  // there: 0.40 mm).
   auto p75 = [](const std::vector<eval::ObjectError>& e) { return centroid_quantile_mm(e, 0.75); };
   EXPECT_GE(double(found) / double(objects), 0.95);
   EXPECT_LE(under, 1u);

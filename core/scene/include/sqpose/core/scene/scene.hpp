@@ -121,10 +121,11 @@ struct SceneOptions {
   double crease_a = 0.0025;
   double crease_b = 0.0025;
   /// The pixels of rejected clusters (specks of fewer than min_cluster_points: mostly an
-  /// object's flying pixels, which the depth-step rule cuts off) within this many pixels
-  /// of a kept cluster, and at its depth (its box's, 1 cm margin), join it. 0: none do.
-  /// (5 on the 48 synthetic scenes: centroid p75 1.82 -> 1.51 mm, p90 8.2 -> 7.0 mm; see
-  /// docs/scene.md.)
+  /// object's flying pixels, which the depth-step rule cuts off) and the object-band
+  /// pixels no cluster reached (on concave creases) within this many pixels of a kept
+  /// cluster, and at its depth (its box's, 1 cm margin), join it. 0: none do. (5 on the
+  /// 48 synthetic scenes: centroid median 0.67 -> 0.54 mm, p75 1.82 -> 1.20, p90 8.2 ->
+  /// 7.2; see docs/scene.md.)
   int absorb_specks = 5;
   std::size_t min_cluster_points = 150;
   std::size_t max_cluster_points = capacity::kMaxClusterPoints;
