@@ -190,6 +190,12 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   EXPECT_LE(p75(scene_err), p75(alone_err));
   EXPECT_LT(sc.median_axis_deg, 1.0);
   EXPECT_GE(sc.median_iou, al.median_iou - 0.003);
+  // Against what perfect segmentation would give: level at the median (a margin for the
+  // medians' noise, and for aarch64's fused multiply-adds), at or below at p75, in IoU.
+  const eval::Summary same = eval::summarise(same_err);
+  EXPECT_LE(sc.median_centroid_mm, same.median_centroid_mm + 0.15);
+  EXPECT_LE(p75(scene_err), p75(same_err));
+  EXPECT_GE(sc.median_iou, same.median_iou - 0.003);
   // Occlusion matters: the hull that takes the neighbours in front for free space cuts.
   EXPECT_LT(p75(scene_err), 0.5 * p75(blind_err));
   EXPECT_EQ(scene_err.size(), found);  // every found object was fitted
