@@ -221,5 +221,35 @@ TEST(VoxelGrid, ReportsCapacityAndBadLeaves) {
   EXPECT_EQ(grid->size(), 0u);
 }
 
+// At the capacity, in whole x rows (the hash keeps a row's voxels in consecutive slots, so
+// rows run into each other's slots): every voxel is found where it is, and one more voxel
+// is refused.
+TEST(VoxelGrid, FillsToCapacityInWholeRows) {
+  constexpr int kSide = 128;
+  static_assert(kSide * kSide == static_cast<int>(capacity::kMaxVoxels));
+  auto grid = std::make_unique<VoxelGrid>();
+  std::vector<float> x, y, z;
+  for (int v = 0; v < kSide; ++v)
+    for (int u = 0; u < kSide; ++u) {
+      x.push_back(static_cast<float>(u) + 0.5f);
+      y.push_back(static_cast<float>(v) + 0.5f);
+      z.push_back(0.5f);
+    }
+  const VoxelGrid::Box box{Vec3f::Zero(), Vec3f(kSide, kSide, 1)};
+  ASSERT_TRUE(grid->build(x, y, z, 1.0f, Vec3f::Zero(), &box).ok());
+  ASSERT_EQ(grid->size(), capacity::kMaxVoxels);
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const std::size_t v = grid->find(Vec3f(x[i], y[i], z[i]));
+    ASSERT_EQ(v, i) << "voxels are numbered in insertion order";
+    EXPECT_EQ(grid->centroid(v), Vec3f(x[i], y[i], z[i]));
+  }
+  EXPECT_EQ(grid->find(Vec3f(kSide + 0.5f, 0.5f, 0.5f)), VoxelGrid::npos);
+  x.push_back(kSide + 0.5f);
+  y.push_back(0.5f);
+  z.push_back(0.5f);
+  const VoxelGrid::Box wider{Vec3f::Zero(), Vec3f(kSide + 1, kSide, 1)};
+  EXPECT_EQ(grid->build(x, y, z, 1.0f, Vec3f::Zero(), &wider).code(), Errc::capacity_exceeded);
+}
+
 }  // namespace
 }  // namespace sqpose
