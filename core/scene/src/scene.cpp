@@ -666,43 +666,57 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
   }
   for (std::size_t k2 = 0; k2 < kept; ++k2) ws.components[order[k2]].object = static_cast<std::int32_t>(k2);
   // Specks and unreached candidates next to a kept cluster at its depth join it, a pixel
-  // ring at a time (the ring's pixels are found first, then moved, so each step reaches
-  // one pixel further).
-  for (int step = 0; step < o.absorb_specks; ++step) {
-    std::size_t moved = 0;
+  // ring at a time: each step marks the pixels touching a cluster (a marked pixel does
+  // not count as the cluster's yet), then moves them, so each step reaches one pixel
+  // further. Only the pixels that may move are visited (listed once, in ws.queue).
+  if (o.absorb_specks > 0) {
+    constexpr std::int32_t kMoved = -16;  // kMoved - to: marked to join component `to`
+    std::size_t m = 0;
     for (std::size_t c = 0; c < nc; ++c) {
       const std::size_t i = cand[c];
       const std::int32_t l = ws.label[i];
       // In a rejected speck, or a candidate no cluster reached (a crease pixel); not a
       // grow-band pixel (measured: those add the table's, p90 7.2 -> 8.0 mm).
-      if (l < 0 ? l != kCandidate : ws.components[static_cast<std::size_t>(l)].object >= 0) continue;
-      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
-      const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
-      std::int32_t to = -1;
-      auto look = [&](std::size_t j) {
-        const std::int32_t lj = ws.label[j];
-        if (to >= 0 || lj < 0) return;
-        const SceneWorkspace::Component& cj = ws.components[static_cast<std::size_t>(lj)];
-        if (cj.object >= 0 && p[i].z() > cj.lo.z() - 0.01f && p[i].z() < cj.hi.z() + 0.01f) to = lj;
-      };
-      if (u > 0) look(i - 1);
-      if (u + 1 < w) look(i + 1);
-      if (v > 0) look(i - sw);
-      if (v + 1 < h) look(i + sw);
-      if (to < 0 || 2 * moved + 2 > capacity::kMaxFramePixels) continue;
-      ws.queue[2 * moved] = static_cast<std::uint32_t>(i);
-      ws.queue[2 * moved + 1] = static_cast<std::uint32_t>(to);
-      ++moved;
+      if (l == kCandidate || (l >= 0 && ws.components[static_cast<std::size_t>(l)].object < 0))
+        ws.queue[m++] = static_cast<std::uint32_t>(i);
     }
-    for (std::size_t m = 0; m < moved; ++m) {
-      const std::size_t i = ws.queue[2 * m];
-      const std::int32_t to = static_cast<std::int32_t>(ws.queue[2 * m + 1]);
-      if (ws.label[i] >= 0) --ws.components[static_cast<std::size_t>(ws.label[i])].count;
-      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
-      absorb(ws.components[static_cast<std::size_t>(to)], i, static_cast<int>(i - static_cast<std::size_t>(v) * sw), v);
-      ws.label[i] = to;
+    for (int step = 0; step < o.absorb_specks && m > 0; ++step) {
+      bool any = false;
+      for (std::size_t k2 = 0; k2 < m; ++k2) {
+        const std::size_t i = ws.queue[k2];
+        const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+        const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
+        std::int32_t to = -1;
+        auto look = [&](std::size_t j) {
+          const std::int32_t lj = ws.label[j];
+          if (to >= 0 || lj < 0) return;
+          const SceneWorkspace::Component& cj = ws.components[static_cast<std::size_t>(lj)];
+          if (cj.object >= 0 && p[i].z() > cj.lo.z() - 0.01f && p[i].z() < cj.hi.z() + 0.01f) to = lj;
+        };
+        if (u > 0) look(i - 1);
+        if (u + 1 < w) look(i + 1);
+        if (v > 0) look(i - sw);
+        if (v + 1 < h) look(i + sw);
+        if (to < 0) continue;
+        if (ws.label[i] >= 0) --ws.components[static_cast<std::size_t>(ws.label[i])].count;
+        ws.label[i] = kMoved - to;
+        any = true;
+      }
+      if (!any) break;
+      std::size_t left = 0;
+      for (std::size_t k2 = 0; k2 < m; ++k2) {
+        const std::size_t i = ws.queue[k2];
+        if (ws.label[i] > kMoved) {
+          ws.queue[left++] = static_cast<std::uint32_t>(i);
+          continue;
+        }
+        const std::int32_t to = kMoved - ws.label[i];
+        const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+        absorb(ws.components[static_cast<std::size_t>(to)], i, static_cast<int>(i - static_cast<std::size_t>(v) * sw), v);
+        ws.label[i] = to;
+      }
+      m = left;
     }
-    if (moved == 0) break;
   }
   std::size_t first = 0;
   for (std::size_t k2 = 0; k2 < kept; ++k2) {
