@@ -668,7 +668,11 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
   // Specks and unreached candidates next to a kept cluster at its depth join it, a pixel
   // ring at a time: each step marks the pixels touching a cluster (a marked pixel does
   // not count as the cluster's yet), then moves them, so each step reaches one pixel
-  // further. Only the pixels that may move are visited (listed once, in ws.queue).
+  // further. The depth range is the cluster's box as it grows, so a ring may reach 1 cm
+  // beyond the last one: flying pixels step away from the object's edge towards the
+  // background (measured: the range fixed before the first ring gives 0.66 mm, p90 10.2,
+  // against 0.54 mm, p90 7.2). Only the pixels that may move are visited (listed once,
+  // in ws.queue).
   if (o.absorb_specks > 0) {
     constexpr std::int32_t kMoved = -16;  // kMoved - to: marked to join component `to`
     std::size_t m = 0;

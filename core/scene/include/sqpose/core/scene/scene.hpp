@@ -123,9 +123,9 @@ struct SceneOptions {
   /// The pixels of rejected clusters (specks of fewer than min_cluster_points: mostly an
   /// object's flying pixels, which the depth-step rule cuts off) and the object-band
   /// pixels no cluster reached (on concave creases) within this many pixels of a kept
-  /// cluster, and at its depth (its box's, 1 cm margin), join it. 0: none do. (5 on the
-  /// 48 synthetic scenes: centroid median 0.67 -> 0.54 mm, p75 1.82 -> 1.20, p90 8.2 ->
-  /// 7.2; see docs/scene.md.)
+  /// cluster, and at its depth (its box's as it grows, 1 cm margin), join it, a ring of
+  /// pixels at a time. 0: none do. (5 on the 48 synthetic scenes: centroid median 0.67 ->
+  /// 0.54 mm, p75 1.82 -> 1.20, p90 8.2 -> 7.2; see docs/scene.md.)
   int absorb_specks = 5;
   std::size_t min_cluster_points = 150;
   std::size_t max_cluster_points = capacity::kMaxClusterPoints;
