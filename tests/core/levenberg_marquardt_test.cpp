@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/LU>
+
 #include <Eigen/Cholesky>
 
 #include <cmath>
@@ -132,8 +134,9 @@ TEST(LevenbergMarquardt, NonFiniteStartIsReportedNotIterated) {
   EXPECT_EQ(s.termination, Termination::evaluation_failed);
 }
 
-// The solver's checked Cholesky solve against Eigen's plain LLT on damped normal equations
-// like the fits' (11 parameters, scales from 1e-6 to 1e3), and its refusals.
+// The solver's checked Cholesky solve against an independent solver (Eigen's full-pivot LU,
+// not the LLT the solve wraps, on the unscaled system) on damped normal equations like the
+// fits' (11 parameters, scales from 1e-6 to 1e3), and its refusals.
 TEST(LevenbergMarquardt, CholeskySolveMatchesEigenOnSpdSystems) {
   using M = Eigen::Matrix<double, 11, 11>;
   using V = Eigen::Matrix<double, 11, 1>;
@@ -147,8 +150,13 @@ TEST(LevenbergMarquardt, CholeskySolveMatchesEigenOnSpdSystems) {
     const V b = V::Random();
     V x = V::Constant(42.0);
     ASSERT_TRUE(cholesky_solve<11>(a, b, x)) << "trial " << trial;
-    const V ref = a.llt().solve(b);
-    EXPECT_LE((x - ref).norm(), 1e-8 * ref.norm()) << "trial " << trial;
+    // a = D m D with m = damped J^T J, well conditioned: D x solves m (D x) = D^-1 b, which
+    // LU on m gives without the scales (a itself is too ill-conditioned, ~1e18, for two
+    // algorithms to agree on x directly).
+    M m = j.transpose() * j;
+    m.diagonal() *= 1.0 + 1e-4;
+    const V ref = m.fullPivLu().solve(scale.cwiseInverse().cwiseProduct(b));
+    EXPECT_LE((scale.cwiseProduct(x) - ref).norm(), 1e-8 * ref.norm()) << "trial " << trial;
     EXPECT_LE((a * x - b).norm(), 1e-12 * a.norm() * x.norm()) << "trial " << trial;  // backward stable
   }
   // Only the lower triangle is read.

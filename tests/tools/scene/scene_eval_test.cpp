@@ -91,6 +91,16 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
     under += sc.under_segmented;
     spurious += sc.spurious;
     const std::vector<Vec3f> pts = synth::back_project(ts.frame, ts.camera);
+    // The true labels in the scene's terms, for the occluder rule of the perfect
+    // segmentation's fit below.
+    const int w = ts.frame.width, h = ts.frame.height;
+    std::vector<std::int32_t> labels(n);
+    for (std::size_t i = 0; i < n; ++i)
+      labels[i] = !(pts[i].z() > 0.0f)                        ? scene::kLabelInvalid
+                  : ts.frame.label[i] == synth::label_table ? scene::kLabelPlane
+                  : truth[i] >= 0                           ? truth[i]
+                                                            : scene::kLabelBackground;
+    std::vector<float> ou(capacity::kMaxOccludedDirections), ov(capacity::kMaxOccludedDirections);
     for (int k = 0; k < no; ++k) {
       const int c = sc.match[static_cast<std::size_t>(k)];
       if (c < 0) continue;
@@ -110,23 +120,16 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
       // The scene's own fit on the true pixels, its hull told the truth: what a perfect
       // segmentation would give (occluded directions by the scene's rule, from the true
       // labels).
-      const int w = ts.frame.width, h = ts.frame.height;
       scene::PixelBox box{w, h, -1, -1};
       float zmax = -INFINITY;
-      std::vector<std::int32_t> labels(n);
       for (int v = 0; v < h; ++v)
         for (int u = 0; u < w; ++u) {
           const std::size_t i = static_cast<std::size_t>(v) * w + u;
-          labels[i] = !(pts[i].z() > 0.0f)                        ? scene::kLabelInvalid
-                      : ts.frame.label[i] == synth::label_table ? scene::kLabelPlane
-                      : truth[i] >= 0                           ? truth[i]
-                                                                : scene::kLabelBackground;
           if (truth[i] != k || !(pts[i].z() > 0.0f)) continue;
           box.u0 = std::min(box.u0, u), box.u1 = std::max(box.u1, u);
           box.v0 = std::min(box.v0, v), box.v1 = std::max(box.v1, v);
           zmax = std::max(zmax, pts[i].z());
         }
-      std::vector<float> ou(capacity::kMaxOccludedDirections), ov(capacity::kMaxOccludedDirections);
       MultiscaleOptions same = opt.fit;
       same.silhouette = alone.size() >= opt.frame_hull_min_points;
       if (!same.silhouette) same.keep_starts = 1;
@@ -178,11 +181,11 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   // one cluster); over the 48 scenes the scene fit (frame hull, three starts, specks and
   // crease pixels absorbed) 0.54 mm (p75 1.20, p90 7.2), IoU 0.980, against the true
   // pixels' one-start fit 0.80 mm (p75 3.6, p90 17.3), IoU 0.967, and the occlusion-blind
-  // view fit 1.26 mm (p75 18.6). Printed, not asserted: the scene's own fit on the true
-  // pixels with the truth's occluders, 0.53 mm (p75 1.48, p90 5.9), IoU 0.977 — what
-  // perfect segmentation would give (the scene fit's p90 and axis are not there yet,
-  // issue 3); and the first 12 scenes' objects rendered alone, 0.40 mm (the scene fit
-  // there: 0.40 mm).
+  // view fit 1.26 mm (p75 18.6); the scene's own fit on the true pixels with the truth's
+  // occluders, 0.53 mm (p75 1.48, p90 5.9), IoU 0.977 — what perfect segmentation would
+  // give (asserted below at the median, p75 and IoU; the scene fit's p90 and axis are not
+  // there yet, issue 3). Printed, not asserted: the first 12 scenes' objects rendered
+  // alone, 0.40 mm (the scene fit there: 0.40 mm).
   auto p75 = [](const std::vector<eval::ObjectError>& e) { return centroid_quantile_mm(e, 0.75); };
   EXPECT_GE(double(found) / double(objects), 0.95);
   EXPECT_LE(under, 1u);

@@ -144,8 +144,9 @@ struct SceneOptions {
   double support_contact = 0.02;
   /// The objects are fitted with the one-view visual hull of the frame: the hull
   /// (MultiscaleOptions::silhouette) counts as unseen the pixels around the object where
-  /// something else stood in front of it — another object's pixels nearer than the
-  /// object's farthest point, or any other reading nearer than its nearest — so a
+  /// something else stood in front of it or the view cannot tell — another object's pixels
+  /// nearer than the object's farthest point, or any other reading not behind it
+  /// (occluded_directions) — so a
   /// neighbour that hides part of it does not cut the solid. Off, and for clusters under
   /// frame_hull_min_points: `fit` with one start and no hull.
   bool frame_hull = true;
