@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "kernel_clones.hpp"
+
 namespace sqpose {
 
 void SilhouetteField::box_threshold(int r, int at_least) {
@@ -135,16 +137,32 @@ bool SilhouetteField::build(const float* x, const float* y, const float* z, std:
   const int r = std::clamp(static_cast<int>(std::lround(spacing / h_)), 1, 8);
   box_threshold(r, kMinPoints);  // cells whose window holds kMinPoints points
   box_threshold(r, 1);           // the dilation: cells whose window holds one of them
-  // Where something stood in front, the camera could not see whether the object is there.
-  for (std::size_t j = 0; j < occluded.n; ++j) {
-    const float fu = (occluded.u[j] - cu0) * inv_h, fv = (occluded.v[j] - cv0) * inv_h;
-    if (!(fu >= -1.0f && fu < kSide + 1.0f && fv >= -1.0f && fv < kSide + 1.0f)) continue;  // NaN too
-    const int cu = static_cast<int>(std::floor(fu)), cv = static_cast<int>(std::floor(fv));
-    for (int dv = -1; dv <= 1; ++dv)
-      for (int du = -1; du <= 1; ++du) {
-        const int a = cu + du, b = cv + dv;
-        if (a >= 0 && a < kSide && b >= 0 && b < kSide) mask_[b * kSide + a] = 1;
+  // Where something stood in front, the camera could not see whether the object is there:
+  // the cells of those directions (one cell beyond the grid too) and their 8 neighbours
+  // join the silhouette. The cells are marked on a grid with a one-cell border, then
+  // dilated into the mask row by row (a loop that vectorises, not 9 writes a direction).
+  if (occluded.n > 0) {
+    constexpr int kB = kSide + 2;
+    std::fill(hit_, hit_ + kB * kB, std::uint8_t{0});
+    for (std::size_t j = 0; j < occluded.n; ++j) {
+      const float fu = (occluded.u[j] - cu0) * inv_h, fv = (occluded.v[j] - cv0) * inv_h;
+      if (!(fu >= -1.0f && fu < kSide + 1.0f && fv >= -1.0f && fv < kSide + 1.0f)) continue;  // NaN too
+      const int cu = static_cast<int>(std::floor(fu)), cv = static_cast<int>(std::floor(fv));  // -1 .. kSide
+      hit_[(cv + 1) * kB + (cu + 1)] = 1;
+    }
+    for (int v = 0; v < kSide; ++v) {
+      // Mask cell (u, v) is hit cell (u + 1, v + 1); its 3 x 3 window: rows v .. v + 2,
+      // columns u .. u + 2 of the bordered grid.
+      const std::uint8_t* r0 = hit_ + v * kB;
+      const std::uint8_t* r1 = r0 + kB;
+      const std::uint8_t* r2 = r1 + kB;
+      std::uint8_t* row = mask_ + v * kSide;
+      for (int u = 0; u < kSide; ++u) {
+        const std::uint8_t any = static_cast<std::uint8_t>((r0[u] | r0[u + 1] | r0[u + 2]) | (r1[u] | r1[u + 1] | r1[u + 2]) |
+                                                           (r2[u] | r2[u + 1] | r2[u + 2]));
+        row[u] = static_cast<std::uint8_t>(row[u] | any);
       }
+    }
   }
   chamfer();
   // The median depth, from an even subsample.
@@ -158,31 +176,55 @@ bool SilhouetteField::build(const float* x, const float* y, const float* z, std:
   return true;
 }
 
-double SilhouetteField::distance(double u, double v, double& d_du, double& d_dv) const noexcept {
-  d_du = d_dv = 0.0;
-  if (!valid_) return 0.0;
-  const double fu = (u - u0_) / h_, fv = (v - v0_) / h_;
+namespace {
+
+/// SilhouetteField::distance, branch-free so that a loop over directions vectorises (the
+/// gathers of the four cells aside); the values are those of the plain formula.
+[[gnu::always_inline]] inline double field_distance(const float* dist, double u0, double v0, double h, double depth,
+                                                    double u, double v, double& d_du, double& d_dv) {
+  constexpr int kSide = SilhouetteField::kSide;
+  const double fu = (u - u0) / h, fv = (v - v0) / h;
   const double cu = std::clamp(fu, 0.0, kSide - 1.0), cv = std::clamp(fv, 0.0, kSide - 1.0);
   const int iu = std::min(static_cast<int>(cu), kSide - 2), iv = std::min(static_cast<int>(cv), kSide - 2);
   const double tu = cu - iu, tv = cv - iv;
-  const float* p = dist_ + iv * kSide + iu;
+  const float* p = dist + iv * kSide + iu;
   const double d00 = p[0], d10 = p[1], d01 = p[kSide], d11 = p[kSide + 1];
   double d = (1 - tv) * ((1 - tu) * d00 + tu * d10) + tv * ((1 - tu) * d01 + tu * d11);
   double gu = (fu == cu) ? (1 - tv) * (d10 - d00) + tv * (d11 - d01) : 0.0;
   double gv = (fv == cv) ? (1 - tu) * (d01 - d00) + tu * (d11 - d10) : 0.0;
-  // Beyond the grid: the straight-line distance to its edge on top.
+  // Beyond the grid: the straight-line distance to its edge on top (e = 0 inside it, where
+  // adding 0 changes nothing: d, gu, gv are never -0 there).
   const double eu = fu - cu, ev = fv - cv;
-  if (eu != 0.0 || ev != 0.0) {
-    const double e = std::sqrt(eu * eu + ev * ev);
-    d += e;
-    gu += eu / e;
-    gv += ev / e;
-  }
+  const double e2 = eu * eu + ev * ev;
+  const bool beyond = e2 > 0.0;
+  const double e = std::sqrt(e2), e_or_1 = beyond ? e : 1.0;
+  d += e;
+  gu += beyond ? eu / e_or_1 : 0.0;
+  gv += beyond ? ev / e_or_1 : 0.0;
   // Cells -> direction units (h) -> cloud units at the typical depth.
-  const double to_cloud = h_ * depth_;
-  d_du = gu * depth_;
-  d_dv = gv * depth_;
-  return d * to_cloud;
+  d_du = gu * depth;
+  d_dv = gv * depth;
+  return d * (h * depth);
+}
+
+}  // namespace
+
+double SilhouetteField::distance(double u, double v, double& d_du, double& d_dv) const noexcept {
+  d_du = d_dv = 0.0;
+  if (!valid_) return 0.0;
+  return field_distance(dist_, u0_, v0_, h_, depth_, u, v, d_du, d_dv);
+}
+
+SQPOSE_KERNEL_CLONES
+void SilhouetteField::distances(const double* __restrict u, const double* __restrict v, std::size_t n,
+                                double* __restrict d, double* __restrict d_du, double* __restrict d_dv) const noexcept {
+  if (!valid_) {
+    for (std::size_t i = 0; i < n; ++i) d[i] = d_du[i] = d_dv[i] = 0.0;
+    return;
+  }
+  const float* dist = dist_;
+  const double u0 = u0_, v0 = v0_, h = h_, depth = depth_;
+  for (std::size_t i = 0; i < n; ++i) d[i] = field_distance(dist, u0, v0, h, depth, u[i], v[i], d_du[i], d_dv[i]);
 }
 
 }  // namespace sqpose

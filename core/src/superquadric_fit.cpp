@@ -457,24 +457,41 @@ double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix
     Cw[j] = A.sco[j] * fastmath::fast_exp(e2 * A.lco[j]);
     Sw[j] = A.sso[j] * fastmath::fast_exp(e2 * A.lso[j]);
   }
-  double plain = 0.0;
-  Matrix h = Matrix::Zero();  // the samples' J^T J, upper triangle
+  // The samples' directions, then their distances in one call (a loop that vectorises),
+  // then the Jacobians of the samples outside the silhouette.
+  double qx[kSilSamples], qy[kSilSamples], qz[kSilSamples], cx[kSilSamples], cy[kSilSamples], izs[kSilSamples];
+  double us[kSilSamples], vs[kSilSamples], Ds[kSilSamples], dus[kSilSamples], dvs[kSilSamples];
+  bool seen[kSilSamples];
   for (int k = 0; k < kSilSamples; ++k) {
     const int i = k / kSilOmega, j = k % kSilOmega;
     const Vec3d q(a.x() * C[i] * Cw[j], a.y() * C[i] * Sw[j], a.z() * S[i]);
     const Vec3d sp = R * q + t;
     const Vec3d sc = term.offset + term.scale * sp;
-    if (!(sc.z() > 1e-9)) continue;
-    const double iz = 1.0 / sc.z();
-    double du = 0.0, dv = 0.0;
-    const double D = term.field->distance(sc.x() * iz, sc.y() * iz, du, dv);
-    if (!(D > 0.0)) continue;
+    seen[k] = sc.z() > 1e-9;
+    const double iz = seen[k] ? 1.0 / sc.z() : 0.0;
+    qx[k] = q.x();
+    qy[k] = q.y();
+    qz[k] = q.z();
+    cx[k] = sc.x();
+    cy[k] = sc.y();
+    izs[k] = iz;
+    us[k] = seen[k] ? sc.x() * iz : 0.0;
+    vs[k] = seen[k] ? sc.y() * iz : 0.0;
+  }
+  term.field->distances(us, vs, kSilSamples, Ds, dus, dvs);
+  double plain = 0.0;
+  Matrix h = Matrix::Zero();  // the samples' J^T J, upper triangle
+  for (int k = 0; k < kSilSamples; ++k) {
+    const double D = Ds[k];
+    if (!seen[k] || !(D > 0.0)) continue;
     const double Dn = D / term.scale;
     plain += Dn * Dn;
     if (jtj == nullptr) continue;
     const double r = term.lambda * Dn;
+    const double du = dus[k], dv = dvs[k], iz = izs[k];
+    const Vec3d q(qx[k], qy[k], qz[k]);
     // dr/ds' = lambda dD/ds (the scales cancel)
-    const Vec3d g = term.lambda * Vec3d(du * iz, dv * iz, -(du * sc.x() + dv * sc.y()) * iz * iz);
+    const Vec3d g = term.lambda * Vec3d(du * iz, dv * iz, -(du * cx[k] + dv * cy[k]) * iz * iz);
     const Vec3d Rg = R.transpose() * g;
     FitGradient J;
     for (int d = 0; d < 3; ++d) J[kA + d] = Rg[d] * q[d] / a[d];

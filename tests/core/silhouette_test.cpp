@@ -78,6 +78,64 @@ TEST(Silhouette, OccludedDirectionsCountAsInside) {
     EXPECT_EQ(occl->distance(u / 575.0, 20 / 575.0, du, dv), plain->distance(u / 575.0, 20 / 575.0, du, dv));
 }
 
+// One occluded direction clears its cell and the 8 around it, nothing further: the field
+// is 0 within half a cell of it and grows beyond (the cell is 1.5 x 60 px / 128 wide here).
+TEST(Silhouette, AnOccludedDirectionClearsItsCellAndItsNeighbours) {
+  auto f = std::make_unique<SilhouetteField>();
+  Patch p = rectangle();
+  const float ou = static_cast<float>(70 / 575.0), ov = static_cast<float>(20 / 575.0);  // 10 px right
+  ASSERT_TRUE(f->build(p.x.data(), p.y.data(), p.z.data(), p.x.size(), Vec3d::Zero(), 1.0,
+                       OccludedDirections{&ou, &ov, 1}));
+  const double cell = 1.5 * 59.0 / SilhouetteField::kSide / 575.0;  // the box spans 59 px
+  double du, dv;
+  EXPECT_EQ(f->distance(ou, ov, du, dv), 0.0);
+  for (double s : {-0.45, 0.45}) {  // the 3 x 3 cells: the field there interpolates zeros
+    EXPECT_EQ(f->distance(ou + s * cell, ov, du, dv), 0.0) << s;
+    EXPECT_EQ(f->distance(ou, ov + s * cell, du, dv), 0.0) << s;
+  }
+  for (double s : {-3.5, 3.5}) {
+    EXPECT_GT(f->distance(ou + s * cell, ov, du, dv), 0.5 * cell) << s;
+    EXPECT_GT(f->distance(ou, ov + s * cell, du, dv), 0.5 * cell) << s;
+  }
+}
+
+// The batch call gives every direction exactly what the single one does: inside, at the
+// edge, outside, on the grid's border and beyond it; and zeros from a field not built.
+TEST(Silhouette, ABatchOfDirectionsGetsExactlyTheSingleDistances) {
+  auto f = std::make_unique<SilhouetteField>();
+  Patch p = rectangle();
+  ASSERT_TRUE(f->build(p.x.data(), p.y.data(), p.z.data(), p.x.size(), Vec3d::Zero(), 1.0));
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> near(-60 / 575.0, 120 / 575.0), far(-2.0, 2.0);
+  std::vector<double> u, v;
+  for (int i = 0; i < 500; ++i) {
+    const bool beyond = i % 5 == 0;
+    u.push_back(beyond ? far(rng) : near(rng));
+    v.push_back(beyond ? far(rng) : near(rng));
+  }
+  u.push_back(30 / 575.0);  // exactly inside
+  v.push_back(20 / 575.0);
+  const std::size_t n = u.size();
+  std::vector<double> d(n), gu(n), gv(n);
+  f->distances(u.data(), v.data(), n, d.data(), gu.data(), gv.data());
+  int outside = 0, inside = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    double du = -1, dv = -1;
+    const double one = f->distance(u[i], v[i], du, dv);
+    EXPECT_EQ(d[i], one) << i;
+    EXPECT_EQ(gu[i], du) << i;
+    EXPECT_EQ(gv[i], dv) << i;
+    outside += one > 0.0;
+    inside += one == 0.0;
+  }
+  EXPECT_GT(outside, 100);
+  EXPECT_GT(inside, 10);
+  auto none = std::make_unique<SilhouetteField>();
+  std::vector<double> zu(3, 0.1), zd(3, 7.0), zgu(3, 7.0), zgv(3, 7.0);
+  none->distances(zu.data(), zu.data(), 3, zd.data(), zgu.data(), zgv.data());
+  for (int i = 0; i < 3; ++i) EXPECT_TRUE(zd[i] == 0.0 && zgu[i] == 0.0 && zgv[i] == 0.0);
+}
+
 TEST(Silhouette, IsolatedOutliersDoNotWidenIt) {
   // 5 % outliers spread over a box around the rectangle: a few fall close enough to form
   // specks, but the directions 20 px outside the rectangle stay outside most of the way

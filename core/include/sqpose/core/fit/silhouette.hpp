@@ -50,6 +50,10 @@ class SilhouetteField {
   /// units at depth() (0 inside), and its gradient in (u, v). Continuous (bilinear),
   /// growing linearly beyond the grid.
   double distance(double u, double v, double& d_du, double& d_dv) const noexcept;
+  /// distance() of n directions at once, the same values to the bit (one loop that
+  /// vectorises): d[i] and its gradient (d_du[i], d_dv[i]) for (u[i], v[i]).
+  void distances(const double* u, const double* v, std::size_t n, double* d, double* d_du,
+                 double* d_dv) const noexcept;
 
  private:
   void box_threshold(int r, int at_least);
@@ -57,6 +61,7 @@ class SilhouetteField {
 
   float dist_[kSide * kSide];          ///< cells to the silhouette (0 inside)
   std::uint8_t mask_[kSide * kSide];   ///< scratch: the rasterised silhouette
+  std::uint8_t hit_[(kSide + 2) * (kSide + 2)];  ///< scratch: occluded cells, one-cell border
   double u0_ = 0.0, v0_ = 0.0;         ///< direction of cell (0, 0)'s centre
   double h_ = 1.0;                     ///< cell size (tan units)
   double depth_ = 1.0;
