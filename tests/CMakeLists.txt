@@ -9,13 +9,20 @@ get_filename_component(SQPOSE_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data/
 function(sqpose_add_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
-  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE ${T_LIBS} sqpose_test_env GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     SQPOSE_SHARED_DATA="${SQPOSE_SHARED_DATA}"
     SQPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   sqpose_warnings(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 ${SQPOSE_TEST_PROPERTIES})
 endfunction()
+
+# Cross builds run their tests under an emulator (qemu-user): SQPOSE_EMULATED tells the
+# heaviest ones to run a smaller set (support/test_env.hpp).
+set(SQPOSE_TEST_PROPERTIES "")
+if(CMAKE_CROSSCOMPILING AND CMAKE_CROSSCOMPILING_EMULATOR)
+  set(SQPOSE_TEST_PROPERTIES PROPERTIES ENVIRONMENT "SQPOSE_EMULATED=1")
+endif()
 
 add_subdirectory(support)
 add_subdirectory(core)

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // The soak (firmware_app/include/sqpose/app/soak.hpp) in the normal suite: a short run
-// by default, SQPOSE_SOAK_REQUESTS=N for a long one. After one warm-up cycle, every
+// by default (100 requests, 30 under an emulator), SQPOSE_SOAK_REQUESTS=N for a long one. After one warm-up cycle, every
 // request is acknowledged within 20 ms with the state it should have, every LOCATE /
 // LEARN / TRACK gets its results, none stale or made up, nothing is allocated, and the
 // resident set stays flat.
@@ -10,16 +10,19 @@
 #include <cstdlib>
 
 #include "alloc_counter.hpp"
+#include "test_env.hpp"
 #include "sqpose/app/soak.hpp"
 
 namespace sqpose::app::sim {
 namespace {
 
 std::uint64_t requested() {
+  // Under an emulator (the cross builds' tests) a shorter default: the host suite runs 100.
+  const std::uint64_t fallback = test::emulated() ? 30 : 100;
   const char* e = std::getenv("SQPOSE_SOAK_REQUESTS");
-  if (!e || !*e) return 100;
+  if (!e || !*e) return fallback;
   const unsigned long long n = std::strtoull(e, nullptr, 10);
-  return n > 0 ? n : 100;
+  return n > 0 ? n : fallback;
 }
 
 TEST(DaemonSoak, AnswersEveryRequestWithoutGrowing) {

@@ -11,6 +11,8 @@
 // pipeline reaches today with a margin, not targets (docs/scene.md has both).
 #include <gtest/gtest.h>
 
+#include "test_env.hpp"
+
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
@@ -59,9 +61,13 @@ void print_summary(const char* what, const std::vector<eval::ObjectError>& e) {
 // 48 scenes (the first 12 are the set docs/scene.md reported first): the fit's outcome
 // is sensitive to small changes of its input (the same points in another order move
 // single objects by centimetres), so medians over a dozen scenes move by a tenth of a
-// millimetre from noise alone.
+// millimetre from noise alone. Under an emulator (the cross builds' tests, ~70 times
+// slower) only the first 12 scenes run, with the same assertions (they hold there too,
+// docs/scene.md); the host suite runs all 48.
 TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
-  constexpr int kScenes = 48, kFirst = 12;
+  constexpr int kFirst = 12;
+  const int kScenes = test::emulated() ? kFirst : 48;
+  if (test::emulated()) std::printf("emulated (SQPOSE_EMULATED): the first %d scenes only\n", kScenes);
   std::size_t objects = 0, found = 0, over = 0, under = 0, spurious = 0, first_objects = 0;
   std::vector<eval::ObjectError> scene_err, alone_err, blind_err, same_err, isolated_err;
   auto fit_ws = std::make_unique<FitWorkspace>();
