@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
 #include <memory>
 #include <random>
@@ -79,7 +80,7 @@ TEST(Silhouette, OccludedDirectionsCountAsInside) {
 }
 
 // One occluded direction clears its cell and the 8 around it, nothing further: the field
-// is 0 within half a cell of it and grows beyond (the cell is 1.5 x 60 px / 128 wide here).
+// is 0 within half a cell of it and grows beyond (the cell is 1.5 x 59 px / 128 wide here).
 TEST(Silhouette, AnOccludedDirectionClearsItsCellAndItsNeighbours) {
   auto f = std::make_unique<SilhouetteField>();
   Patch p = rectangle();
@@ -101,6 +102,9 @@ TEST(Silhouette, AnOccludedDirectionClearsItsCellAndItsNeighbours) {
 
 // The batch call gives every direction exactly what the single one does: inside, at the
 // edge, outside, on the grid's border and beyond it; and zeros from a field not built.
+// Both share one formula (its equality with the branchy one it replaced was checked on
+// every real frame's scene fit); independently of it, the gradient it returns is the
+// derivative of the distance (central differences, away from the cells' kinks).
 TEST(Silhouette, ABatchOfDirectionsGetsExactlyTheSingleDistances) {
   auto f = std::make_unique<SilhouetteField>();
   Patch p = rectangle();
@@ -130,6 +134,15 @@ TEST(Silhouette, ABatchOfDirectionsGetsExactlyTheSingleDistances) {
   }
   EXPECT_GT(outside, 100);
   EXPECT_GT(inside, 10);
+  int agree = 0;
+  const double h = 1e-7;
+  for (std::size_t i = 0; i < n; ++i) {
+    double a, b;
+    const double fu = (f->distance(u[i] + h, v[i], a, b) - f->distance(u[i] - h, v[i], a, b)) / (2 * h);
+    const double fv = (f->distance(u[i], v[i] + h, a, b) - f->distance(u[i], v[i] - h, a, b)) / (2 * h);
+    agree += std::abs(fu - gu[i]) <= 1e-4 * (1.0 + std::abs(fu)) && std::abs(fv - gv[i]) <= 1e-4 * (1.0 + std::abs(fv));
+  }
+  EXPECT_GE(agree, static_cast<int>(n) - 5);  // a step across a cell boundary may disagree
   auto none = std::make_unique<SilhouetteField>();
   std::vector<double> zu(3, 0.1), zd(3, 7.0), zgu(3, 7.0), zgv(3, 7.0);
   none->distances(zu.data(), zu.data(), 3, zd.data(), zgu.data(), zgv.data());

@@ -63,7 +63,7 @@ void print_summary(const char* what, const std::vector<eval::ObjectError>& e) {
 // single objects by centimetres), so medians over a dozen scenes move by a tenth of a
 // millimetre from noise alone. Under an emulator (the cross builds' tests, ~70 times
 // slower) only the first 12 scenes run, with the same assertions (they hold there too,
-// docs/scene.md); the host suite runs all 48.
+// docs/deploy.md); the host suite runs all 48.
 TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   constexpr int kFirst = 12;
   const int kScenes = test::emulated() ? kFirst : 48;
