@@ -4,6 +4,8 @@
 // buffer is in the SceneWorkspace; nothing here allocates.
 #include "sqpose/core/scene/scene.hpp"
 
+#include "kernel_clones.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -57,6 +59,42 @@ void label_without_plane(const Vec3f* p, std::size_t n, SceneWorkspace& ws) {
     valid += ok;
   }
   ws.valid_points = valid;
+}
+
+/// The plane and bands of the labelling pass (find_support_plane's last step).
+struct LabelBands {
+  float nx, ny, nz, d;  ///< the plane: height = n . q + d
+  float pa, pb;         ///< plane inlier band: |height| < pa + pb z^2
+  float oa, ob;         ///< candidates: height > oa + ob z^2 ...
+  float max_h;          ///< ... and height < max_h
+};
+struct LabelCounts {
+  std::size_t valid = 0, inliers = 0;
+};
+constexpr std::size_t kLabelBlock = 1024;
+
+/// Per pixel of xyz[0, 3 n): label (invalid / plane / background), height above the plane
+/// (NaN when invalid) and whether it is a cluster candidate. Branch-free, so it
+/// vectorises: a pixel is valid when finite with z > 0 (valid_point), and a NaN height
+/// fails every comparison.
+SQPOSE_KERNEL_CLONES
+LabelCounts label_pixels(const float* xyz, std::size_t n, const LabelBands& b, float* height,
+                         std::int32_t* label, std::uint8_t* candidate) {
+  constexpr float kMax = std::numeric_limits<float>::max();
+  std::size_t valid = 0, inliers = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const float x = xyz[3 * i], y = xyz[3 * i + 1], z = xyz[3 * i + 2];
+    const bool ok = (std::abs(x) <= kMax) & (std::abs(y) <= kMax) & (z > 0.0f) & (z <= kMax);
+    const float hgt = ((b.nx * x + b.ny * y) + b.nz * z) + b.d;  // Eigen's order for n.dot(q)
+    const float z2 = z * z;
+    const bool in = ok & (std::abs(hgt) < b.pa + b.pb * z2);
+    height[i] = ok ? hgt : kNaN;
+    label[i] = ok ? (in ? kLabelPlane : kLabelBackground) : kLabelInvalid;
+    candidate[i] = static_cast<std::uint8_t>(ok & (hgt > b.oa + b.ob * z2) & (hgt < b.max_h));
+    valid += ok;
+    inliers += in;
+  }
+  return {valid, inliers};
 }
 
 /// The least-squares plane of the flagged samples: n (towards the camera), d.
@@ -387,25 +425,21 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
   const float oa = static_cast<float>(grow ? std::min(o.object_height_a, o.grow_height_a) : o.object_height_a);
   const float ob = static_cast<float>(grow ? std::min(o.object_height_b, o.grow_height_b) : o.object_height_b);
   const float max_h = static_cast<float>(o.max_height);
+  const LabelBands bands{nf.x(), nf.y(), nf.z(), df, pa, pb, oa, ob, max_h};
   std::size_t inliers = 0, valid = 0, above = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const Vec3f q = p[i];
-    if (!valid_point(q)) {
-      ws.label[i] = kLabelInvalid;
-      ws.height[i] = kNaN;
-      continue;
+  for (std::size_t i0 = 0; i0 < n; i0 += kLabelBlock) {
+    const std::size_t len = std::min(kLabelBlock, n - i0);
+    std::uint8_t candidate[kLabelBlock];
+    const LabelCounts c = label_pixels(p[i0].data(), len, bands, ws.height + i0, ws.label + i0, candidate);
+    valid += c.valid;
+    inliers += c.inliers;
+    // Branch-free append of the block's candidates. The candidate band starts below the
+    // (wider) plane band, so an object keeps its lowest centimetre: plane inliers may be
+    // candidates too.
+    for (std::size_t j = 0; j < len; ++j) {
+      ws.above[above] = static_cast<std::uint32_t>(i0 + j);
+      above += candidate[j];
     }
-    ++valid;
-    const float hgt = nf.dot(q) + df;
-    const float z2 = q.z() * q.z();
-    ws.height[i] = hgt;
-    const bool in = std::abs(hgt) < pa + pb * z2;
-    ws.label[i] = in ? kLabelPlane : kLabelBackground;
-    inliers += in;
-    // The candidate band starts below the (wider) plane band, so an object keeps its
-    // lowest centimetre: plane inliers may be candidates too. (Branch-free append.)
-    ws.above[above] = static_cast<std::uint32_t>(i);
-    above += (hgt > oa + ob * z2) & (hgt < max_h);
   }
   ws.valid_points = valid;
   const double need = std::max<double>(static_cast<double>(o.min_plane_inliers),
