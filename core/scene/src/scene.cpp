@@ -175,6 +175,20 @@ bool inside_hull(const SceneWorkspace& ws, const Eigen::Vector2f& q) {
   return true;
 }
 
+/// One row of depth samples to points (xyz[0, 3 w)), branch-free so that it vectorises:
+/// a reading outside [zlo, zhi] (or NaN) becomes a NaN point (NaN times anything is NaN).
+template <typename Sample, typename ToZ>
+SQPOSE_KERNEL_CLONES void convert_row(const Sample* s, int w, float cx, float ifx, float yv, float zlo,
+                                      float zhi, float* xyz, ToZ to_z) {
+  for (int u = 0; u < w; ++u) {
+    const float z0 = to_z(s[u]);
+    const float z = (z0 >= zlo) & (z0 <= zhi) ? z0 : kNaN;
+    xyz[3 * u] = z * (static_cast<float>(u) - cx) * ifx;
+    xyz[3 * u + 1] = z * yv;
+    xyz[3 * u + 2] = z;
+  }
+}
+
 /// Fills ws.points from any sample type; `to_z` maps a sample to metres (<= 0 or NaN:
 /// no reading).
 template <typename Sample, typename ToZ>
@@ -191,15 +205,8 @@ Result<OrganisedCloud> convert(std::span<const Sample> s, int w, int h, const In
   const float zlo = static_cast<float>(o.min_depth), zhi = static_cast<float>(o.max_depth);
   for (int v = 0; v < h; ++v) {
     const float yv = (static_cast<float>(v) - cy) * ify;
-    for (int u = 0; u < w; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u);
-      const float z = to_z(s[i]);
-      if (!(z >= zlo && z <= zhi)) {
-        ws.points[i] = Vec3f(kNaN, kNaN, kNaN);
-        continue;
-      }
-      ws.points[i] = Vec3f(z * (static_cast<float>(u) - cx) * ifx, z * yv, z);
-    }
+    const std::size_t row = static_cast<std::size_t>(v) * static_cast<std::size_t>(w);
+    convert_row(s.data() + row, w, cx, ifx, yv, zlo, zhi, ws.points[row].data(), to_z);
   }
   return OrganisedCloud{PointSpan(ws.points, n), w, h};
 }
@@ -384,14 +391,15 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
       std::size_t row = 0;
       for (int u = 0; u < w; u += 2) {
         const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u);
-        // NaN points fail the comparison; points behind the camera are not pixels.
-        if (!(p[i].z() > 0.0f) || !(std::abs(nf0.dot(p[i]) + df0) < band(o.plane_band_a, o.plane_band_b, p[i].z())))
-          continue;
-        const Vec3f q = p[i] - ref;
+        // NaN points fail the comparison; points behind the camera are not pixels. Branch-
+        // free: an outlier adds zeros (x + 0 = x, so the sums are those of the inliers).
+        const bool in = (p[i].z() > 0.0f) &
+                        (std::abs(nf0.dot(p[i]) + df0) < band(o.plane_band_a, o.plane_band_b, p[i].z()));
+        const Vec3f q = in ? Vec3f(p[i] - ref) : Vec3f::Zero();
         mo[0] += q.x(); mo[1] += q.y(); mo[2] += q.z();
         mo[3] += q.x() * q.x(); mo[4] += q.x() * q.y(); mo[5] += q.x() * q.z();
         mo[6] += q.y() * q.y(); mo[7] += q.y() * q.z(); mo[8] += q.z() * q.z();
-        ++row;
+        row += in;
       }
       s1 += Vec3d(mo[0], mo[1], mo[2]);
       Mat3d r;
