@@ -5,15 +5,29 @@ include(GoogleTest)
 # The real captures live beside the project, read in place, never copied in.
 get_filename_component(SQPOSE_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data/real" ABSOLUTE)
 
-# sqpose_add_test(NAME SOURCES... [LIBS ...]): one gtest executable, tests discovered.
-function(sqpose_add_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
-  add_executable(${name} ${T_SOURCES})
-  target_link_libraries(${name} PRIVATE ${T_LIBS} sqpose_test_env GTest::gtest GTest::gtest_main)
+# The headers every test parses (gtest and Eigen: about 4 s a file in the ASan build), compiled
+# once into a precompiled header that every test reuses. The test targets' flags and
+# definitions must match this target's for the compiler to take it (they do: both come
+# from sqpose_test_flags); a test that differed would just parse the headers itself.
+function(sqpose_test_flags name)
+  target_link_libraries(${name} PRIVATE sqpose_test_env GTest::gtest Eigen3::Eigen)
   target_compile_definitions(${name} PRIVATE
     SQPOSE_SHARED_DATA="${SQPOSE_SHARED_DATA}"
     SQPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   sqpose_warnings(${name})
+endfunction()
+add_library(sqpose_test_pch STATIC support/pch.cpp)
+sqpose_test_flags(sqpose_test_pch)
+target_precompile_headers(sqpose_test_pch PRIVATE
+  <gtest/gtest.h> <Eigen/Core> <Eigen/Geometry> <algorithm> <cmath> <cstdint> <string> <vector>)
+
+# sqpose_add_test(NAME SOURCES... [LIBS ...]): one gtest executable, tests discovered.
+function(sqpose_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
+  sqpose_test_flags(${name})
+  target_precompile_headers(${name} REUSE_FROM sqpose_test_pch)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 ${SQPOSE_TEST_PROPERTIES})
 endfunction()
 

@@ -10,19 +10,22 @@
 namespace sqpose {
 
 void SilhouetteField::box_threshold(int r, int at_least) {
-  // Separable window sums: running totals along each row (into dist_), then a sliding
-  // window down the columns, a whole row at a time (vectorises): mask_ = (sum over the
-  // (2r+1)^2 window >= at_least). Float is exact for these counts.
+  // Separable window sums: along each row from its prefix sums (into dist_), then a
+  // sliding window down the columns, a whole row at a time (vectorises): mask_ = (sum over
+  // the (2r+1)^2 window >= at_least). Float is exact for these counts.
+  // A row's window sum at u is S[min(u + r + 1, kSide)] - S[max(u - r, 0)] (S: the prefix
+  // sums, S[0] = 0); on the prefix padded with r zeros in front and its total behind,
+  // t[j] = S[clamp(j - r, 0, kSide)], it is t[u + 2r + 1] - t[u]: no bounds in the loop.
+  r = std::clamp(r, 0, kSide);
+  int t[kSide + 2 * kSide + 1];
   for (int v = 0; v < kSide; ++v) {
     const std::uint8_t* m = mask_ + v * kSide;
     float* out = dist_ + v * kSide;
-    int total = 0;
-    for (int k = 0; k < r && k < kSide; ++k) total += m[k];
-    for (int u = 0; u < kSide; ++u) {
-      total += (u + r < kSide) ? m[u + r] : 0;
-      total -= (u - r - 1 >= 0) ? m[u - r - 1] : 0;
-      out[u] = static_cast<float>(total);
-    }
+    for (int j = 0; j <= r; ++j) t[j] = 0;
+    for (int k = 0; k < kSide; ++k) t[r + 1 + k] = t[r + k] + m[k];
+    for (int j = r + kSide + 1; j <= kSide + 2 * r; ++j) t[j] = t[r + kSide];
+    const int* hi = t + 2 * r + 1;
+    for (int u = 0; u < kSide; ++u) out[u] = static_cast<float>(hi[u] - t[u]);
   }
   float acc[kSide] = {};
   for (int k = 0; k < r && k < kSide; ++k)

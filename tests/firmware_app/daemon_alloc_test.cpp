@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "alloc_counter.hpp"
+#include "test_env.hpp"
 #include "sqpose/app/sim_board.hpp"
 #include "sqpose/hal/can_error.hpp"
 
@@ -83,7 +84,10 @@ TEST(DaemonAllocation, ASlowBoardWithFaultsAllocatesNothing) {
   test::AllocationScope scope;
   b.arm().request(Command::track);
   b.run_for(100);
-  for (int k = 0; k < 3; ++k) {  // BUSY, acked mid-analysis
+  // BUSY, acked mid-analysis: three requests at different stages (one under qemu, where
+  // each costs half a minute; DaemonAckDuringAnalysis covers every stage on its own).
+  const int busy = test::emulated() ? 1 : 3;
+  for (int k = 0; k < busy; ++k) {
     b.arm().request_at(b.clock().now_ns() + (3 + 13 * k) * hal::kNsPerMs, Command::locate);
     b.run_for(50);
   }

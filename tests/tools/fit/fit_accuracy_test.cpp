@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <vector>
@@ -13,9 +14,19 @@
 #include "sqpose/io/cloud_io.hpp"
 #include "sqpose/synth/metrics.hpp"
 #include "sqpose/synth/sample.hpp"
+#include "test_env.hpp"
 
 namespace sqpose {
 namespace {
+
+/// The sets' size: 24 objects; 12 under qemu (SQPOSE_EMULATED), where rendering and fitting
+/// one costs seconds. The same assertions hold on the first 12 (not the support-plane
+/// test's, which keeps its 24).
+int set_size() {
+  if (!test::emulated()) return 24;
+  std::printf("emulated (SQPOSE_EMULATED): the first 12 objects of each set only\n");
+  return 12;
+}
 
 struct Scores {
   eval::Summary summary;
@@ -53,7 +64,7 @@ TEST_F(FitAccuracy, CleanRendersAreRecoveredFromFewPoints) {
   synth::SampleOptions o;
   o.imperfect_segmentation = false;
   o.camera.flying_pixels = false;
-  const auto set = synth::make_object_set(24, 11, o);
+  const auto set = synth::make_object_set(set_size(), 11, o);
   const Scores m = score(set, multiscale());
   RecordProperty("median_centroid_mm", std::to_string(m.summary.median_centroid_mm));
   RecordProperty("median_iou", std::to_string(m.summary.median_iou));
@@ -71,7 +82,7 @@ TEST_F(FitAccuracy, StandardSetIsRecoveredDespiteFlyingPixelsAndBleeding) {
   // The standard set: flying pixels and imperfect segmentation (about 3 % of the points
   // up to 45 cm from the object). Solina's least squares follows them; the multi-scale
   // default (count-weighted voxels, Cauchy loss) does not.
-  const auto set = synth::make_object_set(24, 12);
+  const auto set = synth::make_object_set(set_size(), 12);
   const Scores m = score(set, multiscale());
   const Scores c = score(set, classic());
   RecordProperty("multiscale_centroid_mm", std::to_string(m.summary.median_centroid_mm));
@@ -93,7 +104,7 @@ TEST_F(FitAccuracy, StandardSetIsRecoveredDespiteFlyingPixelsAndBleeding) {
 
 TEST_F(FitAccuracy, SupportPlanePriorRestsObjectsOnTheTableAndImprovesTheFit) {
   // The same standard set, told the table it stands on (as the scene pipeline will).
-  const auto set = synth::make_object_set(24, 12);
+  const auto set = synth::make_object_set(24, 12);  // 24 under qemu too (12 fail the IoU fraction)
   std::vector<eval::ObjectError> with, without;
   double worst_gap = 0.0, lowest_gap = 0.0;
   for (const auto& s : set) {
@@ -124,7 +135,7 @@ TEST_F(FitAccuracy, SupportPlanePriorRestsObjectsOnTheTableAndImprovesTheFit) {
 TEST_F(FitAccuracy, VisualHullKeepsTheHiddenSideFromBallooning) {
   // The standard set and the same with 5 % uniform outliers: the view fit (the visual hull
   // of the one view added, sqpose fit's default) against the multi-scale fit alone.
-  const auto set = synth::make_object_set(24, 12);
+  const auto set = synth::make_object_set(set_size(), 12);
   auto noisy = set;
   for (auto& s : noisy) synth::add_uniform_outliers(s, 0.05, s.seed);
   auto view = [this](PointSpan p) { return fit_multiscale(p, view_options(), *ws_); };

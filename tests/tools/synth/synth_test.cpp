@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <iostream>
 #include <limits>
 #include <numbers>
@@ -19,6 +20,7 @@
 #include "sqpose/synth/metrics.hpp"
 #include "sqpose/synth/random.hpp"
 #include "sqpose/synth/sample.hpp"
+#include "test_env.hpp"
 
 namespace {
 
@@ -581,7 +583,8 @@ TEST(SynthSample, NoPointLiesBelowTheTableBeyondNoise) {
   const KinectModel cam;
   const double fb = cam.fx * cam.baseline;
   std::size_t n = 0;
-  for (const ObjectSample& s : make_object_set(30, 99)) {
+  // 10 objects under qemu (SQPOSE_EMULATED).
+  for (const ObjectSample& s : make_object_set(sqpose::test::emulated() ? 10 : 30, 99)) {
     for (const Vec3f& pf : s.points) {
       const Vec3d p = pf.cast<double>();
       const double z = p.z();
@@ -623,11 +626,14 @@ TEST(SynthSample, SegmentationIsImperfectOnlyWhenAsked) {
 }
 
 TEST(SynthSample, HundredObjectsHaveSaneSizesAndTime) {
+  // 25 under qemu (SQPOSE_EMULATED), where each render costs most of a second.
+  const int count = sqpose::test::emulated() ? 25 : 100;
+  if (sqpose::test::emulated()) std::printf("emulated (SQPOSE_EMULATED): %d objects only\n", count);
   const auto t0 = std::chrono::steady_clock::now();
-  const std::vector<ObjectSample> set = make_object_set(100, 1);
+  const std::vector<ObjectSample> set = make_object_set(count, 1);
   const double sec =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  ASSERT_EQ(set.size(), 100u);
+  ASSERT_EQ(set.size(), static_cast<std::size_t>(count));
   std::size_t lo = std::numeric_limits<std::size_t>::max(), hi = 0;
   for (const ObjectSample& s : set) {
     EXPECT_GE(s.points.size(), 300u) << s.seed;
@@ -636,7 +642,7 @@ TEST(SynthSample, HundredObjectsHaveSaneSizesAndTime) {
     hi = std::max(hi, s.points.size());
     for (const Vec3f& p : s.points) ASSERT_TRUE(sqpose::is_finite(p));
   }
-  std::cout << "[ info ] make_object_set(100): " << sec << " s, points per object " << lo
+  std::cout << "[ info ] make_object_set(" << count << "): " << sec << " s, points per object " << lo
             << ".." << hi << "\n";
   // No bound on `sec`: tests assert behaviour, never timing (4 s here, 176 s under qemu-aarch64).
 }
