@@ -119,7 +119,9 @@ void expect_refusal(const Child& r, int code, const std::string& prefix, const s
   EXPECT_EQ(r.err.back(), '\n') << describe(r);
   EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "more than one line:\n" << describe(r);
   EXPECT_EQ(r.err.rfind(prefix, 0), 0u) << describe(r);
-  if (!needle.empty()) EXPECT_NE(r.err.find(needle), std::string::npos) << "expected '" << needle << "'\n" << describe(r);
+  if (!needle.empty()) {
+    EXPECT_NE(r.err.find(needle), std::string::npos) << "expected '" << needle << "'\n" << describe(r);
+  }
   EXPECT_LT(r.max_rss_kb, kRssLimitKb) << describe(r);
 }
 

@@ -13,6 +13,7 @@
 #include "sqpose/app/sim_board.hpp"
 #include "sqpose/hal/can_error.hpp"
 #include "sqpose/synth/metrics.hpp"
+#include "test_env.hpp"
 
 namespace sqpose::app::sim {
 namespace {
@@ -236,13 +237,15 @@ TEST_F(FaultTest, DepthPacketLossNeverGivesAMadeUpPose) {
   // frame). Every committed result is a real object, captured after its request; where
   // too little arrives the daemon says so (NO_TARGET/TIMEOUT, or SENSOR_FAULT when no
   // frame completes for 500 ms) instead of guessing.
+  // Four LOCATEs a loss rate; two under qemu (SQPOSE_EMULATED), where each costs seconds.
+  const int requests = test::emulated() ? 2 : 4;
   for (const LossCase c : {LossCase{0.01, "1 %"}, LossCase{0.10, "10 %"}, LossCase{0.50, "50 %"}}) {
     b = std::make_unique<SimBoard>(opts());
     ASSERT_TRUE(b->start().ok());
     b->depth().set_packet_loss(c.loss);
     b->run_for(250);
     int results = 0, refused = 0, ended = 0;
-    for (int i = 0; i < 4; ++i) {
+    for (int i = 0; i < requests; ++i) {
       b->arm().clear();
       const hal::MonoNs t = b->clock().now_ns();
       const std::uint8_t id = b->arm().request(Command::locate, FrameSel::camera, 0, SelectMode::nearest, 600);
@@ -278,7 +281,9 @@ TEST_F(FaultTest, DepthPacketLossNeverGivesAMadeUpPose) {
                 static_cast<unsigned long long>(b->daemon().stats().frames_analysed),
                 static_cast<unsigned long long>(b->daemon().stats().frames_incomplete_skipped),
                 b->config().max_lost_packets, results, ended, refused);
-    if (c.loss < 0.05) EXPECT_EQ(results, 4) << c.name << ": light loss does not stop the answers";
+    if (c.loss < 0.05) {
+      EXPECT_EQ(results, requests) << c.name << ": light loss does not stop the answers";
+    }
     if (c.loss > 0.3) {
       EXPECT_EQ(b->daemon().module_state(), ModuleState::fault) << "no usable depth stream: SENSOR_FAULT";
     }
@@ -332,7 +337,9 @@ TEST_F(FaultTest, EstopTogglingDuringTrackNeverLetsAResultOutWhileActive) {
     EXPECT_TRUE(b->daemon().faults() & protocol::fault::estop);
     while (b->clock().now_ns() < w[k].off) b->tick();
     // Nothing sent at or after the edge while it lasted (a frame arriving at t left at t - 1 ms).
-    if (b->arm().data_frames() != data_before) EXPECT_LE(b->arm().last_data_ns(), w[k].on) << "window " << k;
+    if (b->arm().data_frames() != data_before) {
+      EXPECT_LE(b->arm().last_data_ns(), w[k].on) << "window " << k;
+    }
     // Statuses sent while it was active say e-stop and DEGRADED.
     for (const StatusRecord& s : b->arm().statuses()) {
       if (s.at_ns - kMs > w[k].on + 2 * kMs && s.at_ns - kMs < w[k].off) {

@@ -55,7 +55,9 @@ TEST(DaemonSoak, AnswersEveryRequestWithoutGrowing) {
   EXPECT_EQ(allocations, 0) << (test::counts_malloc() ? "" : "(operator new only: sanitizer build)");
   // Nothing is allocated; the resident set may still grow by workspace pages touched for
   // the first time, never by more than a little.
-  if (rss0 > 0) EXPECT_LE(r.rss_kb - rss0, 2048) << "kB";
+  if (rss0 > 0) {
+    EXPECT_LE(r.rss_kb - rss0, 2048) << "kB";
+  }
 }
 
 }  // namespace

@@ -232,7 +232,9 @@ TEST(Scene, SpecksBesideAnObjectAtItsDepthJoinIt) {
     ASSERT_EQ(run->result.objects.size(), 2u);
     const scene::SceneObject& got = run->result.objects[0];
     points[steps == 0 ? 0 : steps == 1 ? 1 : 2] = got.points;
-    if (steps == 0) EXPECT_EQ(run->result.rejected_small, rejected + 2) << "both specks are their own clusters";
+    if (steps == 0) {
+      EXPECT_EQ(run->result.rejected_small, rejected + 2) << "both specks are their own clusters";
+    }
     // The labels and the point count agree.
     std::size_t labelled = 0;
     for (int v = got.v0; v <= got.v1; ++v)

@@ -88,8 +88,9 @@ TEST_F(CliTest, DefaultMethodIsViewAndOptionsApply) {
     const CliRun r = run_cli({"fit", path("demo.ply"), "--method", m});
     ASSERT_EQ(r.code, 0) << m << ": " << r.err;
     EXPECT_NE(r.out.find(std::string("\"method\":\"") + m + "\""), std::string::npos) << r.out;
-    if (std::string(m) == "multiscale")
+    if (std::string(m) == "multiscale") {
       EXPECT_NE(r.out.substr(0, r.out.find("\"fit\"")), a.out.substr(0, a.out.find("\"fit\"")));
+    }
   }
   const CliRun b = run_cli({"fit", path("demo.ply"), "--scales", "1", "--smax", "0.01", "--smin", "0.01"});
   ASSERT_EQ(b.code, 0) << b.err;

@@ -147,9 +147,10 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
       alone_err.push_back(eval::evaluate(r->superquadric, gt));
       blind_err.push_back(eval::evaluate(b->superquadric, gt));
       same_err.push_back(eval::evaluate(t->superquadric, gt));
-      if (s < kFirst) {
+      if (s < kFirst && !test::emulated()) {
         // The object rendered alone on the table (no neighbour to hide it), the view fit:
-        // what occlusion and segmentation cost together.
+        // what occlusion and segmentation cost together. Printed only, so not under qemu,
+        // where the render costs a second an object.
         synth::Scene one = ts.scene;
         one.objects = {gt};
         const synth::DepthFrame f1 = synth::render(one, ts.camera, 77 + static_cast<std::uint64_t>(s));
@@ -175,7 +176,7 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   print_summary("scene fit:", {scene_err.begin(), scene_err.begin() + static_cast<long>(first_objects)});
   print_summary("alone fit:", {alone_err.begin(), alone_err.begin() + static_cast<long>(first_objects)});
   print_summary("same fit, true pixels:", {same_err.begin(), same_err.begin() + static_cast<long>(first_objects)});
-  print_summary("rendered alone (view):", isolated_err);
+  if (!isolated_err.empty()) print_summary("rendered alone (view):", isolated_err);
   RecordProperty("found_fraction", std::to_string(double(found) / double(objects)));
   RecordProperty("scene_centroid_mm", std::to_string(sc.median_centroid_mm));
   RecordProperty("scene_iou", std::to_string(sc.median_iou));

@@ -524,7 +524,9 @@ TEST(SynthSample, DemoIsAStandingCanAboutNinetyCentimetresAway) {
 
 TEST(SynthSample, PosesShapesAndViewsAreAsSpecified) {
   const SampleOptions opt;
-  const std::vector<ObjectSample> set = make_object_set(60, 2024);
+  // 30 objects under qemu (SQPOSE_EMULATED), the counts below halved with them.
+  const int count = sqpose::test::emulated() ? 30 : 60, min_count = count / 4, min_shape = count / 12;
+  const std::vector<ObjectSample> set = make_object_set(count, 2024);
   int standing = 0, lying = 0, boxes = 0, cylinders = 0, ellipsoids = 0;
   for (const ObjectSample& s : set) {
     const Superquadric& q = s.truth;
@@ -572,11 +574,11 @@ TEST(SynthSample, PosesShapesAndViewsAreAsSpecified) {
     EXPECT_LT(std::abs(q.t.x() / q.t.z()) * 575.0, 0.15 * 320.0 + 1e-9);
     EXPECT_LT(std::abs(q.t.y() / q.t.z()) * 575.0, 0.15 * 240.0 + 1e-9);
   }
-  EXPECT_GT(standing, 15);
-  EXPECT_GT(lying, 15);
-  EXPECT_GT(boxes, 5);
-  EXPECT_GT(cylinders, 5);
-  EXPECT_GT(ellipsoids, 5);
+  EXPECT_GT(standing, min_count);
+  EXPECT_GT(lying, min_count);
+  EXPECT_GT(boxes, min_shape);
+  EXPECT_GT(cylinders, min_shape);
+  EXPECT_GT(ellipsoids, min_shape);
 }
 
 TEST(SynthSample, NoPointLiesBelowTheTableBeyondNoise) {
