@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "kernel_clones.hpp"
+#include "sqpose/core/math/even_subsample.hpp"
 
 namespace sqpose {
 
@@ -101,7 +102,8 @@ bool SilhouetteField::build(const float* x, const float* y, const float* z, std:
   if (m == n)
     for (; first + L <= m; first += L)
       for (int l = 0; l < L; ++l) visit(first + l, l);
-  for (std::size_t j = first; j < m; ++j) visit(j * n / m, 0);
+  EvenSubsample rest(n, m, first);
+  for (std::size_t j = first; j < m; ++j, rest.next()) visit(rest.index(), 0);
   float ulo = lulo[0], uhi = luhi[0], vlo = lvlo[0], vhi = lvhi[0], zmin = lzmin[0];
   for (int l = 1; l < L; ++l) {
     ulo = std::min(ulo, lulo[l]);
@@ -122,8 +124,9 @@ bool SilhouetteField::build(const float* x, const float* y, const float* z, std:
   const float inv_h = static_cast<float>(1.0 / h_);
   const float cu0 = static_cast<float>(u0_) - 0.5f * static_cast<float>(h_),
               cv0 = static_cast<float>(v0_) - 0.5f * static_cast<float>(h_);
-  for (std::size_t j = 0; j < m; ++j) {
-    const std::size_t i = j * n / m;
+  EvenSubsample each(n, m);
+  for (std::size_t j = 0; j < m; ++j, each.next()) {
+    const std::size_t i = each.index();
     const float iz = 1.0f / (oz + sc * z[i]);
     const int cu = std::clamp(static_cast<int>(((ox + sc * x[i]) * iz - cu0) * inv_h), 0, kSide - 1);
     const int cv = std::clamp(static_cast<int>(((oy + sc * y[i]) * iz - cv0) * inv_h), 0, kSide - 1);

@@ -3,6 +3,7 @@ sqpose_add_test(sqpose_core_tests
   SOURCES
     status_test.cpp
     fast_math_test.cpp
+    index_math_test.cpp
     levenberg_marquardt_test.cpp
     voxel_grid_test.cpp
     superquadric_test.cpp

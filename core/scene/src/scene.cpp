@@ -5,6 +5,7 @@
 #include "sqpose/core/scene/scene.hpp"
 
 #include "kernel_clones.hpp"
+#include "sqpose/core/math/row_divider.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
@@ -485,7 +486,7 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
   SQPOSE_TRY(validate(o));
   (void)plane;  // ws.height and ws.above hold the distances to it (find_support_plane)
   const int w = cloud.width, h = cloud.height;
-  const std::uint32_t uw = static_cast<std::uint32_t>(w);
+  const RowDivider rows(static_cast<std::uint32_t>(w));  // validate_view: w >= 1, w h <= kMaxFramePixels
   const std::size_t sw = static_cast<std::size_t>(w);
   const Vec3f* p = cloud.points.data();
   constexpr std::int32_t kCandidate = -5;  // above the plane, not yet in a component
@@ -533,7 +534,7 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
     const std::size_t i = cand[c];
     bool crease = false;
     if (k > 0) {
-      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+      const int v = static_cast<int>(rows.row(static_cast<std::uint32_t>(i)));
       const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
       const float zi = p[i].z();
       const float thr = ca + cb * zi * zi;
@@ -575,7 +576,7 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
     ws.label[seed] = id;
     while (head < tail) {
       const std::size_t i = ws.queue[head++];
-      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+      const int v = static_cast<int>(rows.row(static_cast<std::uint32_t>(i)));
       const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
       absorb(c, i, u, v);
       auto visit = [&](std::size_t j) {
@@ -606,7 +607,7 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
     for (std::size_t c = 0; c < nc; ++c) {
       const std::size_t i = cand[c];
       if (!(ws.label[i] >= 0)) continue;
-      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+      const int v = static_cast<int>(rows.row(static_cast<std::uint32_t>(i)));
       const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
       const bool next_to_crease = (u > 0 && open_crease(i - 1)) || (u + 1 < w && open_crease(i + 1)) ||
                                   (v > 0 && open_crease(i - sw)) || (v + 1 < h && open_crease(i + sw));
@@ -614,7 +615,7 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
     }
     while (head < tail) {
       const std::size_t i = ws.queue[head++];
-      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+      const int v = static_cast<int>(rows.row(static_cast<std::uint32_t>(i)));
       const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
       const std::int32_t id = ws.label[i];
       auto visit = [&](std::size_t j, int uj, int vj) {
@@ -638,7 +639,7 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
     for (std::size_t c = 0; c < nc; ++c) {
       const std::size_t i = cand[c];
       if (!(ws.label[i] >= 0)) continue;
-      const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+      const int v = static_cast<int>(rows.row(static_cast<std::uint32_t>(i)));
       const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
       if ((u > 0 && open_weak(i - 1)) || (u + 1 < w && open_weak(i + 1)) || (v > 0 && open_weak(i - sw)) ||
           (v + 1 < h && open_weak(i + sw)))
@@ -648,7 +649,7 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
       const std::size_t level_end = tail;
       while (head < level_end) {
         const std::size_t i = ws.queue[head++];
-        const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+        const int v = static_cast<int>(rows.row(static_cast<std::uint32_t>(i)));
         const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
         const std::int32_t id = ws.label[i];
         auto visit = [&](std::size_t j, int uj, int vj) {
@@ -730,7 +731,7 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
       bool any = false;
       for (std::size_t k2 = 0; k2 < m; ++k2) {
         const std::size_t i = ws.queue[k2];
-        const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+        const int v = static_cast<int>(rows.row(static_cast<std::uint32_t>(i)));
         const int u = static_cast<int>(i - static_cast<std::size_t>(v) * sw);
         std::int32_t to = -1;
         auto look = [&](std::size_t j) {
@@ -757,7 +758,7 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
           continue;
         }
         const std::int32_t to = kMoved - ws.label[i];
-        const int v = static_cast<int>(static_cast<std::uint32_t>(i) / uw);
+        const int v = static_cast<int>(rows.row(static_cast<std::uint32_t>(i)));
         absorb(ws.components[static_cast<std::size_t>(to)], i, static_cast<int>(i - static_cast<std::size_t>(v) * sw), v);
         ws.label[i] = to;
       }
