@@ -9,7 +9,6 @@
 #include <gtest/gtest.h>
 
 #include "alloc_counter.hpp"
-#include "test_env.hpp"
 #include "sqpose/app/sim_board.hpp"
 #include "sqpose/hal/can_error.hpp"
 
@@ -83,13 +82,15 @@ TEST(DaemonAllocation, ASlowBoardWithFaultsAllocatesNothing) {
 
   test::AllocationScope scope;
   b.arm().request(Command::track);
-  b.run_for(100);
-  // BUSY, acked mid-analysis: three requests at different stages (one under qemu, where
-  // each costs half a minute; DaemonAckDuringAnalysis covers every stage on its own).
-  const int busy = test::emulated() ? 1 : 3;
-  for (int k = 0; k < busy; ++k) {
+  // Eight frames tracked (a tick here may hold a whole analysis: the stage costs move the
+  // clock ~40 ms inside it, so a fixed count of ticks is no fixed time).
+  const std::uint64_t analysed = b.daemon().stats().frames_analysed;
+  ASSERT_TRUE(b.run_until([&] { return b.daemon().stats().frames_analysed >= analysed + 8; }, 500));
+  // BUSY, acked mid-analysis: three requests, 3, 16 and 29 ms after a tick's start, so
+  // they reach the daemon in different stages of the analysis running then.
+  for (int k = 0; k < 3; ++k) {
     b.arm().request_at(b.clock().now_ns() + (3 + 13 * k) * hal::kNsPerMs, Command::locate);
-    b.run_for(50);
+    b.run_for(5);
   }
   b.arm().request(Command::cancel);
   b.run_for(20);
@@ -116,7 +117,7 @@ TEST(DaemonAllocation, ASlowBoardWithFaultsAllocatesNothing) {
   b.run_for(100);
   const std::int64_t n = scope.count();
   EXPECT_GE(b.arm().results().size(), 4u) << "the loop did real work";
-  EXPECT_GT(b.requests_during_analysis(), 0u);
+  EXPECT_GE(b.requests_during_analysis(), 3u) << "the three BUSY requests came mid-analysis";
   EXPECT_GT(b.depth().stats().packets_lost, 0u);
   EXPECT_GT(b.daemon().rx_stats().bad_crc, 100u);
   EXPECT_EQ(n, 0) << (test::counts_malloc() ? "" : "(operator new only: sanitizer build)");

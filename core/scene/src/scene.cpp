@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <numbers>
 
@@ -442,12 +443,21 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
     const LabelCounts c = label_pixels(p[i0].data(), len, bands, ws.height + i0, ws.label + i0, candidate);
     valid += c.valid;
     inliers += c.inliers;
-    // Branch-free append of the block's candidates. The candidate band starts below the
-    // (wider) plane band, so an object keeps its lowest centimetre: plane inliers may be
-    // candidates too.
-    for (std::size_t j = 0; j < len; ++j) {
-      ws.above[above] = static_cast<std::uint32_t>(i0 + j);
-      above += candidate[j];
+    // The block's candidates appended, branch-free, eight flags at a time, skipping the
+    // eights without one (most of a frame is table and background). The candidate band
+    // starts below the (wider) plane band, so an object keeps its lowest centimetre: plane
+    // inliers may be candidates too.
+    static_assert(kLabelBlock % 8 == 0);
+    const std::size_t padded = (len + 7) & ~std::size_t{7};
+    for (std::size_t j = len; j < padded; ++j) candidate[j] = 0;
+    for (std::size_t j0 = 0; j0 < padded; j0 += 8) {
+      std::uint64_t eight;
+      std::memcpy(&eight, candidate + j0, 8);
+      if (eight == 0) continue;
+      for (std::size_t j = j0, j1 = std::min(j0 + 8, len); j < j1; ++j) {
+        ws.above[above] = static_cast<std::uint32_t>(i0 + j);  // above <= i0 + j < n
+        above += candidate[j];
+      }
     }
   }
   ws.valid_points = valid;

@@ -203,7 +203,9 @@ class SimBoard {
 
   /// Starts the daemon. \return its start status.
   Status start();
-  /// Runs `ms` ticks of 1 ms: arm.step(), daemon.step(), then the clock moves 1 ms.
+  /// Runs `ms` ticks of 1 ms: arm.step(), daemon.step(), then the clock moves 1 ms. With
+  /// stage costs a tick whose daemon.step() runs an analysis moves the clock by the
+  /// analysis's cost as well: `ms` ticks are then more than `ms` ms of simulated time.
   void run_for(int ms);
   /// Runs until `done()` or `max_ms` passed. \return true when done() became true.
   template <typename F>
