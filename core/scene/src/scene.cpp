@@ -76,11 +76,11 @@ struct LabelCounts {
 constexpr std::size_t kLabelBlock = 1024;
 
 /// Per pixel of xyz[0, 3 n): label (invalid / plane / background), height above the plane
-/// (NaN when invalid) and whether it is a cluster candidate. Branch-free, so it
+/// and 1 / z (NaN when invalid) and whether it is a cluster candidate. Branch-free, so it
 /// vectorises: a pixel is valid when finite with z > 0 (valid_point), and a NaN height
 /// fails every comparison.
 SQPOSE_KERNEL_CLONES
-LabelCounts label_pixels(const float* xyz, std::size_t n, const LabelBands& b, float* height,
+LabelCounts label_pixels(const float* xyz, std::size_t n, const LabelBands& b, float* height, float* inv_z,
                          std::int32_t* label, std::uint8_t* candidate) {
   constexpr float kMax = std::numeric_limits<float>::max();
   std::size_t valid = 0, inliers = 0;
@@ -91,6 +91,7 @@ LabelCounts label_pixels(const float* xyz, std::size_t n, const LabelBands& b, f
     const float z2 = z * z;
     const bool in = ok & (std::abs(hgt) < b.pa + b.pb * z2);
     height[i] = ok ? hgt : kNaN;
+    inv_z[i] = ok ? 1.0f / z : kNaN;
     label[i] = ok ? (in ? kLabelPlane : kLabelBackground) : kLabelInvalid;
     candidate[i] = static_cast<std::uint8_t>(ok & (hgt > b.oa + b.ob * z2) & (hgt < b.max_h));
     valid += ok;
@@ -425,7 +426,7 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
     }
   }
 
-  // Every pixel, in one pass: valid or not, height above the plane, plane inlier, and
+  // Every pixel, in one pass: valid or not, height above the plane and 1 / z, plane inlier, and
   // the list of the pixels in the object band above it (segment_objects' candidates).
   const Vec3f nf = nd.cast<float>();
   const float df = static_cast<float>(dd);
@@ -440,7 +441,7 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
   for (std::size_t i0 = 0; i0 < n; i0 += kLabelBlock) {
     const std::size_t len = std::min(kLabelBlock, n - i0);
     std::uint8_t candidate[kLabelBlock];
-    const LabelCounts c = label_pixels(p[i0].data(), len, bands, ws.height + i0, ws.label + i0, candidate);
+    const LabelCounts c = label_pixels(p[i0].data(), len, bands, ws.height + i0, ws.inv_z + i0, ws.label + i0, candidate);
     valid += c.valid;
     inliers += c.inliers;
     // The block's candidates appended, branch-free, eight flags at a time, skipping the
@@ -553,7 +554,7 @@ Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
       auto behind = [&](std::size_t a, std::size_t b) {
         const float za = p[a].z(), zb = p[b].z();
         if (!(std::abs(za - zi) <= jmp && std::abs(zb - zi) <= jmp)) return false;
-        const float zc = 2.0f / (1.0f / za + 1.0f / zb);
+        const float zc = 2.0f / (ws.inv_z[a] + ws.inv_z[b]);  // 1 / z from find_support_plane
         return zi - zc > thr;
       };
       const std::size_t ku = static_cast<std::size_t>(k), kv = static_cast<std::size_t>(k) * sw;

@@ -213,6 +213,7 @@ struct SceneResult {
 struct SceneWorkspace {
   Vec3f points[capacity::kMaxFramePixels];          ///< depth_to_points' output
   float height[capacity::kMaxFramePixels];          ///< signed distance to the plane (NaN: invalid)
+  float inv_z[capacity::kMaxFramePixels];           ///< 1 / z (NaN: invalid), for the crease test
   std::int32_t label[capacity::kMaxFramePixels];    ///< kLabel* or object index, per pixel
   std::uint32_t queue[capacity::kMaxFramePixels];   ///< flood-fill queue
   /// find_support_plane's list of the pixels in the object band above the plane, or in the
