@@ -83,11 +83,11 @@ TEST(DaemonAllocation, ASlowBoardWithFaultsAllocatesNothing) {
   test::AllocationScope scope;
   b.arm().request(Command::track);
   // Eight frames tracked (a tick here may hold a whole analysis: the stage costs move the
-  // clock ~40 ms inside it, so a fixed count of ticks is no fixed time).
+  // clock 43 ms inside it, so a count of ticks is no fixed time).
   const std::uint64_t analysed = b.daemon().stats().frames_analysed;
   ASSERT_TRUE(b.run_until([&] { return b.daemon().stats().frames_analysed >= analysed + 8; }, 500));
-  // BUSY, acked mid-analysis: three requests, 3, 16 and 29 ms after a tick's start, so
-  // they reach the daemon in different stages of the analysis running then.
+  // BUSY, acked mid-analysis: three requests, due 3, 16 and 29 ms ahead of the clock, so
+  // that they fall at different points of the analyses that TRACK keeps running.
   for (int k = 0; k < 3; ++k) {
     b.arm().request_at(b.clock().now_ns() + (3 + 13 * k) * hal::kNsPerMs, Command::locate);
     b.run_for(5);
