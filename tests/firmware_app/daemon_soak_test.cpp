@@ -1,9 +1,9 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // The soak (firmware_app/include/sqpose/app/soak.hpp) in the normal suite: a short run
 // by default (100 requests, 30 under an emulator), SQPOSE_SOAK_REQUESTS=N for a long
-// one. After one warm-up cycle, every request is acknowledged within 20 ms with the state it should have, every LOCATE /
-// LEARN / TRACK gets its results, none stale or made up, nothing is allocated, and the
-// resident set stays flat.
+// one. After one warm-up cycle, every request is acknowledged within 20 ms with the state
+// it should have, every LOCATE / LEARN / TRACK gets its results, none stale or made up,
+// nothing is allocated, and the resident set stays flat.
 #include <gtest/gtest.h>
 
 #include <cstdio>
