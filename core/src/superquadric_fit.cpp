@@ -11,6 +11,7 @@
 #include <cstring>
 #include <limits>
 
+#include "fit_internal.hpp"
 #include "kernel_clones.hpp"
 #include "sqpose/core/fit/pca.hpp"
 #include "sqpose/core/math/fast_math.hpp"
@@ -43,7 +44,8 @@ struct KernelParams {
   float e1, e2;
   float R[9];   // row-major R
   float t[3];
-  float vol;    // sqrt(a1 a2 a3), or 1 for the plain algebraic error
+  float vol;    // sqrt(a1 a2 a3), or 1 for the plain algebraic error; radial: abar^k
+  float dlv;    // radial: d log vol / d a_i = k / (3 abar), the same for every i (0: no factor)
 };
 
 Mat3d rotation_of(const Vector& x) {
@@ -68,6 +70,30 @@ KernelParams unpack(const Vector& x, bool volume_factor) {
     for (int c = 0; c < 3; ++c) k.R[3 * r + c] = static_cast<float>(R(r, c));
   for (int i = 0; i < 3; ++i) k.t[i] = static_cast<float>(x[kT + i]);
   k.vol = volume_factor ? static_cast<float>(std::sqrt(x[kA] * x[kA + 1] * x[kA + 2])) : 1.0f;
+  return k;
+}
+
+/// The sized radial residual's factor abar^k, abar the mean semi-axis (1 when k is 0),
+/// and its d log / d a_i = k / (3 abar). The mean, not the product a1 a2 a3 that Solina's
+/// factor uses: with the product, collapsing one axis shrinks every residual, and fits
+/// pulled by the support plane fell into such needles and sheets (measured: 5 of 400
+/// objects at IoU 0 with the plane).
+double size_factor(const Vector& x, double k, double* dlog = nullptr) {
+  if (k == 0.0) {
+    if (dlog) *dlog = 0.0;
+    return 1.0;
+  }
+  const double abar = (x[kA] + x[kA + 1] + x[kA + 2]) / 3.0;
+  if (dlog) *dlog = k / (3.0 * abar);
+  return std::pow(abar, k);
+}
+
+/// As unpack(), for the radial kernel with the size factor abar^k (k 0: none).
+KernelParams unpack_radial(const Vector& x, double k_size) {
+  KernelParams k = unpack(x, false);
+  double dlog = 0.0;
+  k.vol = static_cast<float>(size_factor(x, k_size, &dlog));
+  k.dlv = static_cast<float>(dlog);
   return k;
 }
 
@@ -186,7 +212,8 @@ template <bool kJacobian>
   const float ia1 = k.inv_a[0], ia2 = k.inv_a[1], ia3 = k.inv_a[2];
   const float R00 = k.R[0], R01 = k.R[1], R02 = k.R[2], R10 = k.R[3], R11 = k.R[4], R12 = k.R[5],
               R20 = k.R[6], R21 = k.R[7], R22 = k.R[8];
-  const float t0 = k.t[0], t1 = k.t[1], t2 = k.t[2];
+  const float t0 = k.t[0], t1 = k.t[1], t2 = k.t[2], vol = k.vol;
+  const float dlv = k.dlv;
   for (int i = 0; i < m; ++i) {
     const float dx = px[i] - t0, dy = py[i] - t1, dz = pz[i] - t2;
     const float qx = R00 * dx + R10 * dy + R20 * dz;
@@ -198,17 +225,19 @@ template <bool kJacobian>
     const float nq = std::sqrt(q2);
     const float rho = fast_expf(fast_logf(nq) - 0.5f * e1 * lF);
     const float r = nq - rho;
-    out[11][i] = r;
+    out[11][i] = vol * r;
     if constexpr (kJacobian) {
       float wA, wB, w1, w2;
       f.shares(wA, wB, w1, w2);
       // dD/dlog X etc.
       const float DX = e1 * r21 * w1 * p2 * wA, DY = e1 * r21 * w1 * p2 * wB, DZ = e1 * w2 * p1;
-      const float hr = 0.5f * rho;
-      // sizes (dlog X/da1 = -1/a1) and exponents: only rho depends on them
-      out[0][i] = -hr * DX * ia1;
-      out[1][i] = -hr * DY * ia2;
-      out[2][i] = -hr * DZ * ia3;
+      const float hr = 0.5f * vol * rho;  // the size factor scales every derivative of r
+      // sizes (dlog X/da1 = -1/a1) and exponents: only rho depends on them, and the size
+      // factor: d vol / d a_i = vol dlv
+      const float vr = vol * r * dlv;
+      out[0][i] = vr - hr * DX * ia1;
+      out[1][i] = vr - hr * DY * ia2;
+      out[2][i] = vr - hr * DZ * ia3;
       out[4][i] = hr * e1 * w1 * (lu * inv_e1 + r21 * de2_p * (wA * lX + wB * lY));
       out[3][i] = hr * (lF + e1 * (w1 * lu * de1_r + w2 * lZ * de1_p));
       // dr/dq = (r / |q|^2) q + (rho / 2) grad D; grad D = (DX / qx, DY / qy, DZ / qz)
@@ -216,7 +245,7 @@ template <bool kJacobian>
       const float gDx = hr * DX * ((Y * Z) * inv_xyz) * ia1 * (qx < 0.0f ? -1.0f : 1.0f);
       const float gDy = hr * DY * ((X * Z) * inv_xyz) * ia2 * (qy < 0.0f ? -1.0f : 1.0f);
       const float gDz = hr * DZ * ((X * Y) * inv_xyz) * ia3 * (qz < 0.0f ? -1.0f : 1.0f);
-      const float c = r / q2;
+      const float c = vol * r / q2;
       const float gqx = c * qx + gDx, gqy = c * qy + gDy, gqz = c * qz + gDz;
       // rotation: dr/dw = g x q, where the radial part of g drops out
       out[5][i] = gDy * qz - gDz * qy;
@@ -241,6 +270,8 @@ struct PointSet {
 struct PlaneTerm {
   SupportPlane plane;
   double lambda = 0.0;
+  /// Cauchy's scale squared on lambda * gap (0: least squares).
+  double c2 = 0.0;
 };
 
 Superquadric unpack_superquadric(const Vector& x);
@@ -516,13 +547,14 @@ class SolinaProblem {
   using Matrix = sqpose::Matrix;
 
   SolinaProblem(const PointSet& set, const Vector& lower, const Vector& upper, const Loss& loss,
-                const PlaneTerm* plane = nullptr, bool radial = false, const SilhouetteTerm* silhouette = nullptr)
-      : set_(set), lower_(lower), upper_(upper), loss_(loss), plane_(plane), radial_(radial),
+                const PlaneTerm* plane = nullptr, bool radial = false, double size_k = 0.0,
+                const SilhouetteTerm* silhouette = nullptr)
+      : set_(set), lower_(lower), upper_(upper), loss_(loss), plane_(plane), radial_(radial), size_k_(size_k),
         silhouette_(silhouette) {}
 
   bool linearize(const Vector& x, Matrix& jtj, Vector& jtr, double& cost) const {
     double acc[12][12];
-    cost = radial_ ? normal_equations_radial(unpack(x, false), set_, loss_, acc)
+    cost = radial_ ? normal_equations_radial(unpack_radial(x, size_k_), set_, loss_, acc)
                    : normal_equations(unpack(x, true), set_, loss_, acc);
     for (int r = 0; r < kParams; ++r) {
       for (int c = r; c < kParams; ++c) jtj(r, c) = jtj(c, r) = acc[r][c];
@@ -531,10 +563,16 @@ class SolinaProblem {
     if (plane_ != nullptr) {  // one more residual: lambda * gap
       FitGradient g;
       const double gap = support_gap(unpack_superquadric(x), plane_->plane, g);
-      const double l2 = plane_->lambda * plane_->lambda;
+      double l2 = plane_->lambda * plane_->lambda;
+      const double r2 = l2 * gap * gap;
+      if (plane_->c2 > 0.0) {  // IRLS as the points: weight 1 / (1 + r^2 / c^2)
+        cost += 0.5 * plane_->c2 * std::log1p(r2 / plane_->c2);
+        l2 /= 1.0 + r2 / plane_->c2;
+      } else {
+        cost += 0.5 * r2;
+      }
       jtj.noalias() += l2 * g * g.transpose();
       jtr += (l2 * gap) * g;
-      cost += 0.5 * l2 * gap * gap;
     }
     if (silhouette_ != nullptr) silhouette_accumulate(x, *silhouette_, &jtj, &jtr, &cost);
     return std::isfinite(cost) && jtj.allFinite() && jtr.allFinite();
@@ -559,6 +597,7 @@ class SolinaProblem {
   Loss loss_;
   const PlaneTerm* plane_;
   bool radial_;
+  double size_k_;
   const SilhouetteTerm* silhouette_;
 };
 
@@ -869,9 +908,12 @@ struct Objective {
   bool plane = false;
   SupportPlane support{};
   double plane_weight = 0.0;
-  /// The radial residual under a Gaussian-uniform mixture (sigma, and kappa as in Loss),
-  /// instead of the algebraic one.
+  /// The radial residual instead of the algebraic one: under a Gaussian-uniform mixture
+  /// (sigma, and kappa as in Loss), or (size_k > 0) times the size factor abar^size_k
+  /// under the Cauchy loss of scale c (in u's units, as the algebraic one: c abar / 2 as a
+  /// distance), the plane gap under the same loss.
   bool radial = false;
+  double size_k = 0.0;
   double sigma = 0.0;
   double kappa = 0.0;
   /// The silhouette residuals (field == nullptr: none), with their weight.
@@ -883,6 +925,16 @@ Loss mixture_loss(const Objective& ob) {
   return Loss{0.0f, static_cast<float>(2.0 * ob.sigma * ob.sigma), static_cast<float>(ob.kappa)};
 }
 
+/// The loss of the radial residual without its size factor: the mixture, or (size_k > 0)
+/// Cauchy's with u's scale c as a distance on a solid of mean semi-axis abar (u ~ 2 delta /
+/// abar).
+Loss radial_loss(const Vector& x, const Objective& ob) {
+  if (ob.size_k == 0.0) return mixture_loss(ob);
+  const double abar = (x[kA] + x[kA + 1] + x[kA + 2]) / 3.0;
+  const float c = static_cast<float>(0.5 * ob.c * abar);
+  return Loss{c * c};
+}
+
 /// A point lying delta off the surface of a solid with mean semi-axis abar has
 /// u ~ 2 delta / abar: the prior's gap, in those units, for one point.
 double plane_u(const Vector& x, const Objective& ob, double gap) {
@@ -890,16 +942,18 @@ double plane_u(const Vector& x, const Objective& ob, double gap) {
   return ob.plane_weight * 2.0 * gap / abar;
 }
 
-/// The score that compares starts, free of the volume factor so that it compares
-/// solids of different sizes: sum w rho(u), plus the prior as set.n points with the
-/// gap's u (see PlanePrior).
+/// The score that compares starts, free of the size factors so that it compares solids
+/// of different sizes: sum w rho(u) (radial: rho(r)), plus the prior as set.n points with
+/// the gap's u (radial: the gap; sized: under the points' loss, as in the solves).
 double score(const Vector& x, const PointSet& set, const Objective& ob) {
   if (ob.radial) {
     // Radial residuals are distances: a gap of delta weighs like every point delta off.
-    double sc = loss_sum_radial(unpack(x, false), set, mixture_loss(ob));
+    const Loss loss = radial_loss(x, ob);
+    double sc = loss_sum_radial(unpack(x, false), set, loss);
     if (ob.plane) {
       const double g = ob.plane_weight * support_gap(unpack_superquadric(x), ob.support);
-      sc += static_cast<double>(set.n) * g * g;
+      const double c2 = loss.c2;
+      sc += static_cast<double>(set.n) * (ob.size_k != 0.0 ? c2 * std::log1p(g * g / c2) : g * g);
     }
     if (ob.silhouette.field != nullptr)
       sc += static_cast<double>(set.n) / kSilSamples * ob.silhouette_weight * ob.silhouette_weight *
@@ -928,17 +982,26 @@ lm::Summary solve_set(const PointSet& set, const Vector& lower, const Vector& up
   const double vol = std::sqrt(x[kA] * x[kA + 1] * x[kA + 2]);
   const float cauchy = static_cast<float>(ob.c * vol);
   const double root_n = std::sqrt(static_cast<double>(set.n));
+  // The radial residual's size factor at the start (1 without one).
+  const double rvol = size_factor(x, ob.size_k);
   // Algebraic: r = lambda gap with lambda^2 gap^2 = set.n (vol u)^2 (each weight has mean
-  // 1); radial: lambda^2 gap^2 = set.n gap^2 weight^2.
-  const PlaneTerm plane{ob.support, ob.radial ? root_n * ob.plane_weight : root_n * vol * plane_u(x, ob, 1.0)};
-  const Loss loss = ob.radial ? mixture_loss(ob) : Loss{cauchy * cauchy};
+  // 1); radial: lambda^2 gap^2 = set.n (rvol gap)^2 weight^2.
+  PlaneTerm plane{ob.support, ob.radial ? root_n * rvol * ob.plane_weight : root_n * vol * plane_u(x, ob, 1.0)};
+  Loss loss = ob.radial ? radial_loss(x, ob) : Loss{cauchy * cauchy};
+  if (ob.radial && ob.size_k != 0.0) {
+    loss.c2 *= static_cast<float>(rvol * rvol);
+    // The gap under the points' loss: a gap of delta costs what every point delta off
+    // does. Least squares on it made the prior a hard constraint (far above the points'
+    // bounded loss) that the solves met by shrinking the solid.
+    plane.c2 = static_cast<double>(set.n) * ob.plane_weight * ob.plane_weight * loss.c2;
+  }
   // Silhouette: each of the samples weighs 1/kSilSamples of the points (see
   // MultiscaleOptions::silhouette), in the residual's units.
   SilhouetteTerm sil = ob.silhouette;
   const double per_sample = root_n / std::sqrt(static_cast<double>(kSilSamples)) * ob.silhouette_weight;
   const double abar = (x[kA] + x[kA + 1] + x[kA + 2]) / 3.0;
-  sil.lambda = ob.radial ? per_sample : per_sample * vol * 2.0 / abar;  // delta -> vol u, as plane_u
-  SolinaProblem problem(set, lower, upper, loss, ob.plane ? &plane : nullptr, ob.radial,
+  sil.lambda = ob.radial ? per_sample * rvol : per_sample * vol * 2.0 / abar;  // delta -> vol u, as plane_u
+  SolinaProblem problem(set, lower, upper, loss, ob.plane ? &plane : nullptr, ob.radial, ob.size_k,
                         sil.field != nullptr ? &sil : nullptr);
   Vector y = x;
   lm::Summary sum = lm::solve(problem, y, lmo);
@@ -1088,12 +1151,18 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     set_leaves();
   }
   Objective rb{o.robust_scale};
-  rb.radial = o.residual == Residual::radial;
+  rb.radial = o.residual == Residual::radial || o.residual == Residual::sized_radial;
+  if (o.residual == Residual::sized_radial) {
+    if (!(o.size_exponent > 0.0) || !std::isfinite(o.size_exponent))
+      return unexpected(Errc::invalid_argument, "size_exponent must be finite and > 0");
+    rb.size_k = o.size_exponent;
+  }
+  const bool mixture = rb.radial && rb.size_k == 0.0;
   if (o.silhouette && o.silhouette_weight > 0.0 && ws.silhouette.build(ws.x, ws.y, ws.z, ws.n, ws.offset, ws.scale, o.occluded)) {
     rb.silhouette = SilhouetteTerm{&ws.silhouette, ws.offset, ws.scale, 0.0};
     rb.silhouette_weight = o.silhouette_weight;
   }
-  if (rb.radial && !(o.outlier_prior >= 0.0 && o.outlier_prior < 1.0))
+  if (mixture && !(o.outlier_prior >= 0.0 && o.outlier_prior < 1.0))
     return unexpected(Errc::invalid_argument, "outlier_prior must be in [0, 1)");
   if (!(o.silhouette_weight >= 0.0) || !std::isfinite(o.silhouette_weight))
     return unexpected(Errc::invalid_argument, "silhouette_weight must be finite and >= 0");
@@ -1219,7 +1288,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     s_last = s_i;
     if (n_cand == 0) {
       // First usable scale: a short solve from each of the three PCA starts.
-      if (rb.radial) set_mixture(s_i * inv_scale, 0.0);
+      if (mixture) set_mixture(s_i * inv_scale, 0.0);
       lm::Options short_lm = o.lm;
       short_lm.max_iterations = std::min(o.start_iterations, o.lm.max_iterations);
       const StartSolves r = solve_starts(*st, set, short_lm, rb, iterations);
@@ -1238,7 +1307,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     for (int j = 0; j < n_cand; ++j) {
       Candidate& c = cand[j];
       if (c.done) continue;
-      if (rb.radial) set_mixture(s_i * inv_scale, c.sigma_hat);
+      if (mixture) set_mixture(s_i * inv_scale, c.sigma_hat);
       Vector y = c.x;
       const lm::Summary sum = solve_set(set, st->lower[c.which], st->upper[c.which], y, o.lm, rb, iterations);
       if (sum.termination == lm::Termination::evaluation_failed) {
@@ -1249,7 +1318,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
       c.term = sum.termination;
       ++c.used;
       c.points_used = ws.ns;
-      if (rb.radial) {  // E-step: sigma^2 = posterior-weighted mean r^2
+      if (mixture) {  // E-step: sigma^2 = posterior-weighted mean r^2
         double wpr2 = 0.0, wp = 0.0;
         radial_posterior_moments(unpack(c.x, false), set, mixture_loss(rb), wpr2, wp);
         if (wp > 0.0 && std::isfinite(wpr2)) c.sigma_hat = std::sqrt(wpr2 / wp);
@@ -1282,7 +1351,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
       double best_score = kInf;
       double sigma_min = kInf;
       for (int j = 0; j < n_cand; ++j) sigma_min = std::min(sigma_min, cand[j].sigma_hat);
-      if (rb.radial) set_mixture(s_last * inv_scale, sigma_min);
+      if (mixture) set_mixture(s_last * inv_scale, sigma_min);
       for (int j = 0; j < n_cand; ++j) {
         if (cand[j].used == 0) continue;
         const double sc = score(cand[j].x, eval_set, rb);
@@ -1332,3 +1401,26 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
 }
 
 }  // namespace sqpose
+
+namespace sqpose::internal {
+
+double point_residual(const Superquadric& sq, Residual residual, double size_exponent, const Vec3f& p,
+                      FitGradient* J) {
+  const Vector x = pack(sq);
+  alignas(64) float out[12][kBlock] = {};
+  const float px = p.x(), py = p.y(), pz = p.z();
+  if (residual == Residual::algebraic) {
+    const KernelParams k = unpack(x, true);
+    if (J != nullptr) kernel<true>(k, &px, &py, &pz, 1, out);
+    else kernel<false>(k, &px, &py, &pz, 1, out);
+  } else {
+    const KernelParams k = unpack_radial(x, residual == Residual::sized_radial ? size_exponent : 0.0);
+    if (J != nullptr) radial_kernel<true>(k, &px, &py, &pz, 1, out);
+    else radial_kernel<false>(k, &px, &py, &pz, 1, out);
+  }
+  if (J != nullptr)
+    for (int i = 0; i < kParams; ++i) (*J)[i] = out[i][0];
+  return out[11][0];
+}
+
+}  // namespace sqpose::internal

@@ -62,7 +62,13 @@ Result<FitResult> run(const std::string& method, const synth::ObjectSample& s, b
   if (method == "view") o = view_options();  // sqpose fit's default: with the visual hull
   if (method == "radial") o.residual = Residual::radial;  // the radial residual alone
   if (method == "geometric") o = geometric_options();  // radial + mixture + visual hull
+  if (method == "view-algebraic") {  // the view fit with Solina's residual (the default before)
+    o = view_options();
+    o.residual = Residual::algebraic;
+    o.robust_scale = 0.005;
+  }
   o.support = prior;
+  if (const char* w = std::getenv("SQPOSE_SIZE_EXPONENT")) o.size_exponent = std::atof(w);
   if (const char* w = std::getenv("SQPOSE_SILHOUETTE_WEIGHT")) o.silhouette_weight = std::atof(w);
   if (const char* k = std::getenv("SQPOSE_KEEP_STARTS")) o.keep_starts = std::atoi(k);
   if (const char* k = std::getenv("SQPOSE_PRUNE_RATIO")) o.prune_ratio = std::atof(k);

@@ -11,7 +11,10 @@ sqpose_add_test(sqpose_core_tests
     support_plane_test.cpp
     silhouette_test.cpp
     order_statistics_test.cpp
+    fit_kernel_test.cpp
   LIBS sqpose::core)
+# fit_kernel_test.cpp checks the kernels through core's internal header (fit_internal.hpp).
+target_include_directories(sqpose_core_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
 
 # Allocation counting: its own executable, since it replaces the global allocator.
 sqpose_add_test(sqpose_core_alloc_tests

@@ -82,8 +82,9 @@ bool deadline_expired(const void* ctx) {
 }
 
 struct FitSettings {
-  /// The project's best method today: the multi-scale fit with the visual hull of the
-  /// cloud's one view (the cloud in its camera's frame; off by itself otherwise).
+  /// The project's best method today (view_options()): the multi-scale fit of the sized
+  /// radial residual with the visual hull of the cloud's one view (the cloud in its
+  /// camera's frame; the hull is off by itself otherwise).
   std::string method = "view";
   MultiscaleOptions multiscale{};
   ClassicOptions classic{};
@@ -150,11 +151,18 @@ Result<FitResult> run_fit(PointSpan cloud, FitSettings& s, FitWorkspace& ws, dou
   s.multiscale.lm.deadline = deadline;
   s.classic.lm.deadline = deadline;
   if (s.method == "view") {
+    // Every ingredient of view_options(); the voxel sizes, scales, tau, bounds and plane
+    // stay as the command line set them.
     const MultiscaleOptions v = view_options();
+    s.multiscale.residual = v.residual;
+    s.multiscale.size_exponent = v.size_exponent;
+    s.multiscale.robust_scale = v.robust_scale;
     s.multiscale.silhouette = v.silhouette;
     s.multiscale.silhouette_weight = v.silhouette_weight;
     s.multiscale.keep_starts = v.keep_starts;
     s.multiscale.prune_ratio = v.prune_ratio;
+    s.multiscale.density_filter = v.density_filter;
+    s.multiscale.eval_weights = v.eval_weights;
   }
   if (s.method == "radial") {
     const MultiscaleOptions g = geometric_options();

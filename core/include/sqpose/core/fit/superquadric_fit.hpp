@@ -78,6 +78,14 @@ enum class Residual : std::uint8_t {
   /// 2022), under a Gaussian-uniform outlier mixture whose sigma is re-estimated (EM)
   /// after every scale.
   radial,
+  /// The radial distance times abar^size_exponent, abar = (a1 + a2 + a3) / 3, under the
+  /// Cauchy loss of robust_scale (as a distance: robust_scale abar / 2), the support
+  /// plane's gap under the same loss: a geometric residual with an explicit prior towards
+  /// the smallest solid that explains the view. Under the loss, nearly logarithmic at the
+  /// points' residuals, the factor adds about N size_exponent log abar to the cost of N
+  /// points; Solina's sqrt(a1 a2 a3) on u ~ 2 delta / |q| acts alike, implicitly, on the
+  /// product of the axes. The default of view_options() (docs/fitting.md).
+  sized_radial,
 };
 
 struct MultiscaleOptions {
@@ -127,6 +135,8 @@ struct MultiscaleOptions {
   /// Radial residual: the mixture's prior share of outliers (uniform over twice the
   /// object's extent).
   double outlier_prior = 0.05;
+  /// sized_radial: the size factor's exponent on the mean semi-axis (> 0).
+  double size_exponent = 1.0;
   /// The one-view visual hull (silhouette.hpp): the solid is kept inside the cloud's
   /// silhouette as seen from the cloud frame's origin (a depth camera's own frame), by
   /// residuals at 72 points of its surface, weighted so that one sticking out by delta
@@ -146,9 +156,12 @@ struct MultiscaleOptions {
 };
 
 /// The options of sqpose's default fit for an object cloud in its camera's frame
-/// (`sqpose fit`, docs/fitting.md): the multi-scale fit with the one-view visual hull.
+/// (`sqpose fit`, docs/fitting.md): the multi-scale fit of the sized radial residual with
+/// the one-view visual hull.
 inline MultiscaleOptions view_options() {
   MultiscaleOptions o;
+  o.residual = Residual::sized_radial;
+  o.robust_scale = 0.01;
   o.silhouette = true;
   o.keep_starts = 3;
   o.prune_ratio = 1.2;
