@@ -239,7 +239,7 @@ int main(int argc, char** argv) {
   }
   std::printf("ratio = classic / multiscale time; used = points in the multiscale fit's last solve;"
               " time = mean per fit (the fastest repetition when repeated)\n");
-  std::printf("\nsqpose fit's default (view: multiscale + the one-view visual hull + three starts)\n");
+  std::printf("\nsqpose fit's default (view: the sized radial residual, multi-scale, the one-view visual hull, three starts)\n");
   std::printf("%-6s %7s | %10s %7s | %-24s\n", "cloud", "points", "view", "ratio", "view accuracy");
   for (int k = 0; k < 3; ++k) {
     const std::string v = "view/" + std::to_string(k), c = "classic/" + std::to_string(k);

@@ -161,7 +161,7 @@ struct MultiscaleOptions {
 inline MultiscaleOptions view_options() {
   MultiscaleOptions o;
   o.residual = Residual::sized_radial;
-  o.robust_scale = 0.01;
+  o.robust_scale = 0.0125;
   o.silhouette = true;
   o.keep_starts = 3;
   o.prune_ratio = 1.2;

@@ -134,7 +134,10 @@ struct SceneOptions {
 
   /// The fit of each object: the view fit's three starts, pruned as there (its density
   /// filter costs more time than the frame has). Without frame_hull use one start: the
-  /// start score alone can prefer a solid that balloons into the hidden side.
+  /// start score alone can prefer a solid that balloons into the hidden side. Solina's
+  /// residual, not the view fit's sized radial one: on the 48 synthetic scenes the sized
+  /// residual measured 0.57 mm (p75 1.36, p90 6.5), 0.10 deg, IoU 0.977 against 0.54 mm
+  /// (p75 1.20, p90 7.2), 0.13 deg, IoU 0.980 (docs/scene.md).
   MultiscaleOptions fit{.keep_starts = 3, .prune_ratio = 1.2};
   /// Objects whose lowest point is within support_contact of the plane are fitted with
   /// the support-plane prior (MultiscaleOptions::support); stacked ones are not. Off by
