@@ -14,4 +14,10 @@ namespace sqpose::internal {
 double point_residual(const Superquadric& sq, Residual residual, double size_exponent, const Vec3f& p,
                       FitGradient* J);
 
+/// The silhouette residuals of the solid sq (in the normalised frame: cloud point = offset
+/// + scale * point) against `field`, weight lambda, free space in front with front_margin
+/// (< 0: off): returns their 0.5 sum r^2 and, with gradient, its gradient (J^T r).
+double silhouette_cost(const Superquadric& sq, const SilhouetteField& field, const Vec3d& offset, double scale,
+                       double lambda, double front_margin, FitGradient* gradient);
+
 }  // namespace sqpose::internal

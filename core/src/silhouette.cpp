@@ -70,9 +70,32 @@ void SilhouetteField::chamfer() {
   }
 }
 
+void SilhouetteField::window_min(int r) {
+  // Separable: along the rows, then down the columns, each from a copy of its line.
+  r = std::clamp(r, 0, kSide);
+  float line[kSide];
+  for (int v = 0; v < kSide; ++v) {
+    float* row = near_ + v * kSide;
+    std::copy(row, row + kSide, line);
+    for (int u = 0; u < kSide; ++u) {
+      float m = INFINITY;
+      for (int k = std::max(0, u - r); k <= std::min(kSide - 1, u + r); ++k) m = std::min(m, line[k]);
+      row[u] = m;
+    }
+  }
+  for (int u = 0; u < kSide; ++u) {
+    for (int v = 0; v < kSide; ++v) line[v] = near_[v * kSide + u];
+    for (int v = 0; v < kSide; ++v) {
+      float m = INFINITY;
+      for (int k = std::max(0, v - r); k <= std::min(kSide - 1, v + r); ++k) m = std::min(m, line[k]);
+      near_[v * kSide + u] = m;
+    }
+  }
+}
+
 bool SilhouetteField::build(const float* x, const float* y, const float* z, std::size_t n, const Vec3d& offset,
-                            double scale, const OccludedDirections& occluded) {
-  valid_ = false;
+                            double scale, const OccludedDirections& occluded, bool front_depths) {
+  valid_ = near_valid_ = false;
   if (n < 32 || !(scale > 0.0)) return false;
   // Directions of the points and their box (float: a cell is far coarser than its
   // rounding).
@@ -119,19 +142,25 @@ bool SilhouetteField::build(const float* x, const float* y, const float* z, std:
   h_ = 1.5 * span / kSide;
   u0_ = 0.5 * (ulo + uhi) - (0.5 * kSide - 0.5) * h_;
   v0_ = 0.5 * (vlo + vhi) - (0.5 * kSide - 0.5) * h_;
-  // Points per cell (saturating).
+  // Points per cell (saturating), and the nearest depth of each cell's points.
   std::fill(mask_, mask_ + kSide * kSide, std::uint8_t{0});
+  if (front_depths) std::fill(near_, near_ + kSide * kSide, INFINITY);
   const float inv_h = static_cast<float>(1.0 / h_);
   const float cu0 = static_cast<float>(u0_) - 0.5f * static_cast<float>(h_),
               cv0 = static_cast<float>(v0_) - 0.5f * static_cast<float>(h_);
   EvenSubsample each(n, m);
   for (std::size_t j = 0; j < m; ++j, each.next()) {
     const std::size_t i = each.index();
-    const float iz = 1.0f / (oz + sc * z[i]);
+    const float zc = oz + sc * z[i];
+    const float iz = 1.0f / zc;
     const int cu = std::clamp(static_cast<int>(((ox + sc * x[i]) * iz - cu0) * inv_h), 0, kSide - 1);
     const int cv = std::clamp(static_cast<int>(((oy + sc * y[i]) * iz - cv0) * inv_h), 0, kSide - 1);
     std::uint8_t& c = mask_[cv * kSide + cu];
     c = static_cast<std::uint8_t>(c + (c < 255));
+    if (front_depths) {
+      float& near = near_[cv * kSide + cu];
+      near = std::min(near, zc);
+    }
   }
   // The window of a cell: about one point spacing around it (the spacing estimated from
   // the box's area). A cell is in the silhouette when its window holds at least
@@ -143,6 +172,7 @@ bool SilhouetteField::build(const float* x, const float* y, const float* z, std:
   const int r = std::clamp(static_cast<int>(std::lround(spacing / h_)), 1, 8);
   box_threshold(r, kMinPoints);  // cells whose window holds kMinPoints points
   box_threshold(r, 1);           // the dilation: cells whose window holds one of them
+  if (front_depths) window_min(r);  // the nearest depth over the same window
   // Where something stood in front, the camera could not see whether the object is there:
   // the cells of those directions (one cell beyond the grid too) and their 8 neighbours
   // join the silhouette. The cells are marked on a grid with a one-cell border, then
@@ -179,6 +209,7 @@ bool SilhouetteField::build(const float* x, const float* y, const float* z, std:
   std::nth_element(zs, zs + k / 2, zs + k);
   depth_ = zs[k / 2];
   valid_ = true;
+  near_valid_ = front_depths;
   return true;
 }
 
@@ -214,6 +245,13 @@ namespace {
 }
 
 }  // namespace
+
+float SilhouetteField::nearest_depth(double u, double v) const noexcept {
+  if (!near_valid_) return INFINITY;
+  const double fu = (u - u0_) / h_ + 0.5, fv = (v - v0_) / h_ + 0.5;  // cell i spans [i, i + 1)
+  if (!(fu >= 0.0 && fu < kSide && fv >= 0.0 && fv < kSide)) return INFINITY;  // NaN too
+  return near_[static_cast<int>(fv) * kSide + static_cast<int>(fu)];
+}
 
 double SilhouetteField::distance(double u, double v, double& d_du, double& d_dv) const noexcept {
   d_du = d_dv = 0.0;

@@ -435,6 +435,9 @@ struct SilhouetteTerm {
   Vec3d offset = Vec3d::Zero();  ///< cloud point = offset + scale * normalised point
   double scale = 1.0;
   double lambda = 0.0;
+  /// Free space in front (>= 0: on): a sample inside the silhouette more than this
+  /// (cloud units) nearer than the field's nearest_depth() adds lambda * the excess / scale.
+  double front_margin = -1.0;
 };
 
 constexpr int kSilEta = 6, kSilOmega = 12, kSilSamples = kSilEta * kSilOmega;
@@ -490,7 +493,8 @@ double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix
   }
   // The samples' directions, then their distances in one call (a loop that vectorises),
   // then the Jacobians of the samples outside the silhouette.
-  double qx[kSilSamples], qy[kSilSamples], qz[kSilSamples], cx[kSilSamples], cy[kSilSamples], izs[kSilSamples];
+  double qx[kSilSamples], qy[kSilSamples], qz[kSilSamples], cx[kSilSamples], cy[kSilSamples], cz[kSilSamples],
+      izs[kSilSamples];
   double us[kSilSamples], vs[kSilSamples], Ds[kSilSamples], dus[kSilSamples], dvs[kSilSamples];
   bool seen[kSilSamples];
   for (int k = 0; k < kSilSamples; ++k) {
@@ -505,6 +509,7 @@ double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix
     qz[k] = q.z();
     cx[k] = sc.x();
     cy[k] = sc.y();
+    cz[k] = sc.z();
     izs[k] = iz;
     us[k] = seen[k] ? sc.x() * iz : 0.0;
     vs[k] = seen[k] ? sc.y() * iz : 0.0;
@@ -512,17 +517,31 @@ double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix
   term.field->distances(us, vs, kSilSamples, Ds, dus, dvs);
   double plain = 0.0;
   Matrix h = Matrix::Zero();  // the samples' J^T J, upper triangle
+  const bool front = term.front_margin >= 0.0;
   for (int k = 0; k < kSilSamples; ++k) {
+    if (!seen[k]) continue;
     const double D = Ds[k];
-    if (!seen[k] || !(D > 0.0)) continue;
-    const double Dn = D / term.scale;
+    double Dn = 0.0;
+    Vec3d g;  // dr/ds' = lambda dD/ds (the scales cancel)
+    if (D > 0.0) {  // outside the silhouette: the distance to it
+      Dn = D / term.scale;
+      if (jtj != nullptr) {
+        const double du = dus[k], dv = dvs[k], iz = izs[k];
+        g = term.lambda * Vec3d(du * iz, dv * iz, -(du * cx[k] + dv * cy[k]) * iz * iz);
+      }
+    } else if (front) {  // inside: not nearer than the surface the camera saw there
+      const double near = term.field->nearest_depth(us[k], vs[k]);  // +inf: no point near
+      const double excess = near - term.front_margin - cz[k];
+      if (!(near < kInf) || !(excess > 0.0)) continue;
+      Dn = excess / term.scale;
+      g = Vec3d(0.0, 0.0, -term.lambda);
+    } else {
+      continue;
+    }
     plain += Dn * Dn;
     if (jtj == nullptr) continue;
     const double r = term.lambda * Dn;
-    const double du = dus[k], dv = dvs[k], iz = izs[k];
     const Vec3d q(qx[k], qy[k], qz[k]);
-    // dr/ds' = lambda dD/ds (the scales cancel)
-    const Vec3d g = term.lambda * Vec3d(du * iz, dv * iz, -(du * cx[k] + dv * cy[k]) * iz * iz);
     const Vec3d Rg = R.transpose() * g;
     FitGradient J;
     for (int d = 0; d < 3; ++d) J[kA + d] = Rg[d] * q[d] / a[d];
@@ -1158,14 +1177,17 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     rb.size_k = o.size_exponent;
   }
   const bool mixture = rb.radial && rb.size_k == 0.0;
-  if (o.silhouette && o.silhouette_weight > 0.0 && ws.silhouette.build(ws.x, ws.y, ws.z, ws.n, ws.offset, ws.scale, o.occluded)) {
+  if (o.silhouette && o.silhouette_weight > 0.0 && ws.silhouette.build(ws.x, ws.y, ws.z, ws.n, ws.offset, ws.scale, o.occluded, o.free_space)) {
     rb.silhouette = SilhouetteTerm{&ws.silhouette, ws.offset, ws.scale, 0.0};
+    if (o.free_space) rb.silhouette.front_margin = o.free_space_margin * ws.silhouette.depth();
     rb.silhouette_weight = o.silhouette_weight;
   }
   if (mixture && !(o.outlier_prior >= 0.0 && o.outlier_prior < 1.0))
     return unexpected(Errc::invalid_argument, "outlier_prior must be in [0, 1)");
   if (!(o.silhouette_weight >= 0.0) || !std::isfinite(o.silhouette_weight))
     return unexpected(Errc::invalid_argument, "silhouette_weight must be finite and >= 0");
+  if (!(o.free_space_margin >= 0.0) || !std::isfinite(o.free_space_margin))
+    return unexpected(Errc::invalid_argument, "free_space_margin must be finite and >= 0");
   // The plane in cloud units (unit normal) and in normalised ones: p = offset + scale p'.
   SupportPlane plane{};
   if (prior.enabled) {
@@ -1421,6 +1443,17 @@ double point_residual(const Superquadric& sq, Residual residual, double size_exp
   if (J != nullptr)
     for (int i = 0; i < kParams; ++i) (*J)[i] = out[i][0];
   return out[11][0];
+}
+
+double silhouette_cost(const Superquadric& sq, const SilhouetteField& field, const Vec3d& offset, double scale,
+                       double lambda, double front_margin, FitGradient* gradient) {
+  const SilhouetteTerm term{&field, offset, scale, lambda, front_margin};
+  Matrix jtj = Matrix::Zero();
+  Vector jtr = Vector::Zero();
+  double cost = 0.0;
+  silhouette_accumulate(pack(sq), term, &jtj, &jtr, &cost);
+  if (gradient != nullptr) *gradient = jtr;
+  return cost;
 }
 
 }  // namespace sqpose::internal

@@ -69,6 +69,8 @@ Result<FitResult> run(const std::string& method, const synth::ObjectSample& s, b
   }
   o.support = prior;
   if (const char* w = std::getenv("SQPOSE_SIZE_EXPONENT")) o.size_exponent = std::atof(w);
+  if (const char* w = std::getenv("SQPOSE_FREE_SPACE")) o.free_space = std::atoi(w) != 0;
+  if (const char* w = std::getenv("SQPOSE_FREE_SPACE_MARGIN")) o.free_space_margin = std::atof(w);
   if (const char* w = std::getenv("SQPOSE_SILHOUETTE_WEIGHT")) o.silhouette_weight = std::atof(w);
   if (const char* k = std::getenv("SQPOSE_KEEP_STARTS")) o.keep_starts = std::atoi(k);
   if (const char* k = std::getenv("SQPOSE_PRUNE_RATIO")) o.prune_ratio = std::atof(k);

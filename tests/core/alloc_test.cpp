@@ -77,12 +77,24 @@ TEST(Allocation, WholeFitsAllocateNothing) {
       ASSERT_TRUE(r) << r.error().detail;
       EXPECT_EQ(scope.count(), 0) << "multiscale with a support plane, seed " << seed;
     }
-    for (const MultiscaleOptions& o : {view_options(), geometric_options()}) {
+    // The view fit as it is, with free space in front, with a support plane; the radial
+    // residual under the mixture.
+    MultiscaleOptions front = view_options(), planar = view_options();
+    front.free_space = true;
+    {
+      const Vec3d up = sq.R.col(2);
+      double lowest = 1e9;
+      for (const Vec3f& p : cloud) lowest = std::min(lowest, up.dot(p.cast<double>()));
+      planar.support = {true, {up, -lowest}, 1.0};
+    }
+    int k = 0;
+    for (const MultiscaleOptions& o : {view_options(), front, planar, geometric_options()}) {
       test::AllocationScope scope;
       auto r = fit_multiscale(cloud, o, *ws);
-      ASSERT_TRUE(r);
-      EXPECT_EQ(scope.count(), 0) << "multiscale with the visual hull, residual " << static_cast<int>(o.residual)
-                                  << ", seed " << seed;
+      ASSERT_TRUE(r) << r.error().detail;
+      EXPECT_EQ(scope.count(), 0) << "multiscale with the visual hull, variant " << k << ", residual "
+                                  << static_cast<int>(o.residual) << ", seed " << seed;
+      ++k;
     }
     {
       test::AllocationScope scope;

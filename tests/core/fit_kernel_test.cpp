@@ -6,7 +6,9 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <memory>
 #include <random>
+#include <vector>
 
 #include "fit_internal.hpp"
 
@@ -91,6 +93,47 @@ TEST(FitKernel, SizedRadialIsTheRadialDistanceTimesTheSizeFactor) {
   EXPECT_NEAR(radial, sq.radial_distance(p.cast<double>()), 1e-5);
   const double sized = internal::point_residual(sq, Residual::sized_radial, 1.5, p, nullptr);
   EXPECT_NEAR(sized / radial, std::pow((0.4 + 0.5 + 0.8) / 3.0, 1.5), 1e-5);
+}
+
+// The hull's residuals with free space in front: a solid in front of the surface the
+// camera saw costs, one behind it does not, and the gradient is the cost's (central
+// differences), so LM is pushed away from the camera.
+TEST(FitKernel, FreeSpaceInFrontCostsASolidNearerThanTheSurfaceSeen) {
+  // The visible half of a sphere (radius 0.1, centre 1 m away), a point every 2 mm.
+  Superquadric truth;
+  truth.a = Vec3d(0.1, 0.1, 0.1);
+  truth.t = Vec3d(0.0, 0.0, 1.0);
+  std::vector<float> x, y, z;
+  for (int i = -50; i <= 50; ++i)
+    for (int j = -50; j <= 50; ++j) {
+      const double px = 0.002 * i, py = 0.002 * j, r2 = px * px + py * py;
+      if (r2 >= 0.0098) continue;
+      x.push_back(static_cast<float>(px));
+      y.push_back(static_cast<float>(py));
+      z.push_back(static_cast<float>(1.0 - std::sqrt(0.01 - r2)));
+    }
+  auto field = std::make_unique<SilhouetteField>();
+  ASSERT_TRUE(field->build(x.data(), y.data(), z.data(), x.size(), Vec3d::Zero(), 1.0, {}, true));
+  const double margin = 0.005;
+  auto cost = [&](const Superquadric& sq, double m, FitGradient* g) {
+    return internal::silhouette_cost(sq, *field, Vec3d::Zero(), 1.0, 1.0, m, g);
+  };
+  Superquadric small = truth;  // inside the silhouette everywhere
+  small.a *= 0.8;
+  EXPECT_EQ(cost(small, -1.0, nullptr), 0.0);
+  EXPECT_EQ(cost(small, margin, nullptr), 0.0);  // behind the surface seen
+  Superquadric nearer = small;
+  nearer.t.z() -= 0.05;  // 3 cm in front of the surface at its centre
+  EXPECT_EQ(cost(nearer, -1.0, nullptr), 0.0);  // the hull alone cannot see it
+  FitGradient g;
+  const double c = cost(nearer, margin, &g);
+  EXPECT_GT(c, 0.0);
+  EXPECT_LT(g[10], 0.0);  // moving the solid away from the camera (t_z up) lowers the cost
+  for (int d = 0; d < 11; ++d) {
+    const double h = 1e-5;
+    const double fd = (cost(moved(nearer, d, h), margin, nullptr) - cost(moved(nearer, d, -h), margin, nullptr)) / (2 * h);
+    EXPECT_NEAR(g[d], fd, 1e-3 * std::max(1.0, std::abs(fd))) << "parameter " << d;
+  }
 }
 
 }  // namespace

@@ -221,6 +221,16 @@ TEST_F(FitTest, RejectsBadOptionsAndOversizedClouds) {
   o = {};
   o.s_max = 0.001;  // below s_min
   EXPECT_EQ(fit_multiscale(cloud, o, *ws_).error().code, Errc::invalid_argument);
+  // The sized residual's exponent and the free-space margin.
+  for (double bad : {0.0, -1.0, double(NAN), double(INFINITY)}) {
+    o = view_options();
+    o.size_exponent = bad;
+    EXPECT_EQ(fit_multiscale(cloud, o, *ws_).error().code, Errc::invalid_argument) << bad;
+    o = view_options();
+    o.free_space = true;
+    o.free_space_margin = bad == 0.0 ? -0.01 : bad;
+    EXPECT_EQ(fit_multiscale(cloud, o, *ws_).error().code, Errc::invalid_argument) << bad;
+  }
   std::vector<Vec3f> big(capacity::kMaxCloudPoints + 1, Vec3f(0, 0, 1));
   EXPECT_EQ(fit_classic(big, {}, *ws_).error().code, Errc::capacity_exceeded);
   // A support prior needs a usable plane.

@@ -47,6 +47,26 @@ TEST(Silhouette, ZeroInsideGrowingOutsideWithAGradientThatPointsOut) {
   EXPECT_GT(du, 0.0);
 }
 
+// Free space in front: the least depth of the points around a direction (within about one
+// point spacing), +inf where none is near, beyond the grid and on an unbuilt field.
+TEST(Silhouette, NearestDepthIsTheLeastDepthAroundADirection) {
+  auto f = std::make_unique<SilhouetteField>();
+  EXPECT_EQ(f->nearest_depth(0.0, 0.0), std::numeric_limits<float>::infinity());  // unbuilt
+  Patch p;
+  for (int i = 0; i < 60; ++i)
+    for (int j = 0; j < 40; ++j) p.add(i / 575.0, j / 575.0, i >= 20 && i < 30 && j >= 10 && j < 20 ? 0.9 : 1.0);
+  ASSERT_TRUE(f->build(p.x.data(), p.y.data(), p.z.data(), p.x.size(), Vec3d::Zero(), 1.0));
+  EXPECT_EQ(f->nearest_depth(25 / 575.0, 15 / 575.0), std::numeric_limits<float>::infinity());  // not asked for
+  ASSERT_TRUE(f->build(p.x.data(), p.y.data(), p.z.data(), p.x.size(), Vec3d::Zero(), 1.0, {}, true));
+  EXPECT_FLOAT_EQ(f->nearest_depth(25 / 575.0, 15 / 575.0), 0.9f);  // inside the nearer patch
+  EXPECT_FLOAT_EQ(f->nearest_depth(45 / 575.0, 30 / 575.0), 1.0f);  // the rest
+  EXPECT_FLOAT_EQ(f->nearest_depth(30 / 575.0, 15 / 575.0), 0.9f);  // a pixel beside it: the window's least
+  EXPECT_FLOAT_EQ(f->nearest_depth(33 / 575.0, 15 / 575.0), 1.0f);  // four pixels beside it
+  EXPECT_EQ(f->nearest_depth(75 / 575.0, 20 / 575.0), std::numeric_limits<float>::infinity());  // no point near
+  EXPECT_EQ(f->nearest_depth(2.0, 0.0), std::numeric_limits<float>::infinity());  // beyond the grid
+  EXPECT_EQ(f->nearest_depth(std::nan(""), 0.0), std::numeric_limits<float>::infinity());
+}
+
 // Directions where something stood in front (a neighbour hiding the object) count as
 // inside: the object may continue behind the occluder. Elsewhere the field is unchanged.
 TEST(Silhouette, OccludedDirectionsCountAsInside) {

@@ -39,8 +39,9 @@ class SilhouetteField {
   /// behind the camera plane (z <= 0), or a silhouette spanning more than 90 degrees.
   /// With `occluded`, the cells of those directions and their 8 neighbours join the
   /// silhouette after its dilation (a distance of 0 there: no evidence of free space).
+  /// With `front_depths`, also the nearest depths of nearest_depth() (else it answers +inf).
   bool build(const float* x, const float* y, const float* z, std::size_t n, const Vec3d& offset, double scale,
-             const OccludedDirections& occluded = {});
+             const OccludedDirections& occluded = {}, bool front_depths = false);
 
   bool valid() const noexcept { return valid_; }
   /// The typical depth of the points (their median z, cloud units).
@@ -55,17 +56,27 @@ class SilhouetteField {
   void distances(const double* u, const double* v, std::size_t n, double* d, double* d_du,
                  double* d_dv) const noexcept;
 
+  /// Free space in front: the least depth z (cloud units) of the points whose directions
+  /// lie within about one point spacing of the cell nearest (u, v) — the camera saw
+  /// through everything nearer along that ray. +inf where no point is that near (outside
+  /// the silhouette, an unbuilt field or one built without front_depths, directions
+  /// beyond the grid).
+  float nearest_depth(double u, double v) const noexcept;
+
  private:
   void box_threshold(int r, int at_least);
   void chamfer();
+  void window_min(int r);
 
   float dist_[kSide * kSide];          ///< cells to the silhouette (0 inside)
+  float near_[kSide * kSide];          ///< nearest_depth() of each cell (+inf: none)
   std::uint8_t mask_[kSide * kSide];   ///< scratch: the rasterised silhouette
   std::uint8_t hit_[(kSide + 2) * (kSide + 2)];  ///< scratch: occluded cells, one-cell border
   double u0_ = 0.0, v0_ = 0.0;         ///< direction of cell (0, 0)'s centre
   double h_ = 1.0;                     ///< cell size (tan units)
   double depth_ = 1.0;
   bool valid_ = false;
+  bool near_valid_ = false;
 };
 
 }  // namespace sqpose

@@ -145,6 +145,13 @@ struct MultiscaleOptions {
   /// are not in their camera's frame, or whose object is occluded by something in front.
   bool silhouette = false;
   double silhouette_weight = 0.1;
+  /// With the silhouette: free space in front. The camera saw through the space in front
+  /// of every measured point, so a surface sample of the solid inside the silhouette that
+  /// lies more than free_space_margin times the median depth nearer than the points
+  /// around its direction (SilhouetteField::nearest_depth) costs as a sample outside the
+  /// silhouette by that excess would.
+  bool free_space = false;
+  double free_space_margin = 0.01;
   /// With the silhouette: directions where something stood in front of the object (the
   /// scene pipeline passes its neighbours' pixels), counted as inside the silhouette. The
   /// arrays must outlive the fit.
