@@ -198,9 +198,11 @@ template <bool kJacobian>
 
 /// Radial (geometric) residuals of points [0, m) of a block, in the units of the points:
 /// r = |q| - rho, rho = |q| F^(-e1/2) the distance from the centre to the surface along
-/// the ray through q (Whaite & Ferrie 1991; EMS, Liu et al. 2022). Bounded by the cloud,
-/// no volume factor, no cap. With `kJacobian`, also the 11 partial derivatives as kernel():
-/// with D = e1 log F, dr/dtheta = d|q|/dtheta - rho (d log|q|/dtheta - dD/dtheta / 2).
+/// the ray through q (Whaite & Ferrie 1991; EMS, Liu et al. 2022), times the size factor
+/// k.vol (abar^k for the sized residual; 1, with k.dlv 0, for the plain radial one). No
+/// cap. With `kJacobian`, also the 11 partial derivatives as kernel(): with D = e1 log F,
+/// dr/dtheta = d|q|/dtheta - rho (d log|q|/dtheta - dD/dtheta / 2), times vol, plus r dvol
+/// for the sizes.
 template <bool kJacobian>
 [[gnu::always_inline]] inline void radial_kernel(const KernelParams& k, const float* __restrict px,
                                                  const float* __restrict py, const float* __restrict pz, int m,
@@ -963,16 +965,21 @@ double plane_u(const Vector& x, const Objective& ob, double gap) {
 
 /// The score that compares starts, free of the size factors so that it compares solids
 /// of different sizes: sum w rho(u) (radial: rho(r)), plus the prior as set.n points with
-/// the gap's u (radial: the gap; sized: under the points' loss, as in the solves).
+/// the gap's u (radial: the gap; sized: under the points' loss, as in the solves). The
+/// sized residual's score measures each candidate in distances with the Cauchy scale of
+/// its own size (c abar / 2), so of two candidates that fit alike it prefers the smaller
+/// (the score grows about as abar^2): part of that residual's smallest-solid prior, and
+/// measured better than a size-free score (the same divided by (abar / 2)^2: 120 objects
+/// of seed 808 with outliers 1.33 -> 1.60 mm, 200 of seed 909 clean 1.29 -> 1.46 mm).
 double score(const Vector& x, const PointSet& set, const Objective& ob) {
   if (ob.radial) {
     // Radial residuals are distances: a gap of delta weighs like every point delta off.
     const Loss loss = radial_loss(x, ob);
     double sc = loss_sum_radial(unpack(x, false), set, loss);
     if (ob.plane) {
-      const double g = ob.plane_weight * support_gap(unpack_superquadric(x), ob.support);
+      const double g = support_gap(unpack_superquadric(x), ob.support), w2 = ob.plane_weight * ob.plane_weight;
       const double c2 = loss.c2;
-      sc += static_cast<double>(set.n) * (ob.size_k != 0.0 ? c2 * std::log1p(g * g / c2) : g * g);
+      sc += static_cast<double>(set.n) * w2 * (ob.size_k != 0.0 && c2 > 0.0 ? c2 * std::log1p(g * g / c2) : g * g);
     }
     if (ob.silhouette.field != nullptr)
       sc += static_cast<double>(set.n) / kSilSamples * ob.silhouette_weight * ob.silhouette_weight *

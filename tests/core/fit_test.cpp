@@ -284,6 +284,20 @@ TEST_F(FitTest, SupportPriorRestsTheSolidOnThePlaneAndNeverBelowIt) {
   auto scaled = fit_multiscale(cloud, o, *ws_);
   ASSERT_TRUE(scaled);
   EXPECT_LT((scaled->superquadric.t - rest->superquadric.t).norm(), 1e-6);
+  // The sized radial residual (its plane gap under the points' loss) rests it as well,
+  // with any robust scale (0: least squares) and plane weight.
+  for (const double c : {0.0125, 0.0})
+    for (const double w : {1.0, 3.0}) {
+      MultiscaleOptions g;
+      g.residual = Residual::sized_radial;
+      g.robust_scale = c;
+      g.support = {true, table, w};
+      auto sized = fit_multiscale(cloud, g, *ws_);
+      ASSERT_TRUE(sized) << c << " " << w << ": " << sized.error().detail;
+      EXPECT_TRUE(is_finite(*sized));
+      EXPECT_NEAR(support_gap(sized->superquadric, table), 0.0, 2e-3) << c << " " << w;
+      EXPECT_LT((sized->superquadric.t - truth.t).norm(), (free->superquadric.t - truth.t).norm()) << c << " " << w;
+    }
 }
 
 TEST_F(FitTest, AlgebraicErrorIsZeroOnTheSurface) {

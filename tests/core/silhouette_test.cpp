@@ -62,7 +62,7 @@ TEST(Silhouette, NearestDepthIsTheLeastDepthAroundADirection) {
   EXPECT_FLOAT_EQ(f->nearest_depth(45 / 575.0, 30 / 575.0), 1.0f);  // the rest
   EXPECT_FLOAT_EQ(f->nearest_depth(30 / 575.0, 15 / 575.0), 0.9f);  // a pixel beside it: the window's least
   EXPECT_FLOAT_EQ(f->nearest_depth(33 / 575.0, 15 / 575.0), 1.0f);  // four pixels beside it
-  EXPECT_EQ(f->nearest_depth(75 / 575.0, 20 / 575.0), std::numeric_limits<float>::infinity());  // no point near
+  EXPECT_EQ(f->nearest_depth(68 / 575.0, 20 / 575.0), std::numeric_limits<float>::infinity());  // in the grid, no point near
   EXPECT_EQ(f->nearest_depth(2.0, 0.0), std::numeric_limits<float>::infinity());  // beyond the grid
   EXPECT_EQ(f->nearest_depth(std::nan(""), 0.0), std::numeric_limits<float>::infinity());
 }

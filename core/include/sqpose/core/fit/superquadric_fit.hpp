@@ -83,8 +83,10 @@ enum class Residual : std::uint8_t {
   /// plane's gap under the same loss: a geometric residual with an explicit prior towards
   /// the smallest solid that explains the view. Under the loss, nearly logarithmic at the
   /// points' residuals, the factor adds about N size_exponent log abar to the cost of N
-  /// points; Solina's sqrt(a1 a2 a3) on u ~ 2 delta / |q| acts alike, implicitly, on the
-  /// product of the axes. The default of view_options() (docs/fitting.md).
+  /// points; Solina's sqrt(a1 a2 a3) on u ~ 2 delta / |q| (|q| the distance to the centre,
+  /// about abar) acts alike, implicitly, on the product of the axes. Within one solve the
+  /// loss's scale and the plane's weight are fixed at the start's abar. The default of
+  /// view_options() (docs/fitting.md).
   sized_radial,
 };
 
