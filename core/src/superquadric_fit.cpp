@@ -77,7 +77,7 @@ KernelParams unpack(const Vector& x, bool volume_factor) {
 /// and its d log / d a_i = k / (3 abar). The mean, not the product a1 a2 a3 that Solina's
 /// factor uses: with the product, collapsing one axis shrinks every residual, and fits
 /// pulled by the support plane fell into such needles and sheets (measured: 5 of 400
-/// objects at IoU 0 with the plane).
+/// objects at IoU 0.2 or less with the plane, its gap then in least squares).
 double size_factor(const Vector& x, double k, double* dlog = nullptr) {
   if (k == 0.0) {
     if (dlog) *dlog = 0.0;
