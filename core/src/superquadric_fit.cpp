@@ -73,6 +73,9 @@ KernelParams unpack(const Vector& x, bool volume_factor) {
   return k;
 }
 
+/// abar = (a1 + a2 + a3) / 3: the size the residuals' scales and the priors' weights use.
+double mean_semi_axis(const Vector& x) { return (x[kA] + x[kA + 1] + x[kA + 2]) / 3.0; }
+
 /// The sized radial residual's factor abar^k, abar the mean semi-axis (1 when k is 0),
 /// and its d log / d a_i = k / (3 abar). The mean, not the product a1 a2 a3 that Solina's
 /// factor uses: with the product, collapsing one axis shrinks every residual, and fits
@@ -83,7 +86,7 @@ double size_factor(const Vector& x, double k, double* dlog = nullptr) {
     if (dlog) *dlog = 0.0;
     return 1.0;
   }
-  const double abar = (x[kA] + x[kA + 1] + x[kA + 2]) / 3.0;
+  const double abar = mean_semi_axis(x);
   if (dlog) *dlog = k / (3.0 * abar);
   return std::pow(abar, k);
 }
@@ -951,7 +954,7 @@ Loss mixture_loss(const Objective& ob) {
 /// abar).
 Loss radial_loss(const Vector& x, const Objective& ob) {
   if (ob.size_k == 0.0) return mixture_loss(ob);
-  const double abar = (x[kA] + x[kA + 1] + x[kA + 2]) / 3.0;
+  const double abar = mean_semi_axis(x);
   const float c = static_cast<float>(0.5 * ob.c * abar);
   return Loss{c * c};
 }
@@ -959,7 +962,7 @@ Loss radial_loss(const Vector& x, const Objective& ob) {
 /// A point lying delta off the surface of a solid with mean semi-axis abar has
 /// u ~ 2 delta / abar: the prior's gap, in those units, for one point.
 double plane_u(const Vector& x, const Objective& ob, double gap) {
-  const double abar = (x[kA] + x[kA + 1] + x[kA + 2]) / 3.0;
+  const double abar = mean_semi_axis(x);
   return ob.plane_weight * 2.0 * gap / abar;
 }
 
@@ -992,7 +995,7 @@ double score(const Vector& x, const PointSet& set, const Objective& ob) {
     sc += static_cast<double>(set.n) * u * u;
   }
   if (ob.silhouette.field != nullptr) {
-    const double abar = (x[kA] + x[kA + 1] + x[kA + 2]) / 3.0;
+    const double abar = mean_semi_axis(x);
     const double k = 2.0 * ob.silhouette_weight / abar;  // delta -> u, as plane_u
     sc += static_cast<double>(set.n) / kSilSamples * k * k *
           silhouette_accumulate(x, ob.silhouette, nullptr, nullptr, nullptr);
@@ -1025,7 +1028,7 @@ lm::Summary solve_set(const PointSet& set, const Vector& lower, const Vector& up
   // MultiscaleOptions::silhouette), in the residual's units.
   SilhouetteTerm sil = ob.silhouette;
   const double per_sample = root_n / std::sqrt(static_cast<double>(kSilSamples)) * ob.silhouette_weight;
-  const double abar = (x[kA] + x[kA + 1] + x[kA + 2]) / 3.0;
+  const double abar = mean_semi_axis(x);
   sil.lambda = ob.radial ? per_sample * rvol : per_sample * vol * 2.0 / abar;  // delta -> vol u, as plane_u
   SolinaProblem problem(set, lower, upper, loss, ob.plane ? &plane : nullptr, ob.radial, ob.size_k,
                         sil.field != nullptr ? &sil : nullptr);

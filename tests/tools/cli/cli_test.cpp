@@ -9,11 +9,14 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <cstdlib>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "sqpose/core/fit/superquadric_fit.hpp"
 #include "sqpose/io/cloud_io.hpp"
 #include "sqpose/synth/sample.hpp"
 
@@ -83,6 +86,18 @@ TEST_F(CliTest, DefaultMethodIsViewAndOptionsApply) {
   const CliRun a = run_cli({"fit", path("demo.ply")});
   ASSERT_EQ(a.code, 0) << a.err;
   EXPECT_NE(a.out.find("\"method\":\"view\""), std::string::npos);
+  // The default is view_options() itself, every ingredient of it (the CLI once copied
+  // four of its fields by hand and missed two): its semi-axes, as the library fits them.
+  {
+    auto points = io::read_ply(path("demo.ply"));
+    ASSERT_TRUE(points) << points.error();
+    auto ws = std::make_unique<FitWorkspace>();
+    auto lib = fit_multiscale(points->points, view_options(), *ws);
+    ASSERT_TRUE(lib);
+    const std::size_t at = a.out.find("\"a\":[") + 5;
+    const double a1 = std::strtod(a.out.c_str() + at, nullptr);
+    EXPECT_NEAR(a1, lib->superquadric.a[0], 1e-7 * lib->superquadric.a[0]) << a.out;
+  }
   // Every method runs; the visual hull changes the result.
   for (const char* m : {"multiscale", "radial", "paper", "classic"}) {
     const CliRun r = run_cli({"fit", path("demo.ply"), "--method", m});

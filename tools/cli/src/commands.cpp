@@ -150,27 +150,19 @@ Result<FitResult> run_fit(PointSpan cloud, FitSettings& s, FitWorkspace& ws, dou
   const lm::Deadline deadline{&deadline_expired, &ctx};
   s.multiscale.lm.deadline = deadline;
   s.classic.lm.deadline = deadline;
-  if (s.method == "view") {
-    // Every ingredient of view_options(); the voxel sizes, scales, tau, bounds and plane
-    // stay as the command line set them.
-    const MultiscaleOptions v = view_options();
-    s.multiscale.residual = v.residual;
-    s.multiscale.size_exponent = v.size_exponent;
-    s.multiscale.robust_scale = v.robust_scale;
-    s.multiscale.silhouette = v.silhouette;
-    s.multiscale.silhouette_weight = v.silhouette_weight;
-    s.multiscale.keep_starts = v.keep_starts;
-    s.multiscale.prune_ratio = v.prune_ratio;
-    s.multiscale.density_filter = v.density_filter;
-    s.multiscale.eval_weights = v.eval_weights;
-  }
-  if (s.method == "radial") {
-    const MultiscaleOptions g = geometric_options();
-    s.multiscale.residual = g.residual;
-    s.multiscale.silhouette = g.silhouette;
-    s.multiscale.silhouette_weight = g.silhouette_weight;
-    s.multiscale.keep_starts = g.keep_starts;
-    s.multiscale.prune_ratio = g.prune_ratio;
+  if (s.method == "view" || s.method == "radial") {
+    // The method's own options, with what the command line sets (apply_fit_flags: the
+    // voxel sizes, scales, tau, plane) and the deadline kept: nothing of the method is
+    // copied by hand, so an ingredient added to view_options() reaches `sqpose fit` too.
+    const MultiscaleOptions& flags = s.multiscale;
+    MultiscaleOptions m = s.method == "view" ? view_options() : geometric_options();
+    m.s_max = flags.s_max;
+    m.s_min = flags.s_min;
+    m.scales = flags.scales;
+    m.tau = flags.tau;
+    m.support = flags.support;
+    m.lm.deadline = flags.lm.deadline;
+    s.multiscale = m;
   }
   if (s.method == "paper") {
     // Duncan et al. as published: unweighted voxel centroids, least squares, the given
