@@ -151,6 +151,18 @@ TEST_F(FitTest, IsDeterministic) {
   EXPECT_EQ(a->superquadric.t, b->superquadric.t);
   EXPECT_EQ(a->superquadric.R, b->superquadric.R);
   EXPECT_EQ(a->iterations, b->iterations);
+  // The default (sized radial residual, hull, three starts), with a fit of another cloud
+  // in between so the workspace holds other data: the same bits.
+  const Vec3d view = test::example_superquadric().t.normalized();
+  const auto seen = test::sample_cloud(test::example_superquadric(), 5000, 0.002, 5, &view);
+  auto c = fit_multiscale(seen, view_options(), *ws_);
+  ASSERT_TRUE(fit_multiscale(cloud, view_options(), *ws_));
+  auto d = fit_multiscale(seen, view_options(), *ws_);
+  ASSERT_TRUE(c && d);
+  EXPECT_EQ(c->superquadric.a, d->superquadric.a);
+  EXPECT_EQ(c->superquadric.t, d->superquadric.t);
+  EXPECT_EQ(c->superquadric.R, d->superquadric.R);
+  EXPECT_EQ(c->iterations, d->iterations);
 }
 
 TEST_F(FitTest, ResultDoesNotDependOnUnitsOrOffset) {
