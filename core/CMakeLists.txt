@@ -15,7 +15,8 @@ target_link_libraries(sqpose_core PUBLIC Eigen3::Eigen)
 target_compile_options(sqpose_core PRIVATE -fno-exceptions -fno-rtti)
 sqpose_warnings(sqpose_core)
 # The per-point kernels: -O3 so they vectorise (see cmake/SqposeOptions.cmake).
-set_source_files_properties(src/superquadric_fit.cpp src/voxel_grid.cpp src/pca.cpp src/order_statistics.cpp PROPERTIES
+set_source_files_properties(src/superquadric_fit.cpp src/voxel_grid.cpp src/pca.cpp src/order_statistics.cpp src/silhouette.cpp
+  PROPERTIES
   COMPILE_OPTIONS "-O3;${SQPOSE_KERNEL_FLAGS}")
 add_subdirectory(scene)
 add_subdirectory(protocol)

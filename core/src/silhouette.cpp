@@ -224,8 +224,12 @@ namespace {
   const double cu = std::clamp(fu, 0.0, kSide - 1.0), cv = std::clamp(fv, 0.0, kSide - 1.0);
   const int iu = std::min(static_cast<int>(cu), kSide - 2), iv = std::min(static_cast<int>(cv), kSide - 2);
   const double tu = cu - iu, tv = cv - iv;
-  const float* p = dist + iv * kSide + iu;
-  const double d00 = p[0], d10 = p[1], d01 = p[kSide], d11 = p[kSide + 1];
+  // Four float loads at an int offset, then widened: g++ 12 vectorises the loop (AVX2
+  // gathers) only in this form; loads through a pointer, or widened in the load, leave it
+  // scalar ("no vectype for stmt" from -fopt-info-vec-missed).
+  const int o = iv * kSide + iu;
+  const float f00 = dist[o], f10 = dist[o + 1], f01 = dist[o + kSide], f11 = dist[o + kSide + 1];
+  const double d00 = f00, d10 = f10, d01 = f01, d11 = f11;
   double d = (1 - tv) * ((1 - tu) * d00 + tu * d10) + tv * ((1 - tu) * d01 + tu * d11);
   double gu = (fu == cu) ? (1 - tv) * (d10 - d00) + tv * (d11 - d01) : 0.0;
   double gv = (fv == cv) ? (1 - tu) * (d01 - d00) + tu * (d11 - d10) : 0.0;

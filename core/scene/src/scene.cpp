@@ -78,22 +78,27 @@ constexpr std::size_t kLabelBlock = 1024;
 /// Per pixel of xyz[0, 3 n): label (invalid / plane / background), height above the plane
 /// and 1 / z (NaN when invalid) and whether it is a cluster candidate. Branch-free, so it
 /// vectorises: a pixel is valid when finite with z > 0 (valid_point), and a NaN height
-/// fails every comparison.
+/// fails every comparison. It needs both the bands copied to locals and the pointers
+/// restrict: without either, g++ 12 leaves the loop scalar in both clones ("no vectype
+/// for stmt" from `-fopt-info-vec-missed`; without the locals `b` is re-read after every
+/// store, without restrict five outputs are too many to version for aliasing), 56
+/// instructions a pixel in callgrind.
 SQPOSE_KERNEL_CLONES
-LabelCounts label_pixels(const float* xyz, std::size_t n, const LabelBands& b, float* height, float* inv_z,
-                         std::int32_t* label, std::uint8_t* candidate) {
+LabelCounts label_pixels(const float* __restrict xyz, std::size_t n, const LabelBands& b, float* __restrict height,
+                         float* __restrict inv_z, std::int32_t* __restrict label, std::uint8_t* __restrict candidate) {
   constexpr float kMax = std::numeric_limits<float>::max();
+  const float nx = b.nx, ny = b.ny, nz = b.nz, d = b.d, pa = b.pa, pb = b.pb, oa = b.oa, ob = b.ob, max_h = b.max_h;
   std::size_t valid = 0, inliers = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const float x = xyz[3 * i], y = xyz[3 * i + 1], z = xyz[3 * i + 2];
     const bool ok = (std::abs(x) <= kMax) & (std::abs(y) <= kMax) & (z > 0.0f) & (z <= kMax);
-    const float hgt = ((b.nx * x + b.ny * y) + b.nz * z) + b.d;  // Eigen's order for n.dot(q)
+    const float hgt = ((nx * x + ny * y) + nz * z) + d;  // Eigen's order for n.dot(q)
     const float z2 = z * z;
-    const bool in = ok & (std::abs(hgt) < b.pa + b.pb * z2);
+    const bool in = ok & (std::abs(hgt) < pa + pb * z2);
     height[i] = ok ? hgt : kNaN;
     inv_z[i] = ok ? 1.0f / z : kNaN;
     label[i] = ok ? (in ? kLabelPlane : kLabelBackground) : kLabelInvalid;
-    candidate[i] = static_cast<std::uint8_t>(ok & (hgt > b.oa + b.ob * z2) & (hgt < b.max_h));
+    candidate[i] = static_cast<std::uint8_t>(ok & (hgt > oa + ob * z2) & (hgt < max_h));
     valid += ok;
     inliers += in;
   }
