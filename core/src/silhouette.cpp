@@ -225,8 +225,8 @@ namespace {
   const int iu = std::min(static_cast<int>(cu), kSide - 2), iv = std::min(static_cast<int>(cv), kSide - 2);
   const double tu = cu - iu, tv = cv - iv;
   // Four float loads at an int offset, then widened: g++ 12 vectorises the loop (AVX2
-  // gathers) only in this form; loads through a pointer, or widened in the load, leave it
-  // scalar ("no vectype for stmt" from -fopt-info-vec-missed).
+  // gathers) in this form; the same loads widened straight into double (through a pointer
+  // or at a 64-bit offset) left it scalar ("no vectype for stmt" from -fopt-info-vec-missed).
   const int o = iv * kSide + iu;
   const float f00 = dist[o], f10 = dist[o + 1], f01 = dist[o + kSide], f11 = dist[o + kSide + 1];
   const double d00 = f00, d10 = f10, d01 = f01, d11 = f11;
