@@ -26,7 +26,7 @@ sqpose_add_test(sqpose_core_alloc_tests
 # compiles the kernels' files once more with the release build's flags, into a library
 # nothing links.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU"
-   AND NOT CMAKE_CROSSCOMPILING)
+   AND NOT CMAKE_CROSSCOMPILING AND CMAKE_OBJDUMP)
   if(SQPOSE_SANITIZE OR NOT CMAKE_BUILD_TYPE STREQUAL "Release")
     add_library(sqpose_vectorisation_probe STATIC
       ${PROJECT_SOURCE_DIR}/core/src/superquadric_fit.cpp
