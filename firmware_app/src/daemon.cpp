@@ -570,8 +570,8 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
     lap(st.segment_ms);
     if (!yield(Stage::segment)) return;
     if (segmented) {
-      for (scene::SceneObject& obj : out.objects) {
-        scene::fit_object(*cloud, *plane, opt, *ws_, obj);
+      for (std::size_t j = 0; j < out.objects.size(); ++j) {
+        scene::fit_scene_object(*cloud, *plane, opt, *ws_, out, j);
         lap(st.fit_ms);
         if (!yield(Stage::fit_object)) return;
       }
@@ -609,7 +609,9 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
   r.e1 = sq.e1;
   r.e2 = sq.e2;
   r.fit_rms = rms_[static_cast<std::size_t>(target)];
-  r.objects_seen = static_cast<std::uint8_t>(std::min<std::size_t>(255, out.objects.size()));
+  std::size_t seen = 0;  // the objects of the frame, not the parts that joined one
+  for (const scene::SceneObject& o : out.objects) seen += o.part_of < 0;
+  r.objects_seen = static_cast<std::uint8_t>(std::min<std::size_t>(255, seen));
   r.points_used = static_cast<std::uint16_t>(std::min<std::size_t>(65535, obj.points));
   const double conf = std::clamp(1.0 - r.fit_rms / 0.010, 0.0, 1.0);
   std::uint8_t object_class = req_.command == Command::learn ? 0 : req_.target_class;

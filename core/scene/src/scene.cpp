@@ -271,6 +271,8 @@ Status validate(const SceneOptions& o) {
     return Status(Errc::invalid_argument,
                   "cluster sizes: 11 <= min_cluster_points <= max_cluster_points <= kMaxClusterPoints");
   if (!pos(o.max_object_extent)) return Status(Errc::invalid_argument, "max_object_extent must be > 0");
+  if (!(o.part_fraction >= 0.0 && o.part_fraction <= 1.0) || !(nonneg(o.part_margin) && o.part_margin <= 1.0))
+    return Status(Errc::invalid_argument, "part_fraction must be in [0, 1], part_margin in [0, 1]");
   return {};
 }
 
@@ -896,9 +898,77 @@ void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const Scen
   }
 }
 
+namespace {
+
+/// Whether at least `fraction` of an even subsample (at most 256) of the n points lie
+/// inside sq grown radially by 1 + margin: F(q) <= (1 + margin)^(2 / e1), the grown solid
+/// lying inside the box (1 + margin) a. Stops once the answer is known.
+bool mostly_inside(const Superquadric& sq, const Vec3f* pts, std::size_t n, double fraction, double margin) {
+  constexpr std::size_t kSamples = 256;
+  const std::size_t m = std::min(n, kSamples);
+  if (m == 0) return false;
+  const double grow = 1.0 + margin;
+  const Vec3d box = grow * sq.a;
+  const double f_max = std::pow(grow, 2.0 / sq.e1);
+  const std::size_t need = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(fraction * static_cast<double>(m))));
+  std::size_t in = 0, out = 0;
+  for (std::size_t j = 0; j < m; ++j) {
+    const Vec3d q = sq.to_local(pts[j * n / m].cast<double>());
+    const bool inside = (q.cwiseAbs().array() <= box.array()).all() && sq.inside_outside_local(q) <= f_max;
+    if (inside) {
+      if (++in >= need) return true;
+    } else if (++out > m - need) {
+      return false;
+    }
+  }
+  return false;
+}
+
+/// Object `part` (index j) joins object `host` (index i): see fit_scene_object.
+void join(SceneWorkspace& ws, int width, SceneObject& host, std::size_t i, SceneObject& part) {
+  const std::size_t w = static_cast<std::size_t>(width);
+  for (int v = part.v0; v <= part.v1; ++v)
+    for (int u = part.u0; u <= part.u1; ++u) {
+      std::int32_t& l = ws.label[static_cast<std::size_t>(v) * w + static_cast<std::size_t>(u)];
+      if (l == part.label) l = host.label;
+    }
+  host.part_points += part.points + part.part_points;
+  host.u0 = std::min(host.u0, part.u0);
+  host.v0 = std::min(host.v0, part.v0);
+  host.u1 = std::max(host.u1, part.u1);
+  host.v1 = std::max(host.v1, part.v1);
+  host.lo = host.lo.cwiseMin(part.lo);
+  host.hi = host.hi.cwiseMax(part.hi);
+  host.base_height = std::min(host.base_height, part.base_height);
+  host.top_height = std::max(host.top_height, part.top_height);
+  part.part_of = static_cast<std::int32_t>(i);
+  part.fitted = false;
+  part.fit = FitResult{};
+  part.fit_error = Error{};
+}
+
+}  // namespace
+
+void fit_scene_object(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
+                      SceneResult& out, std::size_t j) {
+  if (j >= out.objects.size()) return;
+  SceneObject& obj = out.objects[j];
+  if (o.part_fraction > 0.0 && cloud.width > 0) {
+    const Vec3f* pts = ws.cluster_points + obj.first;
+    for (std::size_t i = 0; i < j; ++i) {
+      SceneObject& host = out.objects[i];
+      if (!host.fitted || !mostly_inside(host.fit.superquadric, pts, obj.points, o.part_fraction, o.part_margin))
+        continue;
+      join(ws, cloud.width, host, i, obj);
+      return;
+    }
+  }
+  fit_object(cloud, plane, o, ws, obj);
+}
+
 void fit_objects(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
                  SceneResult& out) {
-  for (SceneObject& obj : out.objects) fit_object(cloud, plane, o, ws, obj);
+  for (std::size_t j = 0; j < out.objects.size(); ++j) fit_scene_object(cloud, plane, o, ws, out, j);
 }
 
 void conclude(SceneResult& out) {

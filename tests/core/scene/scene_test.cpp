@@ -247,6 +247,69 @@ TEST(Scene, SpecksBesideAnObjectAtItsDepthJoinIt) {
   EXPECT_EQ(points[2], obj.points + 9) << "the whole speck in front, none of the one behind";
 }
 
+// A cluster inside the solid fitted to a larger object is a piece of it, not an object:
+// a 40 x 40 patch in the middle of a box's image pushed 3 cm back (a depth step the
+// clusters do not cross, wider than the crease test's reach, the patch still inside the
+// box) joins the box unfitted; with
+// part_fraction 0 it is fitted as an object of its own.
+TEST(Scene, AClusterInsideAFittedSolidJoinsIt) {
+  synth::KinectModel cam;  // an ideal camera: no specks but the test's own
+  cam.sigma_k = 0.0;
+  cam.disparity_step = 0.0;
+  cam.flying_pixels = false;
+  cam.grazing_dropout = false;
+  synth::Scene sc;
+  sc.table = test::table_plane();
+  sc.objects.push_back(test::standing(sc.table, Vec3d(0, 0, 1.0), Vec3d(0.08, 0.08, 0.1), 0.2, 0.2));
+  synth::DepthFrame f = synth::render(sc, cam, 7);
+  auto base = analyse(f.depth, f.width, f.height, test::intrinsics_of(cam));
+  ASSERT_TRUE(base->status.ok());
+  ASSERT_EQ(base->result.objects.size(), 1u);
+  const scene::SceneObject box = base->result.objects[0];
+  const int uc = (box.u0 + box.u1) / 2, vc = (box.v0 + box.v1) / 2;
+  std::size_t patch = 0;
+  for (int v = vc - 20; v < vc + 20; ++v)
+    for (int u = uc - 20; u < uc + 20; ++u) {
+      ASSERT_EQ(ws().label[static_cast<std::size_t>(v) * 640 + static_cast<std::size_t>(u)], 0) << "on the box";
+      f.depth[f.index(u, v)] += 0.03f;
+      ++patch;
+    }
+  auto count_labelled = [&](const scene::SceneObject& o, std::int32_t l) {
+    std::size_t n = 0;
+    for (int v = o.v0; v <= o.v1; ++v)
+      for (int u = o.u0; u <= o.u1; ++u) n += ws().label[static_cast<std::size_t>(v) * 640 + static_cast<std::size_t>(u)] == l;
+    return n;
+  };
+
+  scene::SceneOptions off;
+  off.part_fraction = 0.0;
+  auto apart = analyse(f.depth, f.width, f.height, test::intrinsics_of(cam), off);
+  ASSERT_TRUE(apart->status.ok());
+  ASSERT_EQ(apart->result.objects.size(), 2u) << "the patch is a cluster of its own";
+  EXPECT_EQ(apart->result.objects[1].points, patch);
+  EXPECT_TRUE(apart->result.objects[1].fitted);
+  EXPECT_EQ(apart->result.objects[1].part_of, -1);
+
+  auto run = analyse(f.depth, f.width, f.height, test::intrinsics_of(cam));
+  ASSERT_TRUE(run->status.ok());
+  const scene::SceneResult& r = run->result;
+  EXPECT_EQ(r.outcome, SceneOutcome::objects_found);
+  ASSERT_EQ(r.objects.size(), 2u);
+  const scene::SceneObject& host = r.objects[0];
+  const scene::SceneObject& part = r.objects[1];
+  EXPECT_TRUE(host.fitted);
+  EXPECT_FALSE(part.fitted);
+  EXPECT_EQ(part.part_of, 0);
+  EXPECT_EQ(part.points, patch);
+  EXPECT_EQ(host.part_points, patch);
+  EXPECT_EQ(host.points + patch, box.points);
+  // Every pixel of the object, its part's too, carries its label, inside its box.
+  EXPECT_EQ(count_labelled(host, 0), host.points + host.part_points);
+  EXPECT_EQ(count_labelled(part, 1), 0u);
+  // The box's fit is about what it was without the patch (whose pixels it lacks now).
+  EXPECT_LT((host.fit.superquadric.t - box.fit.superquadric.t).norm(), 0.003);
+}
+
 TEST(SceneBadInput, EverythingInvalidIsNoValidPoints) {
   const std::vector<float> zero(640 * 480, 0.0f);
   auto run = analyse(zero, 640, 480, {525, 525, 319.5, 239.5});
@@ -318,6 +381,12 @@ TEST(SceneBadInput, MalformedViewsAndOptionsAreErrors) {
   EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
   o = {};
   o.absorb_specks = -1;
+  EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
+  o = {};
+  o.part_fraction = 1.5;
+  EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
+  o = {};
+  o.part_margin = std::nan("");
   EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
 }
 

@@ -42,6 +42,13 @@ std::vector<int> cluster_labels(std::size_t n) {
   return c;
 }
 
+/// The objects of a result that are objects of their own (not parts that joined one).
+std::size_t own_objects(const scene::SceneResult& r) {
+  std::size_t n = 0;
+  for (const scene::SceneObject& o : r.objects) n += o.part_of < 0;
+  return n;
+}
+
 scene::Intrinsics intrinsics_of(const synth::KinectModel& m) { return {m.fx, m.fy, m.cx, m.cy}; }
 
 /// The q-quantile (lower) of the centroid errors, mm; 0 when empty.
@@ -275,8 +282,9 @@ TEST(SceneReal, OsdObjectsAreFound) {
       }
     const synth::SegmentationScore sc =
         synth::score_segmentation(truth, no, cluster_labels(n), static_cast<int>(res.objects.size()), 1);
-    std::printf("  %-8s objects %zu found %zu over %zu under %zu spurious %zu (clusters %zu)\n", f, sc.objects,
-                sc.found, sc.over_segmented, sc.under_segmented, sc.spurious, res.objects.size());
+    std::printf("  %-8s objects %zu found %zu over %zu under %zu spurious %zu (clusters %zu, %zu joined another)\n",
+                f, sc.objects, sc.found, sc.over_segmented, sc.under_segmented, sc.spurious, own_objects(res),
+                res.objects.size() - own_objects(res));
     objects += sc.objects;
     found += sc.found;
     over += sc.over_segmented;
@@ -288,12 +296,13 @@ TEST(SceneReal, OsdObjectsAreFound) {
   RecordProperty("osd_found_fraction", std::to_string(double(found) / double(objects)));
   RecordProperty("osd_over", std::to_string(over));
   RecordProperty("osd_under", std::to_string(under));
-  // Measured: 30 of 30 found, 3 over-segmented (learn33: a mug's handle, a bowl's inside;
-  // test50: a part of the lying can), 0 under-segmented. The crease parameters were
+  // Measured: 30 of 30 found, 2 over-segmented (learn33: a mug's handle, a bowl's inside;
+  // test50's third, a fragment of the lying can, lies inside the can's solid and joins
+  // it: SceneOptions::part_fraction), 0 under-segmented. The crease parameters were
   // chosen on these same scenes.
   EXPECT_GE(double(found) / double(objects), 0.95);
   EXPECT_LE(under, 1u);
-  EXPECT_LE(over, 4u);
+  EXPECT_LE(over, 3u);
 }
 
 TEST(SceneReal, MilkCloroxSceneFindsTheCartonAndTheTwoBottles) {
@@ -340,8 +349,8 @@ TEST(SceneReal, MilkCloroxSceneFindsTheCartonAndTheTwoBottles) {
       EXPECT_GT(o.top_height, 0.15);
     }
   EXPECT_EQ(big, 3u);
-  std::printf("milk scene: %zu objects (%zu of > 8000 points), carton found: %s\n", res.objects.size(), big,
-              sc.found ? "yes" : "no");
+  std::printf("milk scene: %zu objects (%zu of > 8000 points; %zu clusters joined another), carton found: %s\n",
+              own_objects(res), big, res.objects.size() - own_objects(res), sc.found ? "yes" : "no");
 }
 
 }  // namespace

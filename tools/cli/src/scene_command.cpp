@@ -258,9 +258,9 @@ int cmd_scene(const std::vector<std::string_view>& positional,
       err << "sqpose scene: " << path << ": " << to_string(s.code()) << ": " << s.detail() << "\n";
       return 1;
     }
-    for (scene::SceneObject& obj : res.objects) {
+    for (std::size_t j = 0; j < res.objects.size(); ++j) {
       const auto tf = Clock::now();
-      scene::fit_object(cloud, *plane, opt, *ws, obj);
+      scene::fit_scene_object(cloud, *plane, opt, *ws, res, j);
       fit_ms.push_back(ms_since(tf));
     }
   } else if (plane.error().code != Errc::not_found) {
@@ -284,7 +284,7 @@ int cmd_scene(const std::vector<std::string_view>& positional,
     if (!obj.fitted) continue;
     std::string f = fit_json(obj.fit, "multiscale", fit_ms[o]);
     f.pop_back();  // the closing brace: the scene adds the cluster's fields
-    js += (first ? "" : ",") + f + ",\"points\":" + std::to_string(obj.points) + ",\"pixel_bbox\":[" +
+    js += (first ? "" : ",") + f + ",\"points\":" + std::to_string(obj.points + obj.part_points) + ",\"pixel_bbox\":[" +
           std::to_string(obj.u0) + "," + std::to_string(obj.v0) + "," + std::to_string(obj.u1) + "," +
           std::to_string(obj.v1) + "]}";
     first = false;

@@ -157,6 +157,15 @@ struct SceneOptions {
   /// hull's fixed cost (its 128 x 128 field) and the three starts would take a frame with
   /// many of them over its time (docs/scene.md).
   std::size_t frame_hull_min_points = 1000;
+  /// A cluster at least part_fraction of whose points lie inside the solid fitted to a
+  /// larger object, grown by part_margin (radially: F^(e1/2) <= 1 + part_margin), is a
+  /// piece of that object (a fragment the depth-step rule cut off it), not an object of
+  /// its own: it joins it unfitted (fit_scene_object, SceneObject::part_of). 0 turns it
+  /// off. Measured (docs/scene.md): on the 48 synthetic scenes no cluster has more than
+  /// 5.4 % of its points inside another's solid grown by 5 % (the OSD scenes' distinct
+  /// objects 8.4 %); test50's fragment of the lying can 81 %, the milk scene's 96 %.
+  double part_fraction = 0.5;
+  double part_margin = 0.05;
 };
 
 /// Ok, or Errc::invalid_argument naming the first option out of its domain.
@@ -176,7 +185,14 @@ struct SceneObject {
   FitResult fit{};
   bool fitted = false;      ///< false: the fit failed with fit_error (the cluster is kept)
   Error fit_error{};
-  std::size_t points = 0;   ///< pixels of the cluster
+  std::size_t points = 0;   ///< pixels of the cluster (what its fit saw)
+  /// Pixels of the clusters that joined it as parts (fit_scene_object): the object has
+  /// points + part_points pixels, all labelled as it, inside its pixel box.
+  std::size_t part_points = 0;
+  /// >= 0: this cluster lies inside the fitted solid of that object and joined it
+  /// (fit_scene_object): it is not an object of its own and is never fitted; its pixels
+  /// carry that object's label. -1: an object of its own.
+  std::int32_t part_of = -1;
   int u0 = 0, v0 = 0, u1 = 0, v1 = 0;  ///< pixel bounding box, inclusive
   std::size_t first = 0;    ///< its points are SceneWorkspace::cluster_points[first, first + points)
   std::int32_t label = -1;  ///< its pixels' value in SceneWorkspace::label
@@ -307,7 +323,16 @@ OccludedDirections occluded_directions(const OrganisedCloud& frame, std::span<co
 void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& options,
                 SceneWorkspace& ws, SceneObject& object);
 
-/// fit_object for every object of `out`. Allocation: none.
+/// Object j of `out` (after the objects before it): it joins, as a part, the first
+/// fitted object before it whose solid holds enough of its points (SceneOptions::
+/// part_fraction, part_margin; judged on an even subsample of at most 256 of them);
+/// otherwise it is fitted (fit_object). A part is not fitted: its part_of names the
+/// object, whose part_points, pixel box, camera-frame box and heights grow by it and whose
+/// label its pixels take. Nothing happens for j out of range. Allocation: none.
+void fit_scene_object(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& options,
+                      SceneWorkspace& ws, SceneResult& out, std::size_t j);
+
+/// fit_scene_object for every object of `out`, in order. Allocation: none.
 void fit_objects(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& options,
                  SceneWorkspace& ws, SceneResult& out);
 
