@@ -1417,9 +1417,7 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   }
   FitResult r = finish(x, ws);
   if (prior.enabled) {
-    // Never below the support: a solid that passes below it is lifted onto it.
-    const double gap = support_gap(r.superquadric, plane);
-    if (gap < 0.0) r.superquadric.t -= gap * plane.normal;
+    lift_onto(r.superquadric, plane);  // never below the support
   }
   r.error = e_prev;
   r.points_in = cloud.size();

@@ -26,4 +26,11 @@ double support_gap(const Superquadric& sq, const SupportPlane& plane, FitGradien
   return plane.height(sq.t) - h.v;
 }
 
+double lift_onto(Superquadric& sq, const SupportPlane& plane) {
+  const double gap = support_gap(sq, plane);
+  if (!(gap < 0.0)) return 0.0;
+  sq.t -= gap * plane.normal;
+  return -gap;
+}
+
 }  // namespace sqpose

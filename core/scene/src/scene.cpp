@@ -5,6 +5,7 @@
 #include "sqpose/core/scene/scene.hpp"
 
 #include "kernel_clones.hpp"
+#include "sqpose/core/fit/support_plane.hpp"
 #include "sqpose/core/math/row_divider.hpp"
 
 #include <Eigen/Eigenvalues>
@@ -890,6 +891,12 @@ void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const Scen
     fo.support.plane.d = plane.d;
   }
   auto r = fit_multiscale(pts, fo, ws.fit);
+  if (r && o.never_below_plane && !fo.support.enabled) {
+    // Nothing passes below the table: a solid that does is lifted onto it (with the
+    // prior, fit_multiscale does the same).
+    const double n = plane.n.norm();
+    if (n > 0.0 && std::isfinite(n)) lift_onto(r->superquadric, SupportPlane{plane.n / n, plane.d / n});
+  }
   obj.fitted = r.has_value() && is_finite(*r);
   if (obj.fitted) {
     obj.fit = *r;

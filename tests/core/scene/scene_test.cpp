@@ -13,12 +13,17 @@
 
 #include "scene_frames.hpp"
 #include "sqpose/core/scene/scene.hpp"
+#include "sqpose/core/fit/support_plane.hpp"
 #include "sqpose/synth/kinect.hpp"
+#include "sqpose/synth/table_scene.hpp"
 
 namespace sqpose {
 namespace {
 
 using scene::SceneOutcome;
+
+/// A scene plane as the fit's SupportPlane (unit normal).
+SupportPlane as_support(const scene::ScenePlane& p) { return {p.n / p.n.norm(), p.d / p.n.norm()}; }
 
 scene::SceneWorkspace& ws() {
   static auto w = std::make_unique<scene::SceneWorkspace>();
@@ -308,6 +313,42 @@ TEST(Scene, AClusterInsideAFittedSolidJoinsIt) {
   EXPECT_EQ(count_labelled(part, 1), 0u);
   // The box's fit is about what it was without the patch (whose pixels it lacks now).
   EXPECT_LT((host.fit.superquadric.t - box.fit.superquadric.t).norm(), 0.003);
+}
+
+// No fitted solid passes below the table (SceneOptions::never_below_plane): on rendered
+// table scenes where some fits do without it, none does with it, and the lifted solids
+// rest on the plane.
+TEST(Scene, NoFittedSolidPassesBelowTheTable) {
+  double lowest_without = 0.0;
+  std::size_t lifted = 0;
+  for (std::uint64_t seed = 5000; seed < 5008; ++seed) {
+    const synth::TableScene ts = synth::make_table_scene(seed);
+    scene::SceneOptions off;
+    off.never_below_plane = false;
+    auto a = analyse(ts.frame.depth, ts.frame.width, ts.frame.height, test::intrinsics_of(ts.camera), off);
+    auto b = analyse(ts.frame.depth, ts.frame.width, ts.frame.height, test::intrinsics_of(ts.camera));
+    ASSERT_TRUE(a->status.ok() && b->status.ok());
+    ASSERT_EQ(a->result.objects.size(), b->result.objects.size());
+    const SupportPlane plane = as_support(b->result.plane);
+    for (std::size_t i = 0; i < b->result.objects.size(); ++i) {
+      const scene::SceneObject& x = a->result.objects[i];
+      const scene::SceneObject& y = b->result.objects[i];
+      if (!x.fitted) continue;
+      ASSERT_TRUE(y.fitted);
+      const double gap_x = support_gap(x.fit.superquadric, plane), gap_y = support_gap(y.fit.superquadric, plane);
+      lowest_without = std::min(lowest_without, gap_x);
+      EXPECT_GE(gap_y, -1e-9) << seed << " object " << i;
+      if (gap_x < 0.0) {
+        ++lifted;
+        EXPECT_NEAR(gap_y, 0.0, 1e-9) << "rests on the plane";
+        EXPECT_EQ(y.fit.superquadric.a, x.fit.superquadric.a) << "lifted, not reshaped";
+      } else {
+        EXPECT_EQ(y.fit.superquadric.t, x.fit.superquadric.t);
+      }
+    }
+  }
+  EXPECT_LT(lowest_without, -0.002) << "the scenes must hold a fit that passes below the table";
+  EXPECT_GT(lifted, 0u);
 }
 
 TEST(SceneBadInput, EverythingInvalidIsNoValidPoints) {

@@ -149,6 +149,8 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
       same.occluded = scene::occluded_directions({pts, w, h}, labels, k, box, zmax, ou, ov);
       auto t = fit_multiscale(alone, same, *fit_ws);
       if (!t) continue;
+      if (opt.never_below_plane)  // as the scene does
+        lift_onto(t->superquadric, SupportPlane{res.plane.n.normalized(), res.plane.d / res.plane.n.norm()});
       const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];
       scene_err.push_back(eval::evaluate(obj.fit.superquadric, gt));
       alone_err.push_back(eval::evaluate(r->superquadric, gt));
@@ -193,7 +195,7 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   RecordProperty("rendered_alone_centroid_mm", std::to_string(eval::summarise(isolated_err).median_centroid_mm));
   // Measured (docs/scene.md): 190 of 191 objects found (one pair of touching objects stays
   // one cluster); over the 48 scenes the scene fit (frame hull, three starts, specks and
-  // crease pixels absorbed) 0.54 mm (p75 1.20, p90 7.2), IoU 0.980, against the true
+  // crease pixels absorbed, lifted onto the table) 0.53 mm (p75 1.23, p90 7.2), IoU 0.980, against the true
   // pixels' one-start fit 0.80 mm (p75 3.6, p90 17.3), IoU 0.967, and the occlusion-blind
   // view fit 1.26 mm (p75 18.6); the scene's own fit on the true pixels with the truth's
   // occluders, 0.53 mm (p75 1.48, p90 5.9), IoU 0.977 — what perfect segmentation would

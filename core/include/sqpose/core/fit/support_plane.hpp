@@ -33,4 +33,8 @@ double support_gap(const Superquadric& sq, const SupportPlane& plane);
 /// The same, and its gradient (forward-mode, Dual<8>).
 double support_gap(const Superquadric& sq, const SupportPlane& plane, FitGradient& gradient);
 
+/// Nothing passes below the support: when sq does (support_gap < 0) it is moved along the
+/// plane's normal until it rests on it. Returns how far it moved (0: it did not pass below).
+double lift_onto(Superquadric& sq, const SupportPlane& plane);
+
 }  // namespace sqpose

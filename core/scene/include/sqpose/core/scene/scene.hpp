@@ -145,6 +145,13 @@ struct SceneOptions {
   /// 0.966 without (docs/scene.md).
   bool use_support_prior = false;
   double support_contact = 0.02;
+  /// No fitted solid passes below the support plane: one that does is lifted along the
+  /// plane's normal until it rests on it (fit_multiscale does the same under the prior).
+  /// Measured (docs/scene.md): without it 127 of the 259 scene fits of the synthetic, OSD
+  /// and milk frames passed below the table, 22 by more than 5 mm, one by 8 cm; with it
+  /// the 48 synthetic scenes measure 0.53 mm (p75 1.23, p90 7.16), IoU 0.980 against
+  /// 0.54 mm (p75 1.20, p90 7.16), 0.980.
+  bool never_below_plane = true;
   /// The objects are fitted with the one-view visual hull of the frame: the hull
   /// (MultiscaleOptions::silhouette) counts as unseen the pixels around the object where
   /// something else stood in front of it or the view cannot tell — another object's pixels
