@@ -147,10 +147,10 @@ struct SceneOptions {
   double support_contact = 0.02;
   /// No fitted solid passes below the support plane: one that does is lifted along the
   /// plane's normal until it rests on it (fit_multiscale does the same under the prior).
-  /// Measured (docs/scene.md): without it 127 of the 259 scene fits of the synthetic, OSD
-  /// and milk frames passed below the table, 22 by more than 5 mm, one by 8 cm; with it
-  /// the 48 synthetic scenes measure 0.53 mm (p75 1.23, p90 7.16), IoU 0.980 against
-  /// 0.54 mm (p75 1.20, p90 7.16), 0.980.
+  /// Measured (docs/scene.md): without it 76 of the 191 fits of the 48 synthetic scenes
+  /// passed below the table (4 by more than 5 mm, one by 8 cm), 20 of the 40 of the real
+  /// frames (16 by more than 5 mm); with it the 48 synthetic scenes measure 0.53 mm
+  /// (p75 1.23, p90 7.16), IoU 0.980 against 0.54 mm (p75 1.20, p90 7.16), 0.980.
   bool never_below_plane = true;
   /// The objects are fitted with the one-view visual hull of the frame: the hull
   /// (MultiscaleOptions::silhouette) counts as unseen the pixels around the object where
