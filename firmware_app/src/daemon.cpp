@@ -612,6 +612,8 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
   std::size_t seen = 0;  // the objects of the frame, not the parts that joined one
   for (const scene::SceneObject& o : out.objects) seen += o.part_of < 0;
   r.objects_seen = static_cast<std::uint8_t>(std::min<std::size_t>(255, seen));
+  // The points the fit saw (not the parts that joined the object: sqpose scene's JSON
+  // counts those too).
   r.points_used = static_cast<std::uint16_t>(std::min<std::size_t>(65535, obj.points));
   const double conf = std::clamp(1.0 - r.fit_rms / 0.010, 0.0, 1.0);
   std::uint8_t object_class = req_.command == Command::learn ? 0 : req_.target_class;

@@ -893,7 +893,8 @@ void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const Scen
   auto r = fit_multiscale(pts, fo, ws.fit);
   if (r && o.never_below_plane && !fo.support.enabled) {
     // Nothing passes below the table: a solid that does is lifted onto it (with the
-    // prior, fit_multiscale does the same).
+    // prior, fit_multiscale does the same). FitResult::error stays that of the solid
+    // before the lift (the daemon's RMS is measured after it).
     const double n = plane.n.norm();
     if (n > 0.0 && std::isfinite(n)) lift_onto(r->superquadric, SupportPlane{plane.n / n, plane.d / n});
   }
@@ -958,13 +959,20 @@ void join(SceneWorkspace& ws, int width, SceneObject& host, std::size_t i, Scene
 
 void fit_scene_object(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
                       SceneResult& out, std::size_t j) {
-  if (j >= out.objects.size()) return;
+  if (j >= out.objects.size() || out.objects[j].part_of >= 0) return;  // a part stays one
   SceneObject& obj = out.objects[j];
-  if (o.part_fraction > 0.0 && cloud.width > 0) {
+  if (o.part_fraction > 0.0 && o.frame_hull && cloud.width > 0) {
     const Vec3f* pts = ws.cluster_points + obj.first;
     for (std::size_t i = 0; i < j; ++i) {
       SceneObject& host = out.objects[i];
-      if (!host.fitted || !mostly_inside(host.fit.superquadric, pts, obj.points, o.part_fraction, o.part_margin))
+      // Hosts: the objects fitted with the frame's hull (a one-start fit without it may
+      // balloon into the hidden side, over a neighbour), whose pixel box touches the
+      // part's (grown by 2 px).
+      constexpr int kTouch = 2;
+      const bool touch = obj.u0 <= host.u1 + kTouch && host.u0 <= obj.u1 + kTouch && obj.v0 <= host.v1 + kTouch &&
+                         host.v0 <= obj.v1 + kTouch;
+      if (!host.fitted || host.points < o.frame_hull_min_points || !touch ||
+          !mostly_inside(host.fit.superquadric, pts, obj.points, o.part_fraction, o.part_margin))
         continue;
       join(ws, cloud.width, host, i, obj);
       return;

@@ -47,4 +47,40 @@ inline synth::Scene two_objects() {
   return sc;
 }
 
+/// A camera with no noise, quantisation, flying pixels or dropouts: no specks but a
+/// test's own.
+inline synth::KinectModel ideal_camera() {
+  synth::KinectModel cam;
+  cam.sigma_k = 0.0;
+  cam.disparity_step = 0.0;
+  cam.flying_pixels = false;
+  cam.grazing_dropout = false;
+  return cam;
+}
+
+/// A box standing on a 45-degree table a metre away, on the ideal camera.
+inline synth::Scene one_box() {
+  synth::Scene sc;
+  sc.table = table_plane();
+  sc.objects.push_back(standing(sc.table, Vec3d(0, 0, 1.0), Vec3d(0.08, 0.08, 0.1), 0.2, 0.2));
+  return sc;
+}
+
+/// The frame of one_box() with a 40 x 40 pixel patch around the image of the box's centre
+/// pushed 3 cm back: a depth step the clusters do not cross, wider than the crease test's
+/// reach, the patch still inside the box. Its pixels in `patch` (row-major indices).
+inline synth::DepthFrame box_with_sunken_patch(const synth::KinectModel& cam, std::vector<std::size_t>& patch) {
+  const synth::Scene sc = one_box();
+  synth::DepthFrame f = synth::render(sc, cam, 7);
+  const Vec3d& c = sc.objects[0].t;
+  const int uc = static_cast<int>(cam.fx * c.x() / c.z() + cam.cx), vc = static_cast<int>(cam.fy * c.y() / c.z() + cam.cy);
+  patch.clear();
+  for (int v = vc - 20; v < vc + 20; ++v)
+    for (int u = uc - 20; u < uc + 20; ++u) {
+      f.depth[f.index(u, v)] += 0.03f;
+      patch.push_back(f.index(u, v));
+    }
+  return f;
+}
+
 }  // namespace sqpose::test

@@ -186,11 +186,7 @@ TEST(Scene, StackedBoxesAreSplitAtTheConcaveCrease) {
 // it touches the object and lies in its depth range, a pixel ring per step of
 // absorb_specks; a speck behind the object never does.
 TEST(Scene, SpecksBesideAnObjectAtItsDepthJoinIt) {
-  synth::KinectModel cam;  // an ideal camera: no specks but the test's own
-  cam.sigma_k = 0.0;
-  cam.disparity_step = 0.0;
-  cam.flying_pixels = false;
-  cam.grazing_dropout = false;
+  const synth::KinectModel cam = test::ideal_camera();
   synth::DepthFrame f = synth::render(test::two_objects(), cam, 7);
   scene::SceneOptions none;
   none.absorb_specks = 0;
@@ -253,32 +249,19 @@ TEST(Scene, SpecksBesideAnObjectAtItsDepthJoinIt) {
 }
 
 // A cluster inside the solid fitted to a larger object is a piece of it, not an object:
-// a 40 x 40 patch in the middle of a box's image pushed 3 cm back (a depth step the
-// clusters do not cross, wider than the crease test's reach, the patch still inside the
-// box) joins the box unfitted; with
-// part_fraction 0 it is fitted as an object of its own.
+// a patch in the middle of a box's image pushed 3 cm back (test::box_with_sunken_patch)
+// joins the box unfitted; with part_fraction 0, or without the frame's hull, it is fitted
+// as an object of its own.
 TEST(Scene, AClusterInsideAFittedSolidJoinsIt) {
-  synth::KinectModel cam;  // an ideal camera: no specks but the test's own
-  cam.sigma_k = 0.0;
-  cam.disparity_step = 0.0;
-  cam.flying_pixels = false;
-  cam.grazing_dropout = false;
-  synth::Scene sc;
-  sc.table = test::table_plane();
-  sc.objects.push_back(test::standing(sc.table, Vec3d(0, 0, 1.0), Vec3d(0.08, 0.08, 0.1), 0.2, 0.2));
-  synth::DepthFrame f = synth::render(sc, cam, 7);
-  auto base = analyse(f.depth, f.width, f.height, test::intrinsics_of(cam));
+  const synth::KinectModel cam = test::ideal_camera();
+  const synth::DepthFrame plain = synth::render(test::one_box(), cam, 7);
+  auto base = analyse(plain.depth, plain.width, plain.height, test::intrinsics_of(cam));
   ASSERT_TRUE(base->status.ok());
   ASSERT_EQ(base->result.objects.size(), 1u);
   const scene::SceneObject box = base->result.objects[0];
-  const int uc = (box.u0 + box.u1) / 2, vc = (box.v0 + box.v1) / 2;
-  std::size_t patch = 0;
-  for (int v = vc - 20; v < vc + 20; ++v)
-    for (int u = uc - 20; u < uc + 20; ++u) {
-      ASSERT_EQ(ws().label[static_cast<std::size_t>(v) * 640 + static_cast<std::size_t>(u)], 0) << "on the box";
-      f.depth[f.index(u, v)] += 0.03f;
-      ++patch;
-    }
+  std::vector<std::size_t> patch;
+  const synth::DepthFrame f = test::box_with_sunken_patch(cam, patch);
+  for (std::size_t i : patch) ASSERT_EQ(ws().label[i], 0) << "the patch lies on the box";
   auto count_labelled = [&](const scene::SceneObject& o, std::int32_t l) {
     std::size_t n = 0;
     for (int v = o.v0; v <= o.v1; ++v)
@@ -288,16 +271,21 @@ TEST(Scene, AClusterInsideAFittedSolidJoinsIt) {
 
   scene::SceneOptions off;
   off.part_fraction = 0.0;
-  auto apart = analyse(f.depth, f.width, f.height, test::intrinsics_of(cam), off);
-  ASSERT_TRUE(apart->status.ok());
-  ASSERT_EQ(apart->result.objects.size(), 2u) << "the patch is a cluster of its own";
-  EXPECT_EQ(apart->result.objects[1].points, patch);
-  EXPECT_TRUE(apart->result.objects[1].fitted);
-  EXPECT_EQ(apart->result.objects[1].part_of, -1);
+  scene::SceneOptions no_hull;
+  no_hull.frame_hull = false;
+  for (const scene::SceneOptions& o : {off, no_hull}) {
+    auto apart = analyse(f.depth, f.width, f.height, test::intrinsics_of(cam), o);
+    ASSERT_TRUE(apart->status.ok());
+    ASSERT_EQ(apart->result.objects.size(), 2u) << "the patch is a cluster of its own";
+    EXPECT_EQ(apart->result.objects[1].points, patch.size());
+    EXPECT_TRUE(apart->result.objects[1].fitted);
+    EXPECT_EQ(apart->result.objects[1].part_of, -1);
+    EXPECT_EQ(apart->result.objects[0].part_points, 0u);
+  }
 
   auto run = analyse(f.depth, f.width, f.height, test::intrinsics_of(cam));
   ASSERT_TRUE(run->status.ok());
-  const scene::SceneResult& r = run->result;
+  scene::SceneResult& r = run->result;
   EXPECT_EQ(r.outcome, SceneOutcome::objects_found);
   ASSERT_EQ(r.objects.size(), 2u);
   const scene::SceneObject& host = r.objects[0];
@@ -305,14 +293,42 @@ TEST(Scene, AClusterInsideAFittedSolidJoinsIt) {
   EXPECT_TRUE(host.fitted);
   EXPECT_FALSE(part.fitted);
   EXPECT_EQ(part.part_of, 0);
-  EXPECT_EQ(part.points, patch);
-  EXPECT_EQ(host.part_points, patch);
-  EXPECT_EQ(host.points + patch, box.points);
+  EXPECT_EQ(part.points, patch.size());
+  EXPECT_EQ(host.part_points, patch.size());
+  EXPECT_EQ(host.points + patch.size(), box.points);
   // Every pixel of the object, its part's too, carries its label, inside its box.
   EXPECT_EQ(count_labelled(host, 0), host.points + host.part_points);
   EXPECT_EQ(count_labelled(part, 1), 0u);
+  for (std::size_t i : patch) EXPECT_EQ(ws().label[i], 0);
   // The box's fit is about what it was without the patch (whose pixels it lacks now).
   EXPECT_LT((host.fit.superquadric.t - box.fit.superquadric.t).norm(), 0.003);
+  // Asked again, a part stays a part, counted once (ws().points: the frame's cloud).
+  const scene::OrganisedCloud cloud{PointSpan(ws().points, 640 * 480), 640, 480};
+  scene::fit_scene_object(cloud, r.plane, scene::SceneOptions{}, ws(), r, 1);
+  EXPECT_EQ(r.objects[0].part_points, patch.size());
+  EXPECT_EQ(r.objects[1].part_of, 0);
+}
+
+// A box standing right behind another, taller, seen over it: a neighbour, never a part.
+TEST(Scene, AnObjectRightBehindAnotherIsNotAPart) {
+  synth::Scene sc;
+  sc.table = test::table_plane();
+  const Superquadric front = test::standing(sc.table, Vec3d(0, 0, 1.0), Vec3d(0.07, 0.05, 0.05), 0.2, 0.2);
+  const Vec3d away = front.R.col(1);  // along the table, away from the camera
+  ASSERT_GT(away.z(), 0.0);
+  sc.objects.push_back(front);
+  sc.objects.push_back(test::standing(sc.table, Vec3d(0, 0, 1.0) + (0.05 + 0.04 + 0.003) * away,
+                                      Vec3d(0.04, 0.04, 0.09), 0.2, 0.2));
+  const synth::KinectModel cam = test::ideal_camera();
+  const synth::DepthFrame f = synth::render(sc, cam, 7);
+  auto run = analyse(f.depth, f.width, f.height, test::intrinsics_of(cam));
+  ASSERT_TRUE(run->status.ok());
+  ASSERT_EQ(run->result.objects.size(), 2u);
+  for (const scene::SceneObject& o : run->result.objects) {
+    EXPECT_TRUE(o.fitted);
+    EXPECT_EQ(o.part_of, -1);
+    EXPECT_EQ(o.part_points, 0u);
+  }
 }
 
 // No fitted solid passes below the table (SceneOptions::never_below_plane): on rendered
@@ -428,6 +444,12 @@ TEST(SceneBadInput, MalformedViewsAndOptionsAreErrors) {
   EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
   o = {};
   o.part_margin = std::nan("");
+  EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
+  o = {};
+  o.part_fraction = std::nan("");
+  EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
+  o = {};
+  o.part_margin = 1.5;
   EXPECT_EQ(scene::analyse_scene({pts, 10, 10}, o, ws(), r).code(), Errc::invalid_argument);
 }
 

@@ -18,7 +18,10 @@
 //                       (hysteresis: an object keeps most of its lowest centimetre); the
 //                       graspable ones (size limits, centre over the plane's inliers)
 //                       become objects
-//   fit_objects         fit_multiscale on each object's points
+//   fit_objects         fit_multiscale on each object's points, except the clusters that
+//                       lie inside the solid of a larger one fitted before them: those
+//                       join it as parts (fit_scene_object); no solid passes below the
+//                       plane
 //
 // Everything runs over a SceneWorkspace created once (about 20 MB at the default
 // capacities: static storage or one allocation at start-up); after that nothing is
@@ -165,10 +168,11 @@ struct SceneOptions {
   /// many of them over its time (docs/scene.md).
   std::size_t frame_hull_min_points = 1000;
   /// A cluster at least part_fraction of whose points lie inside the solid fitted to a
-  /// larger object, grown by part_margin (radially: F^(e1/2) <= 1 + part_margin), is a
-  /// piece of that object (a fragment the depth-step rule cut off it), not an object of
-  /// its own: it joins it unfitted (fit_scene_object, SceneObject::part_of). 0 turns it
-  /// off. Measured (docs/scene.md): on the 48 synthetic scenes no cluster has more than
+  /// larger object next to it in the image, grown by part_margin (radially: F^(e1/2) <=
+  /// 1 + part_margin), is a piece of that object (a fragment the depth-step rule cut off
+  /// it), not an object of its own: it joins it unfitted (fit_scene_object,
+  /// SceneObject::part_of). Only objects fitted with the frame's hull host parts. 0 turns
+  /// it off. Measured (docs/scene.md): on the 48 synthetic scenes no cluster has more than
   /// 5.4 % of its points inside another's solid grown by 5 % (the OSD scenes' distinct
   /// objects 8.4 %); test50's fragment of the lying can 81 %, the milk scene's 96 %.
   double part_fraction = 0.5;
@@ -190,7 +194,7 @@ const char* to_string(SceneOutcome o) noexcept;
 /// One object: its cluster and its fit.
 struct SceneObject {
   FitResult fit{};
-  bool fitted = false;      ///< false: the fit failed with fit_error (the cluster is kept)
+  bool fitted = false;      ///< false: the fit failed with fit_error (the cluster is kept), or part_of >= 0
   Error fit_error{};
   std::size_t points = 0;   ///< pixels of the cluster (what its fit saw)
   /// Pixels of the clusters that joined it as parts (fit_scene_object): the object has
@@ -331,11 +335,13 @@ void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const Scen
                 SceneWorkspace& ws, SceneObject& object);
 
 /// Object j of `out` (after the objects before it): it joins, as a part, the first
-/// fitted object before it whose solid holds enough of its points (SceneOptions::
-/// part_fraction, part_margin; judged on an even subsample of at most 256 of them);
-/// otherwise it is fitted (fit_object). A part is not fitted: its part_of names the
-/// object, whose part_points, pixel box, camera-frame box and heights grow by it and whose
-/// label its pixels take. Nothing happens for j out of range. Allocation: none.
+/// object before it that was fitted with the frame's hull (SceneOptions::frame_hull, at
+/// least frame_hull_min_points), whose pixel box touches its own (within 2 px) and whose
+/// solid holds enough of its points (SceneOptions::part_fraction, part_margin; judged on
+/// an even subsample of at most 256 of them); otherwise it is fitted (fit_object). A part
+/// is not fitted: its part_of names the object, whose part_points, pixel box, camera-frame
+/// box and heights grow by it and whose label its pixels take. Nothing happens for j out
+/// of range or an object that is already a part. Allocation: none.
 void fit_scene_object(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& options,
                       SceneWorkspace& ws, SceneResult& out, std::size_t j);
 
