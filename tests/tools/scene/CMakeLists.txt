@@ -8,3 +8,5 @@ sqpose_add_test(sqpose_scene_eval_tests SOURCES scene_eval_test.cpp
 find_package(PNG REQUIRED)
 sqpose_add_test(sqpose_scene_io_cli_tests SOURCES scene_io_cli_test.cpp
   LIBS sqpose_cli_lib sqpose::io sqpose::synth PNG::PNG)
+# The scene tests' rendered frames (tests/core/scene/scene_frames.hpp).
+target_include_directories(sqpose_scene_io_cli_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/core/scene)

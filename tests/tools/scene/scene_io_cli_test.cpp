@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "scene_frames.hpp"
 #include "sqpose/io/cloud_io.hpp"
 #include "sqpose/io/image_io.hpp"
 #include "sqpose/synth/kinect.hpp"
@@ -203,6 +204,32 @@ TEST(SceneCli, RenderedFramesGiveTheIssuesJson) {
   std::size_t k2 = 0;
   for (std::size_t pos = 0; (pos = out2.find("\"pixel_bbox\":[", pos)) != std::string::npos; ++pos) ++k2;
   EXPECT_EQ(k2, n_objects) << out2;
+}
+
+// A fragment inside a fitted solid is not listed as an object; the object's "points"
+// counts its pixels as well, its fit's "points_in" only those it was fitted to.
+TEST(SceneCli, APartIsCountedInItsObjectNotListed) {
+  TempDir t;
+  const synth::KinectModel cam = test::ideal_camera();
+  std::vector<std::size_t> patch;
+  const synth::DepthFrame f = test::box_with_sunken_patch(cam, patch);
+  io::Cloud c;
+  c.points = synth::back_project(f, cam);
+  c.width = static_cast<std::uint32_t>(f.width);
+  c.height = static_cast<std::uint32_t>(f.height);
+  ASSERT_EQ(io::write_pcd(t.file("part.pcd"), c, "binary"), "");
+  std::string out, err;
+  ASSERT_EQ(run({"scene", t.file("part.pcd")}, out, err), 0) << err;
+  std::size_t listed = 0;
+  for (std::size_t pos = 0; (pos = out.find("\"pixel_bbox\":[", pos)) != std::string::npos; ++pos) ++listed;
+  EXPECT_EQ(listed, 1u) << out;
+  auto number_after = [&](const std::string& key) {
+    const std::size_t at = out.find("\"" + key + "\":");
+    return at == std::string::npos ? -1L : std::stol(out.substr(at + key.size() + 3));
+  };
+  const long points = number_after("points"), points_in = number_after("points_in");
+  ASSERT_GT(points_in, 0) << out;
+  EXPECT_EQ(points, points_in + static_cast<long>(patch.size())) << out;
 }
 
 TEST(SceneCli, BadInputGivesAReasonOrAnError) {
