@@ -609,9 +609,7 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
   r.e1 = sq.e1;
   r.e2 = sq.e2;
   r.fit_rms = rms_[static_cast<std::size_t>(target)];
-  std::size_t seen = 0;  // the objects of the frame, not the parts that joined one
-  for (const scene::SceneObject& o : out.objects) seen += o.part_of < 0;
-  r.objects_seen = static_cast<std::uint8_t>(std::min<std::size_t>(255, seen));
+  r.objects_seen = static_cast<std::uint8_t>(std::min<std::size_t>(255, scene::own_objects(out)));
   // The points the fit saw (not the parts that joined the object: sqpose scene's JSON
   // counts those too).
   r.points_used = static_cast<std::uint16_t>(std::min<std::size_t>(65535, obj.points));

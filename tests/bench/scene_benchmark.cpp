@@ -105,7 +105,7 @@ void BM_Scene(benchmark::State& state) {
       const scene::OrganisedCloud c = to_points(f);
       benchmark::DoNotOptimize(scene::analyse_scene(c, g_opt, *g_ws, *g_res));
     }
-    for (const scene::SceneObject& o : g_res->objects) objects += o.part_of < 0;  // parts are not objects
+    objects += scene::own_objects(*g_res);  // parts are not objects
     ++runs;
   }
   state.counters["objects"] = runs ? double(objects) / double(runs) : 0.0;
@@ -231,9 +231,7 @@ int main(int argc, char** argv) {
     for (const auto& set : g_frames)
       for (const Frame& f : set) {
         run_stages_once(f);
-        std::size_t own = 0;
-        for (const scene::SceneObject& o : g_res->objects) own += o.part_of < 0;
-        std::printf("%-36s %zu objects\n", f.name.c_str(), own);
+        std::printf("%-36s %zu objects\n", f.name.c_str(), scene::own_objects(*g_res));
       }
     return 0;
   }

@@ -6,6 +6,7 @@
 
 #include "kernel_clones.hpp"
 #include "sqpose/core/fit/support_plane.hpp"
+#include "sqpose/core/math/even_subsample.hpp"
 #include "sqpose/core/math/row_divider.hpp"
 
 #include <Eigen/Eigenvalues>
@@ -869,11 +870,20 @@ OccludedDirections occluded_directions(const OrganisedCloud& f, std::span<const 
   return OccludedDirections{out_u.data(), out_v.data(), n};
 }
 
+namespace {
+
+/// Whether fit_object fits `obj` with the frame's hull and three starts.
+bool fits_with_hull(const SceneOptions& o, const SceneObject& obj) {
+  return o.frame_hull && obj.points >= o.frame_hull_min_points;
+}
+
+}  // namespace
+
 void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
                 SceneObject& obj) {
   const PointSpan pts(ws.cluster_points + obj.first, obj.points);
   MultiscaleOptions fo = o.fit;
-  if (o.frame_hull && obj.points >= o.frame_hull_min_points) {
+  if (fits_with_hull(o, obj)) {
     fo.silhouette = true;
     const std::size_t pixels = static_cast<std::size_t>(std::max(cloud.width, 0)) *
                                static_cast<std::size_t>(std::max(cloud.height, 0));
@@ -920,8 +930,9 @@ bool mostly_inside(const Superquadric& sq, const Vec3f* pts, std::size_t n, doub
   const double f_max = std::pow(grow, 2.0 / sq.e1);
   const std::size_t need = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(fraction * static_cast<double>(m))));
   std::size_t in = 0, out = 0;
-  for (std::size_t j = 0; j < m; ++j) {
-    const Vec3d q = sq.to_local(pts[j * n / m].cast<double>());
+  EvenSubsample each(n, m);
+  for (std::size_t j = 0; j < m; ++j, each.next()) {
+    const Vec3d q = sq.to_local(pts[each.index()].cast<double>());
     const bool inside = (q.cwiseAbs().array() <= box.array()).all() && sq.inside_outside_local(q) <= f_max;
     if (inside) {
       if (++in >= need) return true;
@@ -951,8 +962,6 @@ void join(SceneWorkspace& ws, int width, SceneObject& host, std::size_t i, Scene
   host.top_height = std::max(host.top_height, part.top_height);
   part.part_of = static_cast<std::int32_t>(i);
   part.fitted = false;
-  part.fit = FitResult{};
-  part.fit_error = Error{};
 }
 
 }  // namespace
@@ -961,7 +970,7 @@ void fit_scene_object(const OrganisedCloud& cloud, const ScenePlane& plane, cons
                       SceneResult& out, std::size_t j) {
   if (j >= out.objects.size() || out.objects[j].part_of >= 0) return;  // a part stays one
   SceneObject& obj = out.objects[j];
-  if (o.part_fraction > 0.0 && o.frame_hull && cloud.width > 0) {
+  if (o.part_fraction > 0.0 && cloud.width > 0) {
     const Vec3f* pts = ws.cluster_points + obj.first;
     for (std::size_t i = 0; i < j; ++i) {
       SceneObject& host = out.objects[i];
@@ -971,7 +980,7 @@ void fit_scene_object(const OrganisedCloud& cloud, const ScenePlane& plane, cons
       constexpr int kTouch = 2;
       const bool touch = obj.u0 <= host.u1 + kTouch && host.u0 <= obj.u1 + kTouch && obj.v0 <= host.v1 + kTouch &&
                          host.v0 <= obj.v1 + kTouch;
-      if (!host.fitted || host.points < o.frame_hull_min_points || !touch ||
+      if (!host.fitted || !fits_with_hull(o, host) || !touch ||
           !mostly_inside(host.fit.superquadric, pts, obj.points, o.part_fraction, o.part_margin))
         continue;
       join(ws, cloud.width, host, i, obj);
@@ -984,6 +993,12 @@ void fit_scene_object(const OrganisedCloud& cloud, const ScenePlane& plane, cons
 void fit_objects(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
                  SceneResult& out) {
   for (std::size_t j = 0; j < out.objects.size(); ++j) fit_scene_object(cloud, plane, o, ws, out, j);
+}
+
+std::size_t own_objects(const SceneResult& out) noexcept {
+  std::size_t n = 0;
+  for (const SceneObject& obj : out.objects) n += obj.part_of < 0;
+  return n;
 }
 
 void conclude(SceneResult& out) {

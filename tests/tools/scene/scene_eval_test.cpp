@@ -42,12 +42,7 @@ std::vector<int> cluster_labels(std::size_t n) {
   return c;
 }
 
-/// The objects of a result that are objects of their own (not parts that joined one).
-std::size_t own_objects(const scene::SceneResult& r) {
-  std::size_t n = 0;
-  for (const scene::SceneObject& o : r.objects) n += o.part_of < 0;
-  return n;
-}
+using scene::own_objects;
 
 scene::Intrinsics intrinsics_of(const synth::KinectModel& m) { return {m.fx, m.fy, m.cx, m.cy}; }
 

@@ -352,6 +352,9 @@ void fit_objects(const OrganisedCloud& cloud, const ScenePlane& plane, const Sce
 /// Sets out.outcome from its plane and objects (after the stages run one by one).
 void conclude(SceneResult& out);
 
+/// The objects of `out` that are objects of their own (not parts that joined one).
+std::size_t own_objects(const SceneResult& out) noexcept;
+
 /// All stages. \return Errc::invalid_argument / capacity_exceeded for malformed input or
 ///   options; otherwise ok, with out.outcome saying what was found. Allocation: none.
 Status analyse_scene(const OrganisedCloud& cloud, const SceneOptions& options,
