@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <memory>
@@ -65,14 +66,21 @@ void print_summary(const char* what, const std::vector<eval::ObjectError>& e) {
 // single objects by centimetres), so medians over a dozen scenes move by a tenth of a
 // millimetre from noise alone. Under an emulator (the cross builds' tests, ~70 times
 // slower) only the first 12 scenes run, with the same assertions (they hold there too,
-// docs/deploy.md); the host suite runs all 48.
+// docs/deploy.md); the host suite runs all 48. SQPOSE_EVAL_SCENES=N (N >= 12) runs N
+// scenes instead, to measure a change on more objects than the suite's (the assertions
+// then apply to those N).
 TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   constexpr int kFirst = 12;
-  const int kScenes = test::emulated() ? kFirst : 48;
+  const char* env_scenes = std::getenv("SQPOSE_EVAL_SCENES");
+  const int kScenes = test::emulated() ? kFirst : env_scenes ? std::max(kFirst, std::atoi(env_scenes)) : 48;
   if (test::emulated()) std::printf("emulated (SQPOSE_EMULATED): the first %d scenes only\n", kScenes);
   std::size_t objects = 0, found = 0, over = 0, under = 0, spurious = 0, first_objects = 0;
   std::vector<eval::ObjectError> scene_err, alone_err, blind_err, same_err, isolated_err;
   auto fit_ws = std::make_unique<FitWorkspace>();
+  // SQPOSE_EVAL_DUMP=FILE writes each scene fit's errors (scene, object, centroid mm,
+  // axis deg, IoU) for paired comparisons of two builds.
+  const char* dump_path = std::getenv("SQPOSE_EVAL_DUMP");
+  std::FILE* dump = dump_path ? std::fopen(dump_path, "w") : nullptr;
   for (int s = 0; s < kScenes; ++s) {
     const synth::TableScene ts = synth::make_table_scene(1000 + static_cast<std::uint64_t>(s));
     const scene::SceneOptions opt;
@@ -148,6 +156,8 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
         lift_onto(t->superquadric, SupportPlane{res.plane.n.normalized(), res.plane.d / res.plane.n.norm()});
       const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];
       scene_err.push_back(eval::evaluate(obj.fit.superquadric, gt));
+      if (dump) std::fprintf(dump, "%d %d %.6f %.4f %.5f\n", s, k, 1e3 * scene_err.back().centroid_m,
+                             scene_err.back().axis_deg, scene_err.back().iou);
       alone_err.push_back(eval::evaluate(r->superquadric, gt));
       blind_err.push_back(eval::evaluate(b->superquadric, gt));
       same_err.push_back(eval::evaluate(t->superquadric, gt));
@@ -168,6 +178,7 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
     }
     if (s + 1 == kFirst) first_objects = scene_err.size();
   }
+  if (dump) std::fclose(dump);
   const eval::Summary sc = eval::summarise(scene_err), al = eval::summarise(alone_err);
   std::printf("synthetic: %zu objects in %d scenes, found %zu (%.1f %%), over %zu, under %zu, spurious %zu\n",
               objects, kScenes, found, 100.0 * double(found) / double(objects), over, under, spurious);
@@ -190,7 +201,7 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   RecordProperty("rendered_alone_centroid_mm", std::to_string(eval::summarise(isolated_err).median_centroid_mm));
   // Measured (docs/scene.md): 190 of 191 objects found (one pair of touching objects stays
   // one cluster); over the 48 scenes the scene fit (frame hull, three starts, specks and
-  // crease pixels absorbed, lifted onto the table) 0.53 mm (p75 1.23, p90 7.2), IoU 0.980, against the true
+  // crease pixels absorbed, lifted onto the table, pruned at 1.1) 0.53 mm (p75 1.23, p90 7.9), IoU 0.980, against the true
   // pixels' one-start fit 0.80 mm (p75 3.6, p90 17.3), IoU 0.967, and the occlusion-blind
   // view fit 1.26 mm (p75 18.6); the scene's own fit on the true pixels with the truth's
   // occluders, 0.53 mm (p75 1.48, p90 5.9), IoU 0.977 — what perfect segmentation would

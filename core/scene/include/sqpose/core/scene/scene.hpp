@@ -135,13 +135,16 @@ struct SceneOptions {
   double max_object_extent = 0.5;  ///< the largest box side of a graspable object (m)
   bool require_support = true;     ///< the object's centre projects inside the plane's inliers
 
-  /// The fit of each object: the view fit's three starts, pruned as there (its density
-  /// filter costs more time than the frame has). Without frame_hull use one start: the
-  /// start score alone can prefer a solid that balloons into the hidden side. Solina's
-  /// residual, not the view fit's sized radial one: on the 48 synthetic scenes the sized
-  /// residual measured 0.57 mm (p75 1.36, p90 6.5), 0.10 deg, IoU 0.977 against 0.54 mm
-  /// (p75 1.20, p90 7.2), 0.13 deg, IoU 0.980 (docs/scene.md).
-  MultiscaleOptions fit{.keep_starts = 3, .prune_ratio = 1.2};
+  /// The fit of each object: the view fit's three starts (its density filter costs more
+  /// time than the frame has), a candidate dropped on a scale where its score exceeds 1.1
+  /// times the best (the view fit's 1.2 keeps near-ties to the end: on 192 synthetic
+  /// scenes 1.1 measured the same accuracy for 6 % fewer fit instructions on the real
+  /// frames, docs/scene.md). Without frame_hull use one start: the start score alone can
+  /// prefer a solid that balloons into the hidden side. Solina's residual, not the view
+  /// fit's sized radial one: on the 48 synthetic scenes the sized residual measured
+  /// 0.57 mm (p75 1.36, p90 6.5), 0.10 deg, IoU 0.977 against 0.54 mm (p75 1.20, p90
+  /// 7.2), 0.13 deg, IoU 0.980 (docs/scene.md).
+  MultiscaleOptions fit{.keep_starts = 3, .prune_ratio = 1.1};
   /// Objects whose lowest point is within support_contact of the plane are fitted with
   /// the support-plane prior (MultiscaleOptions::support); stacked ones are not. Off by
   /// default: on the synthetic scenes it measured 1.02 mm / IoU 0.963 against 0.91 mm /
