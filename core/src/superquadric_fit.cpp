@@ -554,7 +554,8 @@ double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix
     J[kE2] = Rg.dot(Vec3d(q.x() * A.lco[k], q.y() * A.lso[k], 0.0));
     J.segment<3>(kRot) = q.cross(Rg);
     J.segment<3>(kT) = g;
-    h.selfadjointView<Eigen::Upper>().rankUpdate(J);
+    for (int c = 0; c < kParams; ++c)  // h += J J^T, the upper triangle (column c, rows <= c)
+      for (int r2 = 0; r2 <= c; ++r2) h(r2, c) += J[r2] * J[c];
     *jtr += r * J;
     *cost += 0.5 * r * r;
   }

@@ -21,7 +21,6 @@
 #include <cstdint>
 #include <limits>
 
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include "sqpose/core/capacity.hpp"
@@ -83,21 +82,46 @@ struct Summary {
 };
 
 /// Solves a x = b for a symmetric positive definite `a` (only its lower triangle is read)
-/// by Eigen's fixed-size Cholesky (LLT). False, and x untouched, when `a` is not positive
-/// definite or the factor or the solution is not finite (Eigen's LLT only reports
-/// non-positive pivots, and a NaN compares as neither).
+/// by a Cholesky factorisation a = L L^T and two triangular solves, written out for the
+/// small fixed N of the fits and unrolled (N = 11: Eigen's LLT and its triangular solves
+/// took about 5,600 instructions a solve through its general kernels, these loops about
+/// 2,000; the same fits, docs/scene.md). False, and x untouched, when `a` is not positive
+/// definite (a pivot not > 0: NaN fails too) or the factor or the solution is not finite.
 template <int N>
 bool cholesky_solve(const Eigen::Matrix<double, N, N>& a, const Eigen::Matrix<double, N, 1>& b,
                     Eigen::Matrix<double, N, 1>& x) {
-  const Eigen::LLT<Eigen::Matrix<double, N, N>, Eigen::Lower> llt(a);
-  if (llt.info() != Eigen::Success) return false;
-  const auto& f = llt.matrixLLT();
-  for (int j = 0; j < N; ++j)
-    for (int i = j; i < N; ++i)
-      if (!std::isfinite(f(i, j))) return false;
-  const Eigen::Matrix<double, N, 1> y = llt.solve(b);
-  if (!y.allFinite()) return false;
-  x = y;
+  double l[N][N];  // the factor, row-major, lower triangle
+  double inv_diag[N];
+#pragma GCC unroll 16
+  for (int j = 0; j < N; ++j) {
+    double d = a(j, j);
+    for (int k = 0; k < j; ++k) d -= l[j][k] * l[j][k];
+    if (!(d > 0.0) || !(d < std::numeric_limits<double>::infinity())) return false;
+    const double ljj = std::sqrt(d);
+    l[j][j] = ljj;
+    inv_diag[j] = 1.0 / ljj;
+#pragma GCC unroll 16
+    for (int i = j + 1; i < N; ++i) {
+      double s = a(i, j);
+      for (int k = 0; k < j; ++k) s -= l[i][k] * l[j][k];
+      l[i][j] = s * inv_diag[j];
+      if (!std::isfinite(l[i][j])) return false;
+    }
+  }
+  double y[N];
+  for (int i = 0; i < N; ++i) {  // L y = b
+    double s = b[i];
+    for (int k = 0; k < i; ++k) s -= l[i][k] * y[k];
+    y[i] = s * inv_diag[i];
+  }
+  for (int i = N - 1; i >= 0; --i) {  // L^T x = y
+    double s = y[i];
+    for (int k = i + 1; k < N; ++k) s -= l[k][i] * y[k];
+    y[i] = s * inv_diag[i];
+  }
+  for (int i = 0; i < N; ++i)
+    if (!std::isfinite(y[i])) return false;
+  for (int i = 0; i < N; ++i) x[i] = y[i];
   return true;
 }
 
