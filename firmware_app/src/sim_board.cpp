@@ -77,7 +77,7 @@ void sim_extrinsics(Config& c) {
 // ---- SimDepthSource ----
 
 SimDepthSource::SimDepthSource(const synth::Scene& scene, const synth::KinectModel& camera, std::uint64_t seed,
-                               const hal::Clock& clock)
+                               const hal::Clock& clock, void (*edit)(synth::DepthFrame&, const synth::KinectModel&))
     : clock_(clock),
       calibration_(hal::kinect::fallback_calibration()),
       raw_(static_cast<std::size_t>(camera.width) * static_cast<std::size_t>(camera.height), hal::kRawDepthInvalid),
@@ -93,7 +93,8 @@ SimDepthSource::SimDepthSource(const synth::Scene& scene, const synth::KinectMod
     if (!inv.empty() && m <= inv.back().first) break;
     inv.emplace_back(m, r);
   }
-  const synth::DepthFrame f = synth::render(scene, camera, seed);
+  synth::DepthFrame f = synth::render(scene, camera, seed);
+  if (edit != nullptr) edit(f, camera);
   for (std::size_t i = 0; i < raw_.size(); ++i) {
     const float z = f.depth[i];
     if (!(z > 0.0f) || inv.empty()) continue;
@@ -303,7 +304,7 @@ SimBoard::SimBoard(const SimOptions& o) : config_(o.config), quiet_(o.quiet), ke
   log_ = quiet_ ? Log(&SimBoard::on_log, this) : Log();
   log_lines_.reserve(4096);
   (void)gpio_.open(board::reference_board());
-  depth_ = std::make_unique<SimDepthSource>(scene_, sim_camera(), o.seed, clock_);
+  depth_ = std::make_unique<SimDepthSource>(scene_, sim_camera(), o.seed, clock_, o.edit_depth);
   hal::CameraSource* camera = nullptr;
   if (o.camera) {
     // Four grey 640x480 images, the second lost (a sequence gap every fourth frame), looped.

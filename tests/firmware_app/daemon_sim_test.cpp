@@ -79,6 +79,37 @@ TEST_F(SimTest, LocateIsAckedWithin20msAndCommitsTheNearestObjectWithinFitAccura
   EXPECT_EQ(b->arm().assembler().incomplete(), 0u);
 }
 
+// A piece of an object cut off by a depth step (here a patch of the box's face sunk 3 cm,
+// inside the box) is a part of the box's fit, not an object of its own: the arm is told
+// three objects, as the scene has.
+void sink_patch_of_the_box(synth::DepthFrame& f, const synth::KinectModel& cam) {
+  const Vec3d c = demo_scene().objects[1].t;
+  const int uc = static_cast<int>(cam.fx * c.x() / c.z() + cam.cx), vc = static_cast<int>(cam.fy * c.y() / c.z() + cam.cy);
+  for (int v = vc - 10; v < vc + 10; ++v)
+    for (int u = uc - 10; u < uc + 10; ++u) f.depth[f.index(u, v)] += 0.03f;
+}
+
+TEST(SimParts, APartOfAnObjectIsNotCountedAsAnObjectOnTheBus) {
+  SimOptions o;
+  o.edit_depth = &sink_patch_of_the_box;
+  SimBoard b(o);
+  ASSERT_TRUE(b.start().ok());
+  b.run_for(250);
+  ASSERT_EQ(b.daemon().module_state(), ModuleState::ready);
+  b.arm().request(Command::locate, FrameSel::camera);
+  ASSERT_TRUE(b.run_until([&] { return !b.arm().results().empty(); }, 500));
+  const protocol::CommittedResult& r = b.arm().results().front();
+  // The frame did split: four clusters, the patch one of them and joined to the box.
+  const scene::SceneResult& sc = b.daemon().last_scene();
+  ASSERT_EQ(sc.objects.size(), 4u);
+  std::size_t parts = 0;
+  for (const scene::SceneObject& obj : sc.objects) parts += obj.part_of >= 0;
+  EXPECT_EQ(parts, 1u);
+  EXPECT_EQ(r.result.objects_seen, 3);
+  // The answer is still the can, the nearest object.
+  EXPECT_EQ(b.nearest_truth(b.to_camera(r.result, FrameSel::camera).t), 0);
+}
+
 TEST_F(SimTest, SelectLargestPicksTheLargestObject) {
   b->arm().request(Command::locate, FrameSel::camera, 0, SelectMode::largest);
   ASSERT_TRUE(wait_results(1, 500));

@@ -41,8 +41,10 @@ class SimDepthSource final : public hal::DepthSource {
  public:
   /// Renders `scene` once (with `seed`'s noise) and encodes it as raw disparity with the
   /// Kinect fallback table; intrinsics are the renderer camera's.
+  /// `edit`, when given, changes the rendered depth (metres) before the encoding: a frame
+  /// no scene of solids renders (a test's).
   SimDepthSource(const synth::Scene& scene, const synth::KinectModel& camera, std::uint64_t seed,
-                 const hal::Clock& clock);
+                 const hal::Clock& clock, void (*edit)(synth::DepthFrame&, const synth::KinectModel&) = nullptr);
 
   Status start() override;
   void stop() noexcept override;
@@ -170,6 +172,9 @@ struct SimOptions {
   bool keep_logs = false;         ///< quiet: keep the lines (log_lines(); allocates per line)
   bool camera = true;             ///< the mock colour camera (30 Hz, one image in four lost)
   StageCosts stage_cost_ms{};     ///< simulated analysis time, stage by stage
+  /// Changes the rendered depth (metres) before it is encoded (SimDepthSource); nullptr:
+  /// the scene as rendered.
+  void (*edit_depth)(synth::DepthFrame&, const synth::KinectModel&) = nullptr;
   Config config{};                ///< depth/can/gpio fields are overridden for the sim
 };
 
