@@ -18,8 +18,27 @@ void SilhouetteField::box_threshold(int r, int at_least) {
   // sums, S[0] = 0); on the prefix padded with r zeros in front and its total behind,
   // t[j] = S[clamp(j - r, 0, kSide)], it is t[u + 2r + 1] - t[u]: no bounds in the loop.
   r = std::clamp(r, 0, kSide);
-  int t[kSide + 2 * kSide + 1];
+  // Only rows [first, last] of the mask hold cells (the object's box with its margin is
+  // about two thirds of the grid): the other rows' sums are zero, and no output row
+  // farther than r from them can reach at_least >= 1. The sums are exact small integers,
+  // so skipping the zeros changes no bit.
+  int first = kSide, last = -1;
   for (int v = 0; v < kSide; ++v) {
+    const std::uint8_t* m = mask_ + v * kSide;
+    std::uint32_t any = 0;
+    for (int u = 0; u < kSide; ++u) any |= m[u];
+    if (any != 0) {
+      first = std::min(first, v);
+      last = v;
+    }
+  }
+  if (last < 0 || at_least < 1) {
+    // An empty mask stays empty for at_least >= 1 (and every cell passes a threshold of 0).
+    std::fill(mask_, mask_ + kSide * kSide, static_cast<std::uint8_t>(at_least < 1 ? 1 : 0));
+    return;
+  }
+  int t[kSide + 2 * kSide + 1];
+  for (int v = first; v <= last; ++v) {
     const std::uint8_t* m = mask_ + v * kSide;
     float* out = dist_ + v * kSide;
     for (int j = 0; j <= r; ++j) t[j] = 0;
@@ -28,14 +47,19 @@ void SilhouetteField::box_threshold(int r, int at_least) {
     const int* hi = t + 2 * r + 1;
     for (int u = 0; u < kSide; ++u) out[u] = static_cast<float>(hi[u] - t[u]);
   }
+  // Output rows [lo, hi] are those within r of a row that holds cells; the window of row
+  // v spans rows v - r .. v + r, of which only those in [first, last] add anything.
+  const int lo = std::max(0, first - r), hi = std::min(kSide - 1, last + r);
+  std::fill(mask_, mask_ + lo * kSide, std::uint8_t{0});
+  std::fill(mask_ + (hi + 1) * kSide, mask_ + kSide * kSide, std::uint8_t{0});
   float acc[kSide] = {};
-  for (int k = 0; k < r && k < kSide; ++k)
+  for (int k = std::max(first, lo - r); k < lo + r && k <= last; ++k)
     for (int u = 0; u < kSide; ++u) acc[u] += dist_[k * kSide + u];
   const float limit = static_cast<float>(at_least);
-  for (int v = 0; v < kSide; ++v) {
-    if (v + r < kSide)
+  for (int v = lo; v <= hi; ++v) {
+    if (v + r >= first && v + r <= last)
       for (int u = 0; u < kSide; ++u) acc[u] += dist_[(v + r) * kSide + u];
-    if (v - r - 1 >= 0)
+    if (v - r - 1 >= first && v - r - 1 <= last)
       for (int u = 0; u < kSide; ++u) acc[u] -= dist_[(v - r - 1) * kSide + u];
     std::uint8_t* m = mask_ + v * kSide;
     for (int u = 0; u < kSide; ++u) m[u] = static_cast<std::uint8_t>(acc[u] >= limit);
