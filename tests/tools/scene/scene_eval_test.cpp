@@ -67,8 +67,10 @@ void print_summary(const char* what, const std::vector<eval::ObjectError>& e) {
 // millimetre from noise alone. Under an emulator (the cross builds' tests, ~70 times
 // slower) only the first 12 scenes run, with the same assertions (they hold there too,
 // docs/deploy.md); the host suite runs all 48. SQPOSE_EVAL_SCENES=N (N >= 12) runs N
-// scenes instead, to measure a change on more objects than the suite's (the assertions
-// then apply to those N).
+// scenes instead, to measure a change on more objects than the suite's. The assertions
+// then apply to those N, and their bounds are the 48 scenes': on 192 the "under" count
+// (3) and the p75 against the perfectly segmented fit (1.59 against 1.48 mm) fail
+// (docs/scene.md), so a run of more scenes is a measurement, not the suite's test.
 TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   constexpr int kFirst = 12;
   const char* env_scenes = std::getenv("SQPOSE_EVAL_SCENES");
@@ -81,6 +83,7 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   // axis deg, IoU) for paired comparisons of two builds.
   const char* dump_path = std::getenv("SQPOSE_EVAL_DUMP");
   std::FILE* dump = dump_path ? std::fopen(dump_path, "w") : nullptr;
+  if (dump_path && !dump) ADD_FAILURE() << "SQPOSE_EVAL_DUMP: cannot write " << dump_path;
   for (int s = 0; s < kScenes; ++s) {
     const synth::TableScene ts = synth::make_table_scene(1000 + static_cast<std::uint64_t>(s));
     const scene::SceneOptions opt;
