@@ -2,6 +2,7 @@
 #include "sqpose/core/fit/support_plane.hpp"
 
 #include <Eigen/Geometry>
+#include <cmath>
 
 #include "sqpose/core/math/dual.hpp"
 
@@ -31,6 +32,23 @@ double lift_onto(Superquadric& sq, const SupportPlane& plane) {
   if (!(gap < 0.0)) return 0.0;
   sq.t -= gap * plane.normal;
   return -gap;
+}
+
+double rest_on(Superquadric& sq, const SupportPlane& plane, double max_gap, double min_cos) {
+  const double gap = support_gap(sq, plane);
+  // Resting already: within rounding of the plane (a solid lift_onto just moved there).
+  const double touching = 1e-6 * sq.a.maxCoeff();
+  if (!(gap > touching && gap < max_gap)) return 0.0;
+  const Vec3d c = sq.R.transpose() * plane.normal;  // the normal in the solid's frame
+  int k = 0;
+  for (int j = 1; j < 3; ++j)
+    if (std::abs(c[j]) > std::abs(c[k])) k = j;
+  const double cos_k = std::abs(c[k]);
+  if (!(cos_k >= min_cos) || !(cos_k > 0.0)) return 0.0;
+  sq.a[k] += 0.5 * gap / cos_k;
+  sq.t -= 0.5 * gap * plane.normal;
+  sq.t -= support_gap(sq, plane) * plane.normal;  // exactly onto it
+  return gap;
 }
 
 }  // namespace sqpose

@@ -61,6 +61,58 @@ TEST(SupportPlane, GapIsZeroForABoxStandingOnThePlane) {
   EXPECT_NEAR(support_gap(box, plane), -0.01 + 0.1 - 0.05, 1e-9);
 }
 
+// rest_on: a solid that stops short of the plane reaches down to it, its top kept; one
+// that is too far above, too tilted, already on it or below it is left alone.
+TEST(SupportPlane, RestOnStretchesAFloatingSolidDownOntoThePlaneKeepingItsTop) {
+  const SupportPlane plane{Vec3d(0.0, 0.6, 0.8), -0.3};
+  const double min_cos = std::cos(20.0 * M_PI / 180.0);
+  auto top = [&](const Superquadric& s) { return s.support(plane.normal) + plane.d; };  // highest point
+  Superquadric can;
+  can.a = Vec3d(0.03, 0.03, 0.06);
+  can.e1 = 0.2;
+  can.e2 = 1.0;
+  // Its axis along the normal, its bottom 8 mm above the plane.
+  can.R = Eigen::Quaterniond::FromTwoVectors(Vec3d::UnitZ(), plane.normal).toRotationMatrix();
+  can.t = Vec3d(0.1, 0.0, 0.0);
+  can.t += (0.06 + 0.008 - plane.height(can.t)) * plane.normal;
+  ASSERT_NEAR(support_gap(can, plane), 0.008, 1e-9);
+  const double top0 = top(can);
+  Superquadric s = can;
+  EXPECT_NEAR(rest_on(s, plane, 0.05, min_cos), 0.008, 1e-9);
+  EXPECT_NEAR(support_gap(s, plane), 0.0, 1e-9);
+  EXPECT_NEAR(top(s), top0, 1e-9) << "the top stays";
+  EXPECT_NEAR(s.a.z(), 0.064, 1e-9);
+  EXPECT_EQ(s.a.head<2>(), can.a.head<2>());
+  EXPECT_EQ(s.R, can.R);
+  // Tilted by 10 degrees: still rests on the plane exactly, its top within a millimetre.
+  Superquadric tilted = can;
+  tilted.R = Eigen::AngleAxisd(10.0 * M_PI / 180.0, Vec3d::UnitX()).toRotationMatrix() * can.R;
+  tilted.t += (0.008 - support_gap(tilted, plane)) * plane.normal;
+  const double top1 = top(tilted);
+  EXPECT_NEAR(rest_on(tilted, plane, 0.05, min_cos), 0.008, 1e-9);
+  EXPECT_NEAR(support_gap(tilted, plane), 0.0, 1e-9);
+  EXPECT_NEAR(top(tilted), top1, 1e-3);
+  // Left alone: tilted by 30 degrees, farther above than max_gap, resting, below.
+  Superquadric far = can;
+  far.R = Eigen::AngleAxisd(30.0 * M_PI / 180.0, Vec3d::UnitX()).toRotationMatrix() * can.R;
+  far.t += (0.008 - support_gap(far, plane)) * plane.normal;
+  Superquadric before = far;
+  EXPECT_EQ(rest_on(far, plane, 0.05, min_cos), 0.0);
+  EXPECT_EQ(far.t, before.t);
+  EXPECT_EQ(far.a, before.a);
+  far = can;
+  EXPECT_EQ(rest_on(far, plane, 0.005, min_cos), 0.0);
+  EXPECT_EQ(far.t, can.t);
+  far.t -= 0.008 * plane.normal;  // resting
+  before = far;
+  EXPECT_EQ(rest_on(far, plane, 0.05, min_cos), 0.0);
+  EXPECT_EQ(far.a, before.a);
+  far.t -= 0.01 * plane.normal;  // below: lift_onto's case
+  before = far;
+  EXPECT_EQ(rest_on(far, plane, 0.05, min_cos), 0.0);
+  EXPECT_EQ(far.t, before.t);
+}
+
 TEST(SupportPlane, GradientMatchesCentralDifferencesInTheTangentSpace) {
   std::mt19937 g(12);
   const double h = 1e-6;

@@ -5,6 +5,8 @@
 // malformed views and options): a clear result or error, never a crash or a hang.
 #include <gtest/gtest.h>
 
+#include <numbers>
+
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -365,6 +367,47 @@ TEST(Scene, NoFittedSolidPassesBelowTheTable) {
   }
   EXPECT_LT(lowest_without, -0.002) << "the scenes must hold a fit that passes below the table";
   EXPECT_GT(lifted, 0u);
+}
+
+// An object standing on the table rests on it (SceneOptions::rest_max_gap): a fit that
+// stops short of the plane is stretched down onto it, its top kept; the others are left
+// as they are.
+TEST(Scene, AFitThatStopsShortOfTheTableRestsOnIt) {
+  std::size_t rested = 0;
+  for (std::uint64_t seed = 5000; seed < 5008; ++seed) {
+    const synth::TableScene ts = synth::make_table_scene(seed);
+    scene::SceneOptions off;
+    off.rest_max_gap = 0.0;
+    const scene::SceneOptions on;
+    auto a = analyse(ts.frame.depth, ts.frame.width, ts.frame.height, test::intrinsics_of(ts.camera), off);
+    auto b = analyse(ts.frame.depth, ts.frame.width, ts.frame.height, test::intrinsics_of(ts.camera), on);
+    ASSERT_TRUE(a->status.ok() && b->status.ok());
+    ASSERT_EQ(a->result.objects.size(), b->result.objects.size());
+    const SupportPlane plane = as_support(b->result.plane);
+    const double min_cos = std::cos(on.rest_max_tilt_deg * std::numbers::pi / 180.0);
+    for (std::size_t i = 0; i < b->result.objects.size(); ++i) {
+      const scene::SceneObject& x = a->result.objects[i];
+      const scene::SceneObject& y = b->result.objects[i];
+      if (!x.fitted || x.part_of >= 0) continue;
+      ASSERT_TRUE(y.fitted);
+      const Superquadric& sx = x.fit.superquadric;
+      const Superquadric& sy = y.fit.superquadric;
+      const double gap = support_gap(sx, plane);
+      const Vec3d c = sx.R.transpose() * plane.normal;
+      const bool upright = c.cwiseAbs().maxCoeff() >= min_cos;
+      if (x.base_height < on.support_contact && gap > 1e-6 * sx.a.maxCoeff() && gap < on.rest_max_gap && upright) {
+        ++rested;
+        EXPECT_NEAR(support_gap(sy, plane), 0.0, 1e-9) << seed << " object " << i << " rests on the plane";
+        EXPECT_NEAR(sy.support(plane.normal), sx.support(plane.normal), 1e-3) << "its top stays";
+        EXPECT_GT(sy.a.prod(), sx.a.prod()) << "it grew down";
+        EXPECT_EQ(sy.R, sx.R);
+      } else {
+        EXPECT_EQ(sy.t, sx.t) << seed << " object " << i;
+        EXPECT_EQ(sy.a, sx.a) << seed << " object " << i;
+      }
+    }
+  }
+  EXPECT_GT(rested, 0u) << "the scenes must hold a fit that stops short of the table";
 }
 
 TEST(SceneBadInput, EverythingInvalidIsNoValidPoints) {

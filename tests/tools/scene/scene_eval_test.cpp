@@ -155,8 +155,13 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
       same.occluded = scene::occluded_directions({pts, w, h}, labels, k, box, zmax, ou, ov);
       auto t = fit_multiscale(alone, same, *fit_ws);
       if (!t) continue;
-      if (opt.never_below_plane)  // as the scene does
-        lift_onto(t->superquadric, SupportPlane{res.plane.n.normalized(), res.plane.d / res.plane.n.norm()});
+      // Lifted onto the plane and rested on it as the scene does.
+      const SupportPlane sp{res.plane.n.normalized(), res.plane.d / res.plane.n.norm()};
+      if (opt.never_below_plane) lift_onto(t->superquadric, sp);
+      double base = INFINITY;
+      for (const Vec3f& q : alone) base = std::min(base, sp.height(q.cast<double>()));
+      if (opt.rest_max_gap > 0.0 && base < opt.support_contact)
+        rest_on(t->superquadric, sp, opt.rest_max_gap, std::cos(opt.rest_max_tilt_deg * 3.141592653589793 / 180.0));
       const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];
       scene_err.push_back(eval::evaluate(obj.fit.superquadric, gt));
       if (dump) std::fprintf(dump, "%d %d %.6f %.4f %.5f\n", s, k, 1e3 * scene_err.back().centroid_m,
