@@ -209,13 +209,14 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   RecordProperty("rendered_alone_centroid_mm", std::to_string(eval::summarise(isolated_err).median_centroid_mm));
   // Measured (docs/scene.md): 190 of 191 objects found (one pair of touching objects stays
   // one cluster); over the 48 scenes the scene fit (frame hull, three starts, specks and
-  // crease pixels absorbed, lifted onto the table, pruned at 1.1) 0.53 mm (p75 1.23, p90 7.9), IoU 0.980, against the true
-  // pixels' one-start fit 0.80 mm (p75 3.6, p90 17.3), IoU 0.967, and the occlusion-blind
-  // view fit 1.26 mm (p75 18.6); the scene's own fit on the true pixels with the truth's
-  // occluders, 0.53 mm (p75 1.48, p90 5.9), IoU 0.977 — what perfect segmentation would
-  // give (asserted below at the median, p75 and IoU; the scene fit's p90 and axis are not
-  // there yet, issue 3). Printed, not asserted: the first 12 scenes' objects rendered
-  // alone, 0.40 mm (the scene fit there: 0.40 mm).
+  // crease pixels absorbed, pruned at 1.1, lifted onto the table, standing objects rested
+  // on it) 0.41 mm (p75 0.98, p90 6.7), IoU 0.982, against the true pixels' one-start fit
+  // 0.80 mm (p75 3.6, p90 17.3), IoU 0.967, and the occlusion-blind view fit 0.94 mm (p75
+  // 14.0); the scene's own fit on the true pixels with the truth's occluders, lifted and
+  // rested the same way, 0.40 mm (p75 1.02, p90 4.0), IoU 0.981 — what perfect
+  // segmentation would give (asserted below at the median, p75 and IoU; the scene fit's
+  // p90 and axis are not there, issue 3). Printed, not asserted: the first 12 scenes'
+  // objects rendered alone, 0.37 mm (the scene fit there: 0.32 mm).
   auto p75 = [](const std::vector<eval::ObjectError>& e) { return centroid_quantile_mm(e, 0.75); };
   EXPECT_GE(double(found) / double(objects), 0.95);
   EXPECT_LE(under, 1u);
