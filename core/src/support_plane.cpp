@@ -38,17 +38,19 @@ double rest_on(Superquadric& sq, const SupportPlane& plane, double max_gap, doub
   const double gap = support_gap(sq, plane);
   // Resting already: within rounding of the plane (a solid lift_onto just moved there).
   const double touching = 1e-6 * sq.a.maxCoeff();
-  if (!(gap > touching && gap < max_gap)) return 0.0;
+  if (!(std::abs(gap) > touching && gap < max_gap)) return 0.0;
   const Vec3d c = sq.R.transpose() * plane.normal;  // the normal in the solid's frame
   int k = 0;
   for (int j = 1; j < 3; ++j)
     if (std::abs(c[j]) > std::abs(c[k])) k = j;
   const double cos_k = std::abs(c[k]);
   if (!(cos_k >= min_cos) || !(cos_k > 0.0)) return 0.0;
-  sq.a[k] += 0.5 * gap / cos_k;
+  const double grow = 0.5 * gap / cos_k;  // < 0: shrink
+  if (!(sq.a[k] + grow >= 0.5 * sq.a[k])) return 0.0;
+  sq.a[k] += grow;
   sq.t -= 0.5 * gap * plane.normal;
   sq.t -= support_gap(sq, plane) * plane.normal;  // exactly onto it
-  return gap;
+  return std::abs(gap);
 }
 
 }  // namespace sqpose

@@ -61,9 +61,10 @@ TEST(SupportPlane, GapIsZeroForABoxStandingOnThePlane) {
   EXPECT_NEAR(support_gap(box, plane), -0.01 + 0.1 - 0.05, 1e-9);
 }
 
-// rest_on: a solid that stops short of the plane reaches down to it, its top kept; one
-// that is too far above, too tilted, already on it or below it is left alone.
-TEST(SupportPlane, RestOnStretchesAFloatingSolidDownOntoThePlaneKeepingItsTop) {
+// rest_on: a solid that stops short of the plane reaches down to it, one that passes
+// below it shrinks onto it, its top kept either way; one that is too far above, too
+// tilted, already on it or too far below is left alone.
+TEST(SupportPlane, RestOnStretchesOrShrinksASolidOntoThePlaneKeepingItsTop) {
   const SupportPlane plane{Vec3d(0.0, 0.6, 0.8), -0.3};
   const double min_cos = std::cos(20.0 * M_PI / 180.0);
   auto top = [&](const Superquadric& s) { return s.support(plane.normal) + plane.d; };  // highest point
@@ -107,10 +108,19 @@ TEST(SupportPlane, RestOnStretchesAFloatingSolidDownOntoThePlaneKeepingItsTop) {
   before = far;
   EXPECT_EQ(rest_on(far, plane, 0.05, min_cos), 0.0);
   EXPECT_EQ(far.a, before.a);
-  far.t -= 0.01 * plane.normal;  // below: lift_onto's case
-  before = far;
+  // Reaching 1 cm through the plane: shrinks onto it, its top kept.
+  far.t -= 0.01 * plane.normal;
+  EXPECT_NEAR(rest_on(far, plane, 0.05, min_cos), 0.01, 1e-9);
+  EXPECT_NEAR(support_gap(far, plane), 0.0, 1e-9);
+  EXPECT_NEAR(top(far), top(before) - 0.01, 1e-9);
+  EXPECT_NEAR(far.a.z(), 0.055, 1e-9);
+  // 8 cm through it: the 6 cm semi-axis would shrink below half of itself: lift_onto's case.
+  far = before;
+  far.t -= 0.08 * plane.normal;
+  const Superquadric deep = far;
   EXPECT_EQ(rest_on(far, plane, 0.05, min_cos), 0.0);
-  EXPECT_EQ(far.t, before.t);
+  EXPECT_EQ(far.t, deep.t);
+  EXPECT_EQ(far.a, deep.a);
 }
 
 TEST(SupportPlane, GradientMatchesCentralDifferencesInTheTangentSpace) {

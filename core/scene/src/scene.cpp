@@ -901,19 +901,20 @@ void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const Scen
     fo.support.plane.d = plane.d;
   }
   auto r = fit_multiscale(pts, fo, ws.fit);
+  if (r && o.rest_max_gap > 0.0 && obj.base_height < o.support_contact) {
+    // Standing on the table: resting on it, its top kept (an object standing on another
+    // object keeps its fit).
+    const double n = plane.n.norm();
+    if (n > 0.0 && std::isfinite(n))
+      rest_on(r->superquadric, SupportPlane{plane.n / n, plane.d / n}, o.rest_max_gap,
+              std::cos(o.rest_max_tilt_deg * std::numbers::pi / 180.0));
+  }
   if (r && o.never_below_plane && !fo.support.enabled) {
     // Nothing passes below the table: a solid that does is lifted onto it (with the
     // prior, fit_multiscale does the same). FitResult::error stays that of the solid
     // before the lift (the daemon's RMS is measured after it).
     const double n = plane.n.norm();
     if (n > 0.0 && std::isfinite(n)) lift_onto(r->superquadric, SupportPlane{plane.n / n, plane.d / n});
-  }
-  if (r && o.rest_max_gap > 0.0 && obj.base_height < o.support_contact) {
-    // Standing on the table: resting on it (an object on another object keeps its fit).
-    const double n = plane.n.norm();
-    if (n > 0.0 && std::isfinite(n))
-      rest_on(r->superquadric, SupportPlane{plane.n / n, plane.d / n}, o.rest_max_gap,
-              std::cos(o.rest_max_tilt_deg * std::numbers::pi / 180.0));
   }
   obj.fitted = r.has_value() && is_finite(*r);
   if (obj.fitted) {

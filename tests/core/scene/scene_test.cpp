@@ -335,7 +335,8 @@ TEST(Scene, AnObjectRightBehindAnotherIsNotAPart) {
 
 // No fitted solid passes below the table (SceneOptions::never_below_plane): on rendered
 // table scenes where some fits do without it, none does with it, and the lifted solids
-// rest on the plane.
+// rest on the plane. (The lift alone: rest_max_gap, which reshapes most of them first,
+// is off here and tested below.)
 TEST(Scene, NoFittedSolidPassesBelowTheTable) {
   double lowest_without = 0.0;
   std::size_t lifted = 0;
@@ -343,8 +344,11 @@ TEST(Scene, NoFittedSolidPassesBelowTheTable) {
     const synth::TableScene ts = synth::make_table_scene(seed);
     scene::SceneOptions off;
     off.never_below_plane = false;
+    off.rest_max_gap = 0.0;
+    scene::SceneOptions lift;
+    lift.rest_max_gap = 0.0;
     auto a = analyse(ts.frame.depth, ts.frame.width, ts.frame.height, test::intrinsics_of(ts.camera), off);
-    auto b = analyse(ts.frame.depth, ts.frame.width, ts.frame.height, test::intrinsics_of(ts.camera));
+    auto b = analyse(ts.frame.depth, ts.frame.width, ts.frame.height, test::intrinsics_of(ts.camera), lift);
     ASSERT_TRUE(a->status.ok() && b->status.ok());
     ASSERT_EQ(a->result.objects.size(), b->result.objects.size());
     const SupportPlane plane = as_support(b->result.plane);
@@ -370,16 +374,17 @@ TEST(Scene, NoFittedSolidPassesBelowTheTable) {
 }
 
 // An object standing on the table rests on it (SceneOptions::rest_max_gap): a fit that
-// stops short of the plane is stretched down onto it, its top kept; the others are left
-// as they are.
-TEST(Scene, AFitThatStopsShortOfTheTableRestsOnIt) {
-  std::size_t rested = 0;
+// stops short of the plane is stretched down onto it, one that reaches through it shrinks
+// onto it, its top kept either way; what rest_on leaves is lifted (never below) or kept.
+TEST(Scene, AFitStandingOnTheTableRestsOnItItsTopKept) {
+  std::size_t stretched = 0, shrunk = 0;
   for (std::uint64_t seed = 5000; seed < 5008; ++seed) {
     const synth::TableScene ts = synth::make_table_scene(seed);
-    scene::SceneOptions off;
-    off.rest_max_gap = 0.0;
+    scene::SceneOptions raw;  // the fits as they come
+    raw.rest_max_gap = 0.0;
+    raw.never_below_plane = false;
     const scene::SceneOptions on;
-    auto a = analyse(ts.frame.depth, ts.frame.width, ts.frame.height, test::intrinsics_of(ts.camera), off);
+    auto a = analyse(ts.frame.depth, ts.frame.width, ts.frame.height, test::intrinsics_of(ts.camera), raw);
     auto b = analyse(ts.frame.depth, ts.frame.width, ts.frame.height, test::intrinsics_of(ts.camera), on);
     ASSERT_TRUE(a->status.ok() && b->status.ok());
     ASSERT_EQ(a->result.objects.size(), b->result.objects.size());
@@ -393,21 +398,30 @@ TEST(Scene, AFitThatStopsShortOfTheTableRestsOnIt) {
       const Superquadric& sx = x.fit.superquadric;
       const Superquadric& sy = y.fit.superquadric;
       const double gap = support_gap(sx, plane);
-      const Vec3d c = sx.R.transpose() * plane.normal;
-      const bool upright = c.cwiseAbs().maxCoeff() >= min_cos;
-      if (x.base_height < on.support_contact && gap > 1e-6 * sx.a.maxCoeff() && gap < on.rest_max_gap && upright) {
-        ++rested;
+      const Vec3d c = (sx.R.transpose() * plane.normal).cwiseAbs();
+      int k = 0;
+      for (int j = 1; j < 3; ++j)
+        if (c[j] > c[k]) k = j;
+      const bool rests = x.base_height < on.support_contact && std::abs(gap) > 1e-6 * sx.a.maxCoeff() &&
+                         gap < on.rest_max_gap && c[k] >= min_cos && sx.a[k] + 0.5 * gap / c[k] >= 0.5 * sx.a[k];
+      EXPECT_GE(support_gap(sy, plane), -1e-9) << seed << " object " << i << " never below";
+      if (rests) {
+        ++(gap > 0.0 ? stretched : shrunk);
         EXPECT_NEAR(support_gap(sy, plane), 0.0, 1e-9) << seed << " object " << i << " rests on the plane";
         EXPECT_NEAR(sy.support(plane.normal), sx.support(plane.normal), 1e-3) << "its top stays";
-        EXPECT_GT(sy.a.prod(), sx.a.prod()) << "it grew down";
+        EXPECT_EQ(sy.a[k] > sx.a[k], gap > 0.0) << "grown down, or shrunk up";
         EXPECT_EQ(sy.R, sx.R);
+      } else if (gap < 0.0) {
+        EXPECT_NEAR(support_gap(sy, plane), 0.0, 1e-9) << seed << " object " << i << " lifted";
+        EXPECT_EQ(sy.a, sx.a) << seed << " object " << i;
       } else {
         EXPECT_EQ(sy.t, sx.t) << seed << " object " << i;
         EXPECT_EQ(sy.a, sx.a) << seed << " object " << i;
       }
     }
   }
-  EXPECT_GT(rested, 0u) << "the scenes must hold a fit that stops short of the table";
+  EXPECT_GT(stretched, 0u) << "the scenes must hold a fit that stops short of the table";
+  EXPECT_GT(shrunk, 0u) << "and one that reaches through it";
 }
 
 TEST(SceneBadInput, EverythingInvalidIsNoValidPoints) {

@@ -23,6 +23,7 @@
 #include <unordered_set>
 #include <vector>
 
+#include "sqpose/core/fit/support_plane.hpp"
 #include "sqpose/core/scene/scene.hpp"
 #include "sqpose/io/cloud_io.hpp"
 #include "sqpose/synth/metrics.hpp"
@@ -155,13 +156,13 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
       same.occluded = scene::occluded_directions({pts, w, h}, labels, k, box, zmax, ou, ov);
       auto t = fit_multiscale(alone, same, *fit_ws);
       if (!t) continue;
-      // Lifted onto the plane and rested on it as the scene does.
+      // Rested on the plane and lifted onto it as the scene does.
       const SupportPlane sp{res.plane.n.normalized(), res.plane.d / res.plane.n.norm()};
-      if (opt.never_below_plane) lift_onto(t->superquadric, sp);
       double base = INFINITY;
       for (const Vec3f& q : alone) base = std::min(base, sp.height(q.cast<double>()));
       if (opt.rest_max_gap > 0.0 && base < opt.support_contact)
         rest_on(t->superquadric, sp, opt.rest_max_gap, std::cos(opt.rest_max_tilt_deg * 3.141592653589793 / 180.0));
+      if (opt.never_below_plane) lift_onto(t->superquadric, sp);
       const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];
       scene_err.push_back(eval::evaluate(obj.fit.superquadric, gt));
       if (dump) std::fprintf(dump, "%d %d %.6f %.4f %.5f\n", s, k, 1e3 * scene_err.back().centroid_m,
@@ -209,14 +210,14 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   RecordProperty("rendered_alone_centroid_mm", std::to_string(eval::summarise(isolated_err).median_centroid_mm));
   // Measured (docs/scene.md): 190 of 191 objects found (one pair of touching objects stays
   // one cluster); over the 48 scenes the scene fit (frame hull, three starts, specks and
-  // crease pixels absorbed, pruned at 1.1, lifted onto the table, standing objects rested
-  // on it) 0.41 mm (p75 0.98, p90 6.7), IoU 0.982, against the true pixels' one-start fit
-  // 0.80 mm (p75 3.6, p90 17.3), IoU 0.967, and the occlusion-blind view fit 0.94 mm (p75
-  // 14.0); the scene's own fit on the true pixels with the truth's occluders, lifted and
-  // rested the same way, 0.40 mm (p75 1.02, p90 4.0), IoU 0.981 — what perfect
+  // crease pixels absorbed, pruned at 1.1, standing objects rested on the table, lifted
+  // onto it) 0.34 mm (p75 0.80, p90 6.7), IoU 0.984, against the true pixels' one-start
+  // fit 0.80 mm (p75 3.6, p90 17.3), IoU 0.967, and the occlusion-blind view fit 0.94 mm
+  // (p75 14.0); the scene's own fit on the true pixels with the truth's occluders, rested
+  // and lifted the same way, 0.34 mm (p75 0.87, p90 3.6), IoU 0.983 — what perfect
   // segmentation would give (asserted below at the median, p75 and IoU; the scene fit's
   // p90 and axis are not there, issue 3). Printed, not asserted: the first 12 scenes'
-  // objects rendered alone, 0.37 mm (the scene fit there: 0.32 mm).
+  // objects rendered alone, 0.37 mm (the scene fit there: 0.27 mm).
   auto p75 = [](const std::vector<eval::ObjectError>& e) { return centroid_quantile_mm(e, 0.75); };
   EXPECT_GE(double(found) / double(objects), 0.95);
   EXPECT_LE(under, 1u);
@@ -320,6 +321,61 @@ TEST(SceneReal, OsdObjectsAreFound) {
   EXPECT_GE(double(found) / double(objects), 0.95);
   EXPECT_LE(under, 1u);
   EXPECT_LE(over, 3u);
+}
+
+// Real frames have no true solids, but an object standing on the table shows its top:
+// the fitted solid's highest point against the 99th percentile of its cluster's heights
+// above the plane. The fits that reach through the table (most of them on real frames)
+// keep their top when they rest on it (SceneOptions::rest_max_gap) and would be pushed up
+// by as much if they were only lifted out of it.
+TEST(SceneReal, StandingObjectsKeepTheTopTheirPixelsShow) {
+  const char* files[] = {"mosd/learn0",  "mosd/test0",  "mosd/test16", "mosd/test20",
+                         "mosd/test31",  "mosd/test36", "mosd/test40", "mosd/learn33",
+                         "mosd/test50",  "pcl_test/milk_cartoon_all_small_clorox"};
+  if (!std::filesystem::exists(shared("mosd/test0.pcd")) ||
+      !std::filesystem::exists(shared("pcl_test/milk_cartoon_all_small_clorox.pcd")))
+    GTEST_SKIP() << "../shared/data/real not present: " << shared("");
+  std::vector<double> rested, lifted;  // |fitted top - visible top| (mm)
+  for (const char* f : files) {
+    auto c = io::read_cloud(shared(f) + ".pcd");
+    ASSERT_TRUE(c) << c.error();
+    const scene::OrganisedCloud cloud{c->points, static_cast<int>(c->width), static_cast<int>(c->height)};
+    for (int mode = 0; mode < 2; ++mode) {
+      scene::SceneOptions opt;
+      if (mode == 1) opt.rest_max_gap = 0.0;  // lifted only
+      scene::SceneResult res;
+      ASSERT_TRUE(scene::analyse_scene(cloud, opt, ws(), res).ok());
+      ASSERT_TRUE(res.has_plane) << f;
+      const SupportPlane plane{res.plane.n.normalized(), res.plane.d / res.plane.n.norm()};
+      for (const scene::SceneObject& o : res.objects) {
+        if (!o.fitted || o.part_of >= 0 || !(o.base_height < opt.support_contact)) continue;
+        std::vector<double> h(o.points);
+        for (std::size_t i = 0; i < o.points; ++i) h[i] = plane.height(ws().cluster_points[o.first + i].cast<double>());
+        std::sort(h.begin(), h.end());
+        const double visible_top = h[h.size() * 99 / 100];
+        const double top = o.fit.superquadric.support(plane.normal) + plane.d;
+        (mode == 0 ? rested : lifted).push_back(1e3 * std::abs(top - visible_top));
+      }
+    }
+  }
+  ASSERT_EQ(rested.size(), lifted.size());
+  ASSERT_GE(rested.size(), 20u);
+  auto q = [](std::vector<double> v, double f) {
+    std::sort(v.begin(), v.end());
+    return v[static_cast<std::size_t>(f * static_cast<double>(v.size() - 1) + 0.5)];
+  };
+  std::printf("standing objects' fitted top against their pixels' (99th percentile height), %zu objects:\n"
+              "  rested on the table: median %.1f mm, p75 %.1f, p90 %.1f\n"
+              "  only lifted:         median %.1f mm, p75 %.1f, p90 %.1f\n",
+              rested.size(), q(rested, 0.5), q(rested, 0.75), q(rested, 0.9), q(lifted, 0.5), q(lifted, 0.75),
+              q(lifted, 0.9));
+  // Measured (docs/scene.md): 30 objects, rested 1.5 mm (p75 2.6, p90 11.4), only lifted
+  // 7.6 mm (p75 17.0, p90 22.9). The worst, rested or not: learn33's mug fitted 55 mm
+  // too tall (its handle split off), and the milk carton, whose gable top a superquadric
+  // cannot follow (18 mm low rested, 6 mm high lifted).
+  EXPECT_LT(q(rested, 0.5), 3.0);
+  EXPECT_LT(q(rested, 0.75), 5.0);
+  EXPECT_LT(q(rested, 0.75), q(lifted, 0.75));
 }
 
 TEST(SceneReal, MilkCloroxSceneFindsTheCartonAndTheTwoBottles) {

@@ -37,15 +37,17 @@ double support_gap(const Superquadric& sq, const SupportPlane& plane, FitGradien
 /// plane's normal until it rests on it. Returns how far it moved (0: it did not pass below).
 double lift_onto(Superquadric& sq, const SupportPlane& plane);
 
-/// An object that stands on the support rests on it: when sq floats above it
-/// (10^-6 of its largest semi-axis < support_gap < max_gap) and one of its axes lies within the angle whose cosine is
-/// min_cos of the plane's normal, that semi-axis grows and the centre moves down along the
-/// normal, half the gap each, so the solid keeps its top and reaches down to the plane;
-/// then it is moved along the normal onto the plane exactly (the half-and-half split is
-/// exact for an upright axis, close for a tilted one). A solid fitted to what the camera
-/// saw of an object often stops short of the table: the pixels nearest it are the
-/// noisiest and the first the segmentation gives up. Returns the gap it closed (0: sq
-/// was left as it is).
+/// An object that stands on the support rests on it, its top where the fit put it: when
+/// sq floats above the plane (10^-6 of its largest semi-axis < support_gap < max_gap) or
+/// passes below it, and one of its axes lies within the angle whose cosine is min_cos of
+/// the plane's normal, that semi-axis grows (shrinks) and the centre moves down (up)
+/// along the normal, half the gap each, so the top stays and the bottom meets the plane;
+/// then sq is moved along the normal onto the plane exactly (the half-and-half split is
+/// exact for an upright axis, close for a tilted one). A semi-axis never shrinks below
+/// half of itself: a solid that would is left as it is (lift_onto's case). A solid fitted
+/// to what the camera saw of an object often stops short of the table or reaches through
+/// it: the pixels nearest the table are the noisiest and the first the segmentation gives
+/// up or takes from the table. Returns the |gap| it closed (0: sq was left as it is).
 double rest_on(Superquadric& sq, const SupportPlane& plane, double max_gap, double min_cos);
 
 }  // namespace sqpose

@@ -158,13 +158,16 @@ struct SceneOptions {
   /// frames (16 by more than 5 mm); with it the 48 synthetic scenes measure 0.53 mm
   /// (p75 1.23, p90 7.16), IoU 0.980 against 0.54 mm (p75 1.20, p90 7.16), 0.980.
   bool never_below_plane = true;
-  /// ...and an object standing on it rests on it: a solid fitted to an object whose
-  /// lowest point is within support_contact of the plane, floating above the plane by
-  /// less than rest_max_gap, with an axis within rest_max_tilt_deg of its normal, is
-  /// stretched down onto it, its top kept (rest_on). 0: off. Measured on 192 synthetic
-  /// scenes (docs/scene.md): 0.55 -> 0.45 mm median centroid error, p75 1.59 -> 1.25,
-  /// p90 8.2 -> 6.6; 38 objects more than 1 mm better, 4 worse. Gaps up to 5 cm (a fit
-  /// of an object's top only); 2 cm measured p90 7.6, 10 cm the same as 5.
+  /// ...and an object standing on it rests on it, its top where the fit put it: the
+  /// solid fitted to an object whose lowest point is within support_contact of the plane,
+  /// floating above it by less than rest_max_gap or reaching through it, with an axis
+  /// within rest_max_tilt_deg of its normal, is stretched down or shrunk up onto the
+  /// plane (rest_on; before the lift, which takes what it leaves). 0: off. Measured
+  /// (docs/scene.md): on 192 synthetic scenes 0.55 -> 0.35 mm median centroid error,
+  /// p75 1.59 -> 1.01, 59 objects more than 1 mm better and 4 worse; on the real frames
+  /// the standing objects' fitted tops 1.5 mm (p75 2.6) from the top their pixels show,
+  /// against 7.6 mm (p75 17.0) lifted only. For the stretch a 2 cm limit measured worse,
+  /// 10 cm the same as 5.
   double rest_max_gap = 0.05;
   double rest_max_tilt_deg = 20.0;
   /// The objects are fitted with the one-view visual hull of the frame: the hull
