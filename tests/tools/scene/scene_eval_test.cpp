@@ -211,10 +211,10 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   // Measured (docs/scene.md): 190 of 191 objects found (one pair of touching objects stays
   // one cluster); over the 48 scenes the scene fit (frame hull, three starts, specks and
   // crease pixels absorbed, pruned at 1.1, standing objects rested on the table, lifted
-  // onto it) 0.34 mm (p75 0.80, p90 6.7), IoU 0.984, against the true pixels' one-start
+  // onto it) 0.34 mm (p75 0.80, p90 6.0), IoU 0.984, against the true pixels' one-start
   // fit 0.80 mm (p75 3.6, p90 17.3), IoU 0.967, and the occlusion-blind view fit 0.94 mm
   // (p75 14.0); the scene's own fit on the true pixels with the truth's occluders, rested
-  // and lifted the same way, 0.34 mm (p75 0.87, p90 3.6), IoU 0.983 — what perfect
+  // and lifted the same way, 0.34 mm (p75 0.87, p90 3.4), IoU 0.983 — what perfect
   // segmentation would give (asserted below at the median, p75 and IoU; the scene fit's
   // p90 and axis are not there, issue 3). Printed, not asserted: the first 12 scenes'
   // objects rendered alone, 0.37 mm (the scene fit there: 0.27 mm).
@@ -369,7 +369,7 @@ TEST(SceneReal, StandingObjectsKeepTheTopTheirPixelsShow) {
               "  only lifted:         median %.1f mm, p75 %.1f, p90 %.1f\n",
               rested.size(), q(rested, 0.5), q(rested, 0.75), q(rested, 0.9), q(lifted, 0.5), q(lifted, 0.75),
               q(lifted, 0.9));
-  // Measured (docs/scene.md): 30 objects, rested 1.5 mm (p75 2.6, p90 11.4), only lifted
+  // Measured (docs/scene.md): 30 objects, rested 1.5 mm (p75 2.6, p90 8.1), only lifted
   // 7.6 mm (p75 17.0, p90 22.9). The worst, rested or not: learn33's mug fitted 55 mm
   // too tall (its handle split off), and the milk carton, whose gable top a superquadric
   // cannot follow (18 mm low rested, 6 mm high lifted).

@@ -164,12 +164,16 @@ struct SceneOptions {
   /// within rest_max_tilt_deg of its normal, is stretched down or shrunk up onto the
   /// plane (rest_on; before the lift, which takes what it leaves). 0: off. Measured
   /// (docs/scene.md): on 192 synthetic scenes 0.55 -> 0.35 mm median centroid error,
-  /// p75 1.59 -> 1.01, 59 objects more than 1 mm better and 4 worse; on the real frames
-  /// the standing objects' fitted tops 1.5 mm (p75 2.6) from the top their pixels show,
-  /// against 7.6 mm (p75 17.0) lifted only. For the stretch a 2 cm limit measured worse,
-  /// 10 cm the same as 5.
+  /// p75 1.59 -> 1.01, p90 8.2 -> 5.3, 67 objects more than 1 mm better and 4 worse; on
+  /// the real frames the standing objects' fitted tops 1.5 mm (p75 2.6, p90 8.1) from the
+  /// top their pixels show, against 7.6 mm (p75 17.0, p90 22.9) lifted only. For the stretch a 2 cm limit measured worse,
+  /// 10 cm the same as 5. The tilt limit is off by default: a solid's most upright axis
+  /// is always within 54.7 deg of the normal, and 60 (every solid) measured better than
+  /// 20 (192 scenes: p90 6.2 -> 5.3 mm, 8 objects better and none worse by > 1 mm; the
+  /// real frames' tops p90 11.4 -> 8.1 mm), though for a tilted axis the top is kept
+  /// only approximately.
   double rest_max_gap = 0.05;
-  double rest_max_tilt_deg = 20.0;
+  double rest_max_tilt_deg = 60.0;
   /// The objects are fitted with the one-view visual hull of the frame: the hull
   /// (MultiscaleOptions::silhouette) counts as unseen the pixels around the object where
   /// something else stood in front of it or the view cannot tell — another object's pixels
