@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -121,6 +122,16 @@ TEST(SupportPlane, RestOnStretchesOrShrinksASolidOntoThePlaneKeepingItsTop) {
   EXPECT_EQ(rest_on(far, plane, 0.05, min_cos), 0.0);
   EXPECT_EQ(far.t, deep.t);
   EXPECT_EQ(far.a, deep.a);
+  // Not a number anywhere: left as it is.
+  Superquadric bad = can;
+  bad.t.x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(rest_on(bad, plane, 0.05, min_cos), 0.0);
+  EXPECT_EQ(bad.a, can.a);
+  bad = can;
+  EXPECT_EQ(rest_on(bad, plane, std::numeric_limits<double>::quiet_NaN(), min_cos), 0.0);
+  EXPECT_EQ(rest_on(bad, plane, 0.05, std::numeric_limits<double>::quiet_NaN()), 0.0);
+  EXPECT_EQ(bad.t, can.t);
+  EXPECT_EQ(bad.a, can.a);
 }
 
 TEST(SupportPlane, GradientMatchesCentralDifferencesInTheTangentSpace) {
