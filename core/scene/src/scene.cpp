@@ -879,6 +879,18 @@ bool fits_with_hull(const SceneOptions& o, const SceneObject& obj) {
 
 }  // namespace
 
+void place_on_plane(Superquadric& sq, const ScenePlane& plane, double base_height, const SceneOptions& o) {
+  const double n = plane.n.norm();
+  if (!(n > 0.0) || !std::isfinite(n)) return;
+  const SupportPlane support{plane.n / n, plane.d / n};
+  // Standing on the table: resting on it, its top kept (an object standing on another
+  // object keeps its fit). Then nothing passes below it (a solid fitted with the support
+  // prior has been lifted by fit_multiscale already: nothing left to do).
+  if (o.rest_max_gap > 0.0 && base_height < o.support_contact)
+    rest_on(sq, support, o.rest_max_gap, std::cos(o.rest_max_tilt_deg * std::numbers::pi / 180.0));
+  if (o.never_below_plane) lift_onto(sq, support);
+}
+
 void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const SceneOptions& o, SceneWorkspace& ws,
                 SceneObject& obj) {
   const PointSpan pts(ws.cluster_points + obj.first, obj.points);
@@ -901,21 +913,9 @@ void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const Scen
     fo.support.plane.d = plane.d;
   }
   auto r = fit_multiscale(pts, fo, ws.fit);
-  if (r && o.rest_max_gap > 0.0 && obj.base_height < o.support_contact) {
-    // Standing on the table: resting on it, its top kept (an object standing on another
-    // object keeps its fit).
-    const double n = plane.n.norm();
-    if (n > 0.0 && std::isfinite(n))
-      rest_on(r->superquadric, SupportPlane{plane.n / n, plane.d / n}, o.rest_max_gap,
-              std::cos(o.rest_max_tilt_deg * std::numbers::pi / 180.0));
-  }
-  if (r && o.never_below_plane && !fo.support.enabled) {
-    // Nothing passes below the table: a solid that does is lifted onto it (with the
-    // prior, fit_multiscale does the same). FitResult::error stays that of the solid
-    // before the lift (the daemon's RMS is measured after it).
-    const double n = plane.n.norm();
-    if (n > 0.0 && std::isfinite(n)) lift_onto(r->superquadric, SupportPlane{plane.n / n, plane.d / n});
-  }
+  // FitResult::error stays that of the solid before it was placed (the daemon's RMS is
+  // measured after).
+  if (r) place_on_plane(r->superquadric, plane, obj.base_height, o);
   obj.fitted = r.has_value() && is_finite(*r);
   if (obj.fitted) {
     obj.fit = *r;

@@ -402,11 +402,13 @@ TEST(Scene, AFitStandingOnTheTableRestsOnItItsTopKept) {
       int k = 0;
       for (int j = 1; j < 3; ++j)
         if (c[j] > c[k]) k = j;
-      const bool rests = x.base_height < on.support_contact && std::abs(gap) > 1e-6 * sx.a.maxCoeff() &&
-                         gap < on.rest_max_gap && c[k] >= min_cos && sx.a[k] + 0.5 * gap / c[k] >= 0.5 * sx.a[k];
+      // Which ones rest_on takes (its own rules: support_plane_test.cpp).
+      Superquadric rested = sx;
+      const bool rests = x.base_height < on.support_contact && rest_on(rested, plane, on.rest_max_gap, min_cos) > 0.0;
       EXPECT_GE(support_gap(sy, plane), -1e-9) << seed << " object " << i << " never below";
       if (rests) {
         ++(gap > 0.0 ? stretched : shrunk);
+        EXPECT_EQ(sy.a, rested.a) << seed << " object " << i;
         EXPECT_NEAR(support_gap(sy, plane), 0.0, 1e-9) << seed << " object " << i << " rests on the plane";
         EXPECT_NEAR(sy.support(plane.normal), sx.support(plane.normal), 1e-3) << "its top stays";
         EXPECT_EQ(sy.a[k] > sx.a[k], gap > 0.0) << "grown down, or shrunk up";

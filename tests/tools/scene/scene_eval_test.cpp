@@ -157,12 +157,9 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
       auto t = fit_multiscale(alone, same, *fit_ws);
       if (!t) continue;
       // Rested on the plane and lifted onto it as the scene does.
-      const SupportPlane sp{res.plane.n.normalized(), res.plane.d / res.plane.n.norm()};
       double base = INFINITY;
-      for (const Vec3f& q : alone) base = std::min(base, sp.height(q.cast<double>()));
-      if (opt.rest_max_gap > 0.0 && base < opt.support_contact)
-        rest_on(t->superquadric, sp, opt.rest_max_gap, std::cos(opt.rest_max_tilt_deg * 3.141592653589793 / 180.0));
-      if (opt.never_below_plane) lift_onto(t->superquadric, sp);
+      for (const Vec3f& q : alone) base = std::min(base, double(res.plane.n.dot(q.cast<double>()) + res.plane.d));
+      scene::place_on_plane(t->superquadric, res.plane, base / res.plane.n.norm(), opt);
       const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];
       scene_err.push_back(eval::evaluate(obj.fit.superquadric, gt));
       if (dump) std::fprintf(dump, "%d %d %.6f %.4f %.5f\n", s, k, 1e3 * scene_err.back().centroid_m,

@@ -346,6 +346,14 @@ OccludedDirections occluded_directions(const OrganisedCloud& frame, std::span<co
                                        std::int32_t self, const PixelBox& box, float zmax,
                                        std::span<float> u, std::span<float> v);
 
+/// Places a solid fitted to an object whose lowest point lies base_height above the plane
+/// as the scene does after each fit: standing on the plane (base_height <
+/// SceneOptions::support_contact), it rests on it, its top kept (rest_max_gap, rest_on);
+/// then, with never_below_plane, whatever still passes below is lifted onto it
+/// (lift_onto). Public so that the evaluation treats its reference fits alike.
+/// Allocation: none.
+void place_on_plane(Superquadric& sq, const ScenePlane& plane, double base_height, const SceneOptions& options);
+
 /// Fits one object of a segment_objects result on `cloud` (the frame it came from: with
 /// SceneOptions::frame_hull the fit's hull looks at the pixels around the object). A
 /// failed fit is recorded in the object (fitted = false, fit_error), never an error of the
