@@ -66,31 +66,81 @@ void SilhouetteField::box_threshold(int r, int at_least) {
   }
 }
 
+namespace {
+
+constexpr int kRow = SilhouetteField::kSide;
+
+// One pass of spread_right / spread_left: dst[u] = min(src[u], src[u -+ s] + s).
+[[gnu::always_inline]] inline void spread_step_right(const float* __restrict src, float* __restrict dst, int s) {
+  const float fs = static_cast<float>(s);
+  for (int u = 0; u < s; ++u) dst[u] = src[u];
+  for (int u = s; u < kRow; ++u) dst[u] = std::min(src[u], src[u - s] + fs);
+}
+[[gnu::always_inline]] inline void spread_step_left(const float* __restrict src, float* __restrict dst, int s) {
+  const float fs = static_cast<float>(s);
+  for (int u = 0; u + s < kRow; ++u) dst[u] = std::min(src[u], src[u + s] + fs);
+  for (int u = kRow - s; u < kRow; ++u) dst[u] = src[u];
+}
+
+// The in-row passes of the chamfer: d[u] = min over j >= 0 of d[u - j] + j (left to
+// right; right to left: d[u + j] + j). As a scan (d[u] = min(d[u], d[u - 1] + 1), u
+// rising) each element waits for the one before: a chain of 128 dependent adds and mins
+// a row. By doubling instead (Hillis-Steele): after the pass with shift s every element
+// holds the least of d[u - j] + j over j < 2s, so seven passes (between two scratch rows,
+// the last one back into the row) cover it, each a loop without a carried dependence (it
+// vectorises). The same minima, rounded once a pass instead of once a cell (d + 1 + 1
+// against d + 2, where d holds sqrt(2) terms): within an ulp of the scan's.
+static_assert(kRow == 128, "spread_*: seven doubling passes cover 128 cells");
+template <bool kRight>
+[[gnu::always_inline]] inline void spread(const float* src, float* dst) {
+  float a[kRow], b[kRow];
+  auto step = [](const float* from, float* to, int s) {
+    if constexpr (kRight)
+      spread_step_right(from, to, s);
+    else
+      spread_step_left(from, to, s);
+  };
+  step(src, a, 1);
+  step(a, b, 2);
+  step(b, a, 4);
+  step(a, b, 8);
+  step(b, a, 16);
+  step(a, b, 32);
+  step(b, dst, 64);
+}
+
+// The terms from the neighbouring row p (the one before in the forward pass, after in the
+// backward one): out[u] = min(d[u], p[u] + 1, min(p[u - 1], p[u + 1]) + sqrt 2), into a
+// separate row (updated in place, g++ 12 kept the backward pass's loop scalar).
+[[gnu::always_inline]] inline void from_row(const float* __restrict d, const float* __restrict p,
+                                            float* __restrict out) {
+  constexpr float kDiag = 1.41421356f;
+  out[0] = std::min(d[0], std::min(p[0] + 1.0f, p[1] + kDiag));
+  for (int u = 1; u + 1 < kRow; ++u) out[u] = std::min(d[u], std::min(p[u] + 1.0f, std::min(p[u - 1], p[u + 1]) + kDiag));
+  out[kRow - 1] = std::min(d[kRow - 1], std::min(p[kRow - 1] + 1.0f, p[kRow - 2] + kDiag));
+}
+
+}  // namespace
+
+SQPOSE_KERNEL_CLONES
 void SilhouetteField::chamfer() {
   // Chamfer distance (1, sqrt 2) to the mask, two passes; in each row the terms from the
-  // row before are taken a whole row at a time, the one from the left (right) in order.
-  constexpr float kFar = 1e6f, kDiag = 1.41421356f;
+  // row before are taken a whole row at a time (from_row), then the ones along the row
+  // (spread).
+  constexpr float kFar = 1e6f;
   for (int i = 0; i < kSide * kSide; ++i) dist_[i] = mask_[i] ? 0.0f : kFar;
-  for (int u = 1; u < kSide; ++u) dist_[u] = std::min(dist_[u], dist_[u - 1] + 1.0f);  // row 0
+  float r[kSide];
+  spread<true>(dist_, dist_);  // row 0
   for (int v = 1; v < kSide; ++v) {
     float* d = dist_ + v * kSide;
-    const float* p = d - kSide;
-    d[0] = std::min(d[0], std::min(p[0] + 1.0f, p[1] + kDiag));
-    for (int u = 1; u + 1 < kSide; ++u) d[u] = std::min(d[u], std::min(p[u] + 1.0f, std::min(p[u - 1], p[u + 1]) + kDiag));
-    d[kSide - 1] = std::min(d[kSide - 1], std::min(p[kSide - 1] + 1.0f, p[kSide - 2] + kDiag));
-    for (int u = 1; u < kSide; ++u) d[u] = std::min(d[u], d[u - 1] + 1.0f);
+    from_row(d, d - kSide, r);
+    spread<true>(r, d);
   }
-  {
-    float* d = dist_ + (kSide - 1) * kSide;  // the last row, right to left
-    for (int u = kSide - 2; u >= 0; --u) d[u] = std::min(d[u], d[u + 1] + 1.0f);
-  }
+  spread<false>(dist_ + (kSide - 1) * kSide, dist_ + (kSide - 1) * kSide);  // the last row, right to left
   for (int v = kSide - 2; v >= 0; --v) {
     float* d = dist_ + v * kSide;
-    const float* p = d + kSide;
-    d[0] = std::min(d[0], std::min(p[0] + 1.0f, p[1] + kDiag));
-    for (int u = 1; u + 1 < kSide; ++u) d[u] = std::min(d[u], std::min(p[u] + 1.0f, std::min(p[u - 1], p[u + 1]) + kDiag));
-    d[kSide - 1] = std::min(d[kSide - 1], std::min(p[kSide - 1] + 1.0f, p[kSide - 2] + kDiag));
-    for (int u = kSide - 2; u >= 0; --u) d[u] = std::min(d[u], d[u + 1] + 1.0f);
+    from_row(d, d + kSide, r);
+    spread<false>(r, d);
   }
 }
 

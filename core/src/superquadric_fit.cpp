@@ -1149,6 +1149,8 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     return unexpected(Errc::invalid_argument, "support plane needs a finite non-zero normal, finite d and weight >= 0");
   if (!(o.density_filter >= 0.0 && o.density_filter <= 1.0))
     return unexpected(Errc::invalid_argument, "density_filter must be in [0, 1]");
+  if (!(o.start_leaf_factor >= 1.0) || !std::isfinite(o.start_leaf_factor))
+    return unexpected(Errc::invalid_argument, "start_leaf_factor must be finite and >= 1");
   std::size_t finite = 0;
   SQPOSE_TRY(load_cloud(cloud, ws, finite));
   auto st = make_starts(ws, o.bounds, nullptr);
@@ -1303,28 +1305,46 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     rb.kappa = w / (1.0 - w) * std::sqrt(2.0 * 3.141592653589793) * rb.sigma / (2.0 * st->max_extent);
   };
   double s_last = s_max;
-  for (int i = 1; i <= o.scales; ++i) {
-    // Scale i: s_i = s_max - (i - 1) delta, never finer than the evaluation set.
-    const double s_i = std::max(s_max - (i - 1) * delta, s_eval);
-    const Status vs = ws.coarse.build_from(ws.fine, static_cast<float>(s_i * inv_scale), origin);
-    if (!vs.ok()) return unexpected(vs.error());
+  // The voxel set of edge s (cloud units) from the fine grid into ws.sx, ws.sy, ws.sz
+  // (and its weights into ws.sw).
+  auto load_set = [&](double s) -> Status {
+    SQPOSE_TRY(ws.coarse.build_from(ws.fine, static_cast<float>(s * inv_scale), origin));
     ws.ns = ws.coarse.size();
     ws.coarse.centroids({ws.sx, ws.ns}, {ws.sy, ws.ns}, {ws.sz, ws.ns});
-    if (ws.ns < static_cast<std::size_t>(kParams)) continue;  // too coarse for this object
-    if (o.count_weights) {
+    if (o.count_weights && ws.ns > 0) {
       // Each voxel weighs as many points as it holds (normalised to mean 1), so an
       // isolated flying pixel does not weigh like a dense patch of surface.
       const double mean = static_cast<double>(ws.n) / static_cast<double>(ws.ns);
       for (std::size_t v = 0; v < ws.ns; ++v) ws.sw[v] = static_cast<float>(ws.coarse.points_in(v) / mean);
     }
+    return {};
+  };
+  for (int i = 1; i <= o.scales; ++i) {
+    // Scale i: s_i = s_max - (i - 1) delta, never finer than the evaluation set.
+    const double s_i = std::max(s_max - (i - 1) * delta, s_eval);
+    if (const Status vs = load_set(s_i); !vs.ok()) return unexpected(vs.error());
+    if (ws.ns < static_cast<std::size_t>(kParams)) continue;  // too coarse for this object
     const PointSet set{ws.sx, ws.sy, ws.sz, ws.ns, o.count_weights ? ws.sw : nullptr};
     s_last = s_i;
     if (n_cand == 0) {
-      // First usable scale: a short solve from each of the three PCA starts.
+      // First usable scale: a short solve from each of the three PCA starts, on the
+      // coarser start set when it has voxels enough (then this scale's set again).
       if (mixture) set_mixture(s_i * inv_scale, 0.0);
       lm::Options short_lm = o.lm;
       short_lm.max_iterations = std::min(o.start_iterations, o.lm.max_iterations);
-      const StartSolves r = solve_starts(*st, set, short_lm, rb, iterations);
+      bool coarse_start = false;
+      if (o.start_leaf_factor > 1.0) {
+        if (const Status vs = load_set(s_i * o.start_leaf_factor); !vs.ok()) return unexpected(vs.error());
+        coarse_start = ws.ns >= MultiscaleOptions::kMinStartVoxels;
+        if (!coarse_start)
+          if (const Status vs = load_set(s_i); !vs.ok()) return unexpected(vs.error());
+      }
+      const PointSet start_set{ws.sx, ws.sy, ws.sz, ws.ns, o.count_weights ? ws.sw : nullptr};
+      const StartSolves r = solve_starts(*st, start_set, short_lm, rb, iterations);
+      if (coarse_start) {
+        if (const Status vs = load_set(s_i); !vs.ok()) return unexpected(vs.error());
+        SQPOSE_ASSERT(ws.ns == set.n);  // the same build: `set` holds this scale's voxels again
+      }
       for (int j = 0; j < keep; ++j) {
         const int k = r.order[j];
         if (!(r.score[k] < kInf)) break;

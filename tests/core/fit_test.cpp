@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -52,6 +54,39 @@ TEST_F(FitTest, MultiscaleRecoversAFullNoisySurfaceWithFewPoints) {
   EXPECT_LT(r->points_used, 1500u);  // a fraction of the 15k points
   EXPECT_GE(r->scales_used, 1);
   EXPECT_EQ(r->points_in, 15000u);
+}
+
+TEST_F(FitTest, CoarserStartSetKeepsTheFitAndFallsBackWhenTooCoarse) {
+  // MultiscaleOptions::start_leaf_factor: the three short start solves on coarser voxels
+  // still lead to the surface; a factor that leaves fewer than kMinStartVoxels voxels
+  // gives the first scale's own set, i.e. exactly the fit without the option.
+  const Superquadric truth = test::example_superquadric();
+  const auto cloud = test::sample_cloud(truth, 15000, 0.001, 2);
+  MultiscaleOptions o;
+  o.keep_starts = 3;
+  auto plain = fit_multiscale(cloud, o, *ws_);
+  ASSERT_TRUE(plain) << plain.error().detail;
+  o.start_leaf_factor = 1.5;
+  auto coarse = fit_multiscale(cloud, o, *ws_);
+  ASSERT_TRUE(coarse) << coarse.error().detail;
+  EXPECT_TRUE(is_finite(*coarse));
+  EXPECT_LT((coarse->superquadric.t - truth.t).norm(), 3e-3);
+  EXPECT_LT(surface_gap(coarse->superquadric, truth), 6e-3);
+  auto params = [](const FitResult& r) {
+    const Superquadric& q = r.superquadric;
+    return std::vector<double>{q.a.x(), q.a.y(), q.a.z(), q.e1, q.e2, q.t.x(), q.t.y(), q.t.z(),
+                               q.R(0, 0), q.R(1, 1), q.R(2, 2), q.R(0, 1)};
+  };
+  EXPECT_NE(params(*coarse), params(*plain));  // the starts did run on another set
+  o.start_leaf_factor = 1e3;  // one voxel
+  auto fallback = fit_multiscale(cloud, o, *ws_);
+  ASSERT_TRUE(fallback) << fallback.error().detail;
+  EXPECT_EQ(params(*fallback), params(*plain));
+  EXPECT_EQ(fallback->iterations, plain->iterations);
+  for (double bad : {0.5, 0.0, -1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    o.start_leaf_factor = bad;
+    EXPECT_EQ(fit_multiscale(cloud, o, *ws_).error().code, Errc::invalid_argument) << bad;
+  }
 }
 
 TEST_F(FitTest, RadialResidualRecoversAFullNoisySurfaceDespiteOutliers) {
@@ -311,8 +346,9 @@ TEST_F(FitTest, SupportPriorRestsTheSolidOnThePlaneAndNeverBelowIt) {
       // Closer than without the plane under its robust loss; least squares (c = 0) lands
       // elsewhere (aarch64: 10.2 mm off against 8.5 without the plane), so only resting
       // and finiteness are asked of it.
-      if (c > 0.0)
+      if (c > 0.0) {
         EXPECT_LT((sized->superquadric.t - truth.t).norm(), (free->superquadric.t - truth.t).norm()) << c << " " << w;
+      }
     }
 }
 

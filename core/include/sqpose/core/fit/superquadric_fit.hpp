@@ -102,6 +102,12 @@ struct MultiscaleOptions {
   /// LM iterations for each of the three PCA starts at the first scale (the best start
   /// then continues with lm.max_iterations): picking a start needs no convergence.
   int start_iterations = 8;
+  /// Not in the paper (1 turns it off): those short start solves run on voxels this many
+  /// times the first scale's edge, when that still leaves kMinStartVoxels of them (else on
+  /// the first scale's own). They only bring each start into its basin, and a 1.5 times
+  /// coarser set holds less than half the voxels (the scene's fits: docs/scene.md).
+  double start_leaf_factor = 1.0;
+  static constexpr std::size_t kMinStartVoxels = 40;
   /// How many of the three starts go on through the scales after those short solves (not
   /// in the paper: 1); the one with the best score on the evaluation set wins. More
   /// starts escape the local minima a single-view cloud is full of, for their cost.
@@ -249,7 +255,8 @@ inline bool is_finite(const FitResult& r) {
 Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, FitWorkspace& ws);
 
 /// The multi-scale fit of Duncan et al. Same errors as fit_classic, plus
-/// Errc::invalid_argument for s_min <= 0, s_max < s_min, scales < 1 or > kMaxScales, or
+/// Errc::invalid_argument for s_min <= 0, s_max < s_min, scales < 1 or > kMaxScales, a
+/// start_leaf_factor below 1 or not finite, or
 /// a negative or non-finite silhouette weight, an outlier prior outside [0, 1), or an
 /// enabled support prior with a zero or non-finite normal, non-finite d or a negative
 /// weight, or whose plane is not under the cloud (its lowest points, the 2 % quantile of

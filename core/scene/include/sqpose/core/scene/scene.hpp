@@ -143,8 +143,11 @@ struct SceneOptions {
   /// prefer a solid that balloons into the hidden side. Solina's residual, not the view
   /// fit's sized radial one: on the 48 synthetic scenes the sized residual measured
   /// 0.57 mm (p75 1.36, p90 6.5), 0.10 deg, IoU 0.977 against 0.54 mm (p75 1.20, p90
-  /// 7.2), 0.13 deg, IoU 0.980 (docs/scene.md).
-  MultiscaleOptions fit{.keep_starts = 3, .prune_ratio = 1.1};
+  /// 7.2), 0.13 deg, IoU 0.980 (docs/scene.md). The short start solves on voxels 1.5
+  /// times the first scale's, and three scales, not four: on 192 synthetic scenes the
+  /// same median and p75, a better p90 (5.3 -> 4.3 mm) and 8-10 % fewer fit instructions
+  /// (docs/scene.md).
+  MultiscaleOptions fit{.scales = 3, .start_leaf_factor = 1.5, .keep_starts = 3, .prune_ratio = 1.1};
   /// Objects whose lowest point is within support_contact of the plane are fitted with
   /// the support-plane prior (MultiscaleOptions::support); stacked ones are not. Off by
   /// default: on the synthetic scenes it measured 1.02 mm / IoU 0.963 against 0.91 mm /
