@@ -684,6 +684,7 @@ void unpack_normalised(const float* __restrict f, std::size_t n, const float (&o
 /// Copies the finite points into the workspace, normalised: (p - offset) / scale with
 /// offset the box centre and scale the largest half-extent.
 Status load_cloud(PointSpan cloud, FitWorkspace& ws, std::size_t& finite) {
+  ws.ne = 0;  // no evaluation set for the new cloud yet (evaluation_error)
   if (cloud.size() > capacity::kMaxCloudPoints)
     return Status(Errc::capacity_exceeded, "cloud has more points than capacity::kMaxCloudPoints");
   const float* packed = cloud.empty() ? nullptr : cloud.data()->data();
@@ -1114,6 +1115,14 @@ double algebraic_error(const Superquadric& sq, PointSpan cloud) {
   return n ? total / static_cast<double>(n) : 0.0;
 }
 
+double evaluation_error(const Superquadric& sq, const FitWorkspace& ws) {
+  if (ws.ne == 0 || !(ws.scale > 0.0)) return std::numeric_limits<double>::quiet_NaN();
+  Superquadric q = sq;  // into the fit's normalised units
+  q.a = sq.a / ws.scale;
+  q.t = (sq.t - ws.offset) / ws.scale;
+  return mean_algebraic(pack(q), PointSet{ws.ex, ws.ey, ws.ez, ws.ne, ws.ew_used ? ws.ew : nullptr});
+}
+
 Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, FitWorkspace& ws) {
   std::size_t finite = 0;
   SQPOSE_TRY(load_cloud(cloud, ws, finite));
@@ -1267,7 +1276,8 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     const float inv_mean = static_cast<float>(static_cast<double>(m) / total);
     for (std::size_t j = 0; j < m; ++j) ws.ew[j] *= inv_mean;
   }
-  const PointSet eval_set{ws.ex, ws.ey, ws.ez, ws.ne, o.count_weights && o.eval_weights ? ws.ew : nullptr};
+  ws.ew_used = o.count_weights && o.eval_weights;
+  const PointSet eval_set{ws.ex, ws.ey, ws.ez, ws.ne, ws.ew_used ? ws.ew : nullptr};
 
   // The candidates that go through the scales: the keep_starts best of the three PCA
   // starts after their short solves at the first usable scale (by the start score), each

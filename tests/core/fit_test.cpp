@@ -89,6 +89,22 @@ TEST_F(FitTest, CoarserStartSetKeepsTheFitAndFallsBackWhenTooCoarse) {
   }
 }
 
+TEST_F(FitTest, EvaluationErrorMeasuresAnotherSolidAsTheFitMeasuredItsOwn) {
+  // evaluation_error: the fit's own result gives back its FitResult::error; a solid moved
+  // off the surface a larger one; no evaluation set (no fit yet, after fit_classic): NaN.
+  EXPECT_TRUE(std::isnan(evaluation_error(test::example_superquadric(), *ws_)));
+  const Superquadric truth = test::example_superquadric();
+  const auto cloud = test::sample_cloud(truth, 15000, 0.001, 2);
+  auto r = fit_multiscale(cloud, MultiscaleOptions{}, *ws_);
+  ASSERT_TRUE(r) << r.error().detail;
+  EXPECT_NEAR(evaluation_error(r->superquadric, *ws_), r->error, 1e-6 + 1e-4 * r->error);
+  Superquadric moved = r->superquadric;
+  moved.t.z() += 0.01;  // 1 cm
+  EXPECT_GT(evaluation_error(moved, *ws_), 10.0 * r->error);
+  ASSERT_TRUE(fit_classic(cloud, ClassicOptions{}, *ws_));
+  EXPECT_TRUE(std::isnan(evaluation_error(r->superquadric, *ws_)));
+}
+
 TEST_F(FitTest, RadialResidualRecoversAFullNoisySurfaceDespiteOutliers) {
   // The radial residual under the outlier mixture (geometric_options): exact on a full
   // surface, and 5 % uniform outliers in the box around it do not move it.

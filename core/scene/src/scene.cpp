@@ -913,9 +913,12 @@ void fit_object(const OrganisedCloud& cloud, const ScenePlane& plane, const Scen
     fo.support.plane.d = plane.d;
   }
   auto r = fit_multiscale(pts, fo, ws.fit);
-  // FitResult::error stays that of the solid before it was placed (the daemon's RMS is
-  // measured after).
-  if (r) place_on_plane(r->superquadric, plane, obj.base_height, o);
+  if (r) {
+    // Placed on the plane, and its error measured again, as the fit measured it, for the
+    // solid it now is.
+    place_on_plane(r->superquadric, plane, obj.base_height, o);
+    r->error = evaluation_error(r->superquadric, ws.fit);
+  }
   obj.fitted = r.has_value() && is_finite(*r);
   if (obj.fitted) {
     obj.fit = *r;

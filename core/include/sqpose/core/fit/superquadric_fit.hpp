@@ -233,6 +233,7 @@ struct FitWorkspace {
   float sample[6][capacity::kQuantileSamples];  ///< scratch for the robust extents
   float sw[capacity::kMaxVoxels];  ///< weights of the scale set
   float ew[capacity::kMaxVoxels];  ///< weights of the evaluation set
+  bool ew_used = false;            ///< ...when the errors weigh its centroids
   std::uint32_t density[capacity::kMaxVoxels];  ///< neighbourhood counts (density_filter)
   SilhouetteField silhouette;      ///< the cloud's silhouette (MultiscaleOptions::silhouette)
 };
@@ -267,5 +268,13 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& optio
 /// The eq. 4 error of `sq` over the finite points: mean (F^e1 - 1)^2. Uses the fits'
 /// kernel (float); for tests and reporting. Allocation: none.
 double algebraic_error(const Superquadric& sq, PointSpan cloud);
+
+/// The eq. 4 error of `sq` (cloud units) on the evaluation set of the last fit over `ws`,
+/// when that was a fit_multiscale that got as far as building it: what that fit's
+/// FitResult::error measures, for another solid (the scene moves fitted solids onto the
+/// table). NaN when `ws` holds no evaluation set (no fit yet, fit_classic, or a fit that
+/// failed before its scales).
+/// Allocation: none.
+double evaluation_error(const Superquadric& sq, const FitWorkspace& ws);
 
 }  // namespace sqpose
