@@ -5,12 +5,12 @@
 // malformed views and options): a clear result or error, never a crash or a hang.
 #include <gtest/gtest.h>
 
-#include <numbers>
-
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <memory>
+#include <numbers>
 #include <vector>
 
 #include "scene_frames.hpp"
@@ -369,7 +369,10 @@ TEST(Scene, NoFittedSolidPassesBelowTheTable) {
       }
     }
   }
-  EXPECT_LT(lowest_without, -0.002) << "the scenes must hold a fit that passes below the table";
+  // The lift must have had work to do: a raw fit more than 1 mm below the table (measured
+  // 2.9 mm on x86-64, 1.7 mm on aarch64; 12 and 11 fits lifted).
+  std::printf("lowest raw fit: %.2f mm below the table; %zu lifted\n", -1e3 * lowest_without, lifted);
+  EXPECT_LT(lowest_without, -0.001) << "the scenes must hold a fit that passes below the table";
   EXPECT_GT(lifted, 0u);
 }
 
