@@ -1346,8 +1346,9 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
       if (o.start_leaf_factor > 1.0) {
         if (const Status vs = load_set(s_i * o.start_leaf_factor); !vs.ok()) return unexpected(vs.error());
         coarse_start = ws.ns >= MultiscaleOptions::kMinStartVoxels;
-        if (!coarse_start)
+        if (!coarse_start) {
           if (const Status vs = load_set(s_i); !vs.ok()) return unexpected(vs.error());
+        }
       }
       const PointSet start_set{ws.sx, ws.sy, ws.sz, ws.ns, o.count_weights ? ws.sw : nullptr};
       const StartSolves r = solve_starts(*st, start_set, short_lm, rb, iterations);

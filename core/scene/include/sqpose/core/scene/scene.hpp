@@ -215,7 +215,7 @@ const char* to_string(SceneOutcome o) noexcept;
 
 /// One object: its cluster and its fit.
 struct SceneObject {
-  FitResult fit{};
+  FitResult fit{};  ///< placed on the plane (place_on_plane); its error measured for the placed solid
   bool fitted = false;      ///< false: the fit failed with fit_error (the cluster is kept), or part_of >= 0
   Error fit_error{};
   std::size_t points = 0;   ///< pixels of the cluster (what its fit saw)
