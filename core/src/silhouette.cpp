@@ -92,21 +92,22 @@ constexpr int kRow = SilhouetteField::kSide;
 // against d + 2, where d holds sqrt(2) terms): within an ulp of the scan's.
 static_assert(kRow == 128, "spread_*: seven doubling passes cover 128 cells");
 template <bool kRight>
+[[gnu::always_inline]] inline void spread_step(const float* from, float* to, int s) {
+  if constexpr (kRight)
+    spread_step_right(from, to, s);
+  else
+    spread_step_left(from, to, s);
+}
+template <bool kRight>
 [[gnu::always_inline]] inline void spread(const float* src, float* dst) {
   float a[kRow], b[kRow];
-  auto step = [](const float* from, float* to, int s) {
-    if constexpr (kRight)
-      spread_step_right(from, to, s);
-    else
-      spread_step_left(from, to, s);
-  };
-  step(src, a, 1);
-  step(a, b, 2);
-  step(b, a, 4);
-  step(a, b, 8);
-  step(b, a, 16);
-  step(a, b, 32);
-  step(b, dst, 64);
+  spread_step<kRight>(src, a, 1);
+  spread_step<kRight>(a, b, 2);
+  spread_step<kRight>(b, a, 4);
+  spread_step<kRight>(a, b, 8);
+  spread_step<kRight>(b, a, 16);
+  spread_step<kRight>(a, b, 32);
+  spread_step<kRight>(b, dst, 64);
 }
 
 // The terms from the neighbouring row p (the one before in the forward pass, after in the

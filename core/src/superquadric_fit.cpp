@@ -684,7 +684,6 @@ void unpack_normalised(const float* __restrict f, std::size_t n, const float (&o
 /// Copies the finite points into the workspace, normalised: (p - offset) / scale with
 /// offset the box centre and scale the largest half-extent.
 Status load_cloud(PointSpan cloud, FitWorkspace& ws, std::size_t& finite) {
-  ws.ne = 0;  // no evaluation set for the new cloud yet (evaluation_error)
   if (cloud.size() > capacity::kMaxCloudPoints)
     return Status(Errc::capacity_exceeded, "cloud has more points than capacity::kMaxCloudPoints");
   const float* packed = cloud.empty() ? nullptr : cloud.data()->data();
@@ -1124,6 +1123,7 @@ double evaluation_error(const Superquadric& sq, const FitWorkspace& ws) {
 }
 
 Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, FitWorkspace& ws) {
+  ws.ne = 0;  // no evaluation set (evaluation_error)
   std::size_t finite = 0;
   SQPOSE_TRY(load_cloud(cloud, ws, finite));
   auto st = make_starts(ws, options.bounds, nullptr);
@@ -1148,6 +1148,7 @@ Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, Fi
 }
 
 Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, FitWorkspace& ws) {
+  ws.ne = 0;  // until this cloud's evaluation set is built (evaluation_error)
   if (!(o.s_min > 0.0) || !(o.s_max >= o.s_min) || o.scales < 1 ||
       o.scales > static_cast<int>(capacity::kMaxScales) || !(o.tau >= 0.0))
     return unexpected(Errc::invalid_argument, "need 0 < s_min <= s_max, 1 <= scales <= kMaxScales, tau >= 0");
@@ -1338,18 +1339,20 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     s_last = s_i;
     if (n_cand == 0) {
       // First usable scale: a short solve from each of the three PCA starts, on the
-      // coarser start set when it has voxels enough (then this scale's set again).
-      if (mixture) set_mixture(s_i * inv_scale, 0.0);
+      // coarser start set when it has voxels enough (then this scale's set again; a
+      // start set the grid cannot build, e.g. an edge beyond float, counts as too few).
+      // The start score that ranks them (which matters with keep_starts < 3) is then on
+      // the coarser set too.
       lm::Options short_lm = o.lm;
       short_lm.max_iterations = std::min(o.start_iterations, o.lm.max_iterations);
       bool coarse_start = false;
       if (o.start_leaf_factor > 1.0) {
-        if (const Status vs = load_set(s_i * o.start_leaf_factor); !vs.ok()) return unexpected(vs.error());
-        coarse_start = ws.ns >= MultiscaleOptions::kMinStartVoxels;
+        coarse_start = load_set(s_i * o.start_leaf_factor).ok() && ws.ns >= MultiscaleOptions::kMinStartVoxels;
         if (!coarse_start) {
           if (const Status vs = load_set(s_i); !vs.ok()) return unexpected(vs.error());
         }
       }
+      if (mixture) set_mixture((coarse_start ? s_i * o.start_leaf_factor : s_i) * inv_scale, 0.0);
       const PointSet start_set{ws.sx, ws.sy, ws.sz, ws.ns, o.count_weights ? ws.sw : nullptr};
       const StartSolves r = solve_starts(*st, start_set, short_lm, rb, iterations);
       if (coarse_start) {
@@ -1448,10 +1451,12 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     e_prev = mean_algebraic(x, eval_set);
   }
   FitResult r = finish(x, ws);
-  if (prior.enabled) {
-    lift_onto(r.superquadric, plane);  // never below the support
-  }
   r.error = e_prev;
+  if (prior.enabled) {
+    const Vec3d t_fitted = r.superquadric.t;
+    lift_onto(r.superquadric, plane);  // never below the support
+    if (r.superquadric.t != t_fitted) r.error = evaluation_error(r.superquadric, ws);  // of the lifted solid
+  }
   r.points_in = cloud.size();
   r.points_finite = finite;
   r.points_set_aside = st->set_aside;

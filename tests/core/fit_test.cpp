@@ -78,11 +78,13 @@ TEST_F(FitTest, CoarserStartSetKeepsTheFitAndFallsBackWhenTooCoarse) {
                                q.R(0, 0), q.R(1, 1), q.R(2, 2), q.R(0, 1)};
   };
   EXPECT_NE(params(*coarse), params(*plain));  // the starts did run on another set
-  o.start_leaf_factor = 1e3;  // one voxel
-  auto fallback = fit_multiscale(cloud, o, *ws_);
-  ASSERT_TRUE(fallback) << fallback.error().detail;
-  EXPECT_EQ(params(*fallback), params(*plain));
-  EXPECT_EQ(fallback->iterations, plain->iterations);
+  for (double too_coarse : {1e3, 1e30}) {  // one voxel; an edge the grid refuses (inf in float)
+    o.start_leaf_factor = too_coarse;
+    auto fallback = fit_multiscale(cloud, o, *ws_);
+    ASSERT_TRUE(fallback) << too_coarse << ": " << fallback.error().detail;
+    EXPECT_EQ(params(*fallback), params(*plain)) << too_coarse;
+    EXPECT_EQ(fallback->iterations, plain->iterations) << too_coarse;
+  }
   for (double bad : {0.5, 0.0, -1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
     o.start_leaf_factor = bad;
     EXPECT_EQ(fit_multiscale(cloud, o, *ws_).error().code, Errc::invalid_argument) << bad;
@@ -101,6 +103,16 @@ TEST_F(FitTest, EvaluationErrorMeasuresAnotherSolidAsTheFitMeasuredItsOwn) {
   Superquadric moved = r->superquadric;
   moved.t.z() += 0.01;  // 1 cm
   EXPECT_GT(evaluation_error(moved, *ws_), 10.0 * r->error);
+  // Weighted evaluation centroids (view_options: eval_weights) the same way.
+  auto v = fit_multiscale(cloud, view_options(), *ws_);
+  ASSERT_TRUE(v) << v.error().detail;
+  EXPECT_NEAR(evaluation_error(v->superquadric, *ws_), v->error, 1e-6 + 1e-4 * v->error);
+  // A fit refused for its options, or a classic one, leaves no evaluation set behind.
+  MultiscaleOptions bad;
+  bad.tau = -1.0;
+  ASSERT_FALSE(fit_multiscale(cloud, bad, *ws_));
+  EXPECT_TRUE(std::isnan(evaluation_error(v->superquadric, *ws_)));
+  ASSERT_TRUE(fit_multiscale(cloud, MultiscaleOptions{}, *ws_));
   ASSERT_TRUE(fit_classic(cloud, ClassicOptions{}, *ws_));
   EXPECT_TRUE(std::isnan(evaluation_error(r->superquadric, *ws_)));
 }
@@ -335,6 +347,8 @@ TEST_F(FitTest, SupportPriorRestsTheSolidOnThePlaneAndNeverBelowIt) {
   auto lifted = fit_multiscale(cloud, o, *ws_);
   ASSERT_TRUE(lifted) << lifted.error().detail;
   EXPECT_GE(support_gap(lifted->superquadric, o.support.plane), -1e-9);
+  // Its error is the lifted solid's (measured again on the evaluation set).
+  EXPECT_NEAR(evaluation_error(lifted->superquadric, *ws_), lifted->error, 1e-6 + 1e-4 * lifted->error);
   // A plane that is not under the object is refused, not fitted to.
   for (double d : {-0.12, 0.3, -0.5}) {  // through its middle, far below, far above
     o.support = {true, {Vec3d::UnitZ(), d}, 1.0};

@@ -376,6 +376,39 @@ TEST(Scene, NoFittedSolidPassesBelowTheTable) {
   EXPECT_GT(lifted, 0u);
 }
 
+// The error an object reports is that of the solid it reports: measured again once the
+// fit is placed on the table (evaluation_error on the fit's evaluation set), not the
+// error of the solid before.
+TEST(Scene, AnObjectsErrorIsThatOfItsPlacedSolid) {
+  std::size_t moved = 0;
+  for (std::uint64_t seed = 5000; seed < 5004; ++seed) {
+    const synth::TableScene ts = synth::make_table_scene(seed);
+    auto run = analyse(ts.frame.depth, ts.frame.width, ts.frame.height, test::intrinsics_of(ts.camera));
+    ASSERT_TRUE(run->status.ok());
+    const std::size_t n = static_cast<std::size_t>(ts.frame.width) * static_cast<std::size_t>(ts.frame.height);
+    const scene::OrganisedCloud cloud{PointSpan(ws().points, n), ts.frame.width, ts.frame.height};  // as analysed
+    scene::SceneOptions raw;  // the same fit, not placed
+    raw.rest_max_gap = 0.0;
+    raw.never_below_plane = false;
+    for (const scene::SceneObject& obj : run->result.objects) {
+      if (!obj.fitted) continue;
+      scene::SceneObject placed = obj, unplaced = obj;
+      scene::fit_object(cloud, run->result.plane, raw, ws(), unplaced);
+      scene::fit_object(cloud, run->result.plane, {}, ws(), placed);
+      ASSERT_TRUE(placed.fitted && unplaced.fitted);
+      EXPECT_EQ(placed.fit.error, evaluation_error(placed.fit.superquadric, ws().fit)) << seed;
+      if (placed.fit.superquadric.t != unplaced.fit.superquadric.t ||
+          placed.fit.superquadric.a != unplaced.fit.superquadric.a) {
+        ++moved;
+        EXPECT_NE(placed.fit.error, unplaced.fit.error) << seed;
+      } else {
+        EXPECT_EQ(placed.fit.error, unplaced.fit.error) << seed;
+      }
+    }
+  }
+  EXPECT_GT(moved, 3u);
+}
+
 // An object standing on the table rests on it (SceneOptions::rest_max_gap): a fit that
 // stops short of the plane is stretched down onto it, one that reaches through it shrinks
 // onto it, its top kept either way; what rest_on leaves is lifted (never below) or kept.

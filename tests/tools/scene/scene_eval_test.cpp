@@ -81,7 +81,8 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   std::vector<eval::ObjectError> scene_err, alone_err, blind_err, same_err, isolated_err;
   auto fit_ws = std::make_unique<FitWorkspace>();
   // SQPOSE_EVAL_DUMP=FILE writes each scene fit's errors (scene, object, centroid mm,
-  // axis deg, IoU) for paired comparisons of two builds.
+  // axis deg, IoU) and the same fit's on the true pixels (centroid mm), for paired
+  // comparisons of two builds.
   const char* dump_path = std::getenv("SQPOSE_EVAL_DUMP");
   std::FILE* dump = dump_path ? std::fopen(dump_path, "w") : nullptr;
   if (dump_path && !dump) ADD_FAILURE() << "SQPOSE_EVAL_DUMP: cannot write " << dump_path;
@@ -162,11 +163,12 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
       scene::place_on_plane(t->superquadric, res.plane, base / res.plane.n.norm(), opt);
       const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];
       scene_err.push_back(eval::evaluate(obj.fit.superquadric, gt));
-      if (dump) std::fprintf(dump, "%d %d %.6f %.4f %.5f\n", s, k, 1e3 * scene_err.back().centroid_m,
-                             scene_err.back().axis_deg, scene_err.back().iou);
       alone_err.push_back(eval::evaluate(r->superquadric, gt));
       blind_err.push_back(eval::evaluate(b->superquadric, gt));
       same_err.push_back(eval::evaluate(t->superquadric, gt));
+      if (dump)
+        std::fprintf(dump, "%d %d %.6f %.4f %.5f %.6f\n", s, k, 1e3 * scene_err.back().centroid_m,
+                     scene_err.back().axis_deg, scene_err.back().iou, 1e3 * same_err.back().centroid_m);
       if (s < kFirst && !test::emulated()) {
         // The object rendered alone on the table (no neighbour to hide it), the view fit:
         // what occlusion and segmentation cost together. Printed only, so not under qemu,
@@ -225,11 +227,13 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   EXPECT_GE(sc.median_iou, al.median_iou - 0.003);
   // Against what perfect segmentation would give: level at the median (a margin for the
   // medians' noise, and for aarch64's fused multiply-adds) and in IoU, within 0.6 mm at
-  // p75. These 48 scenes are the ones the scene's options were chosen on, and a p75 of
-  // 190 objects is noisy: the same options measured 0.66–1.29 mm in the four blocks of 48
-  // of 192 scenes (1.00 against 0.81 over all 192; the options before the coarser start
-  // set and three scales, at or below the perfect-segmentation fit here, 0.80 against
-  // 0.87, measured 1.01 against 0.95 there, docs/scene.md).
+  // p75. The scene fit is behind it at p75: over 192 scenes by 0.20 mm (1.00 against
+  // 0.81), in their four blocks of 48 by 0.50 (these 48 scenes: 1.29 against 0.79), -0.11,
+  // 0.24 and 0.29 mm; the 0.6 mm bound is the widest block's gap and 0.1 mm. Before the
+  // coarser start set and three scales the scene fit was at or below it here (0.80
+  // against 0.87) and 0.06 mm behind over 192 scenes (1.01 against 0.95): the change made
+  // the perfectly segmented fit better at p75 than the scene fit, and the scene fit worse
+  // on these 48 scenes, better on the other 144 (docs/scene.md).
   const eval::Summary same = eval::summarise(same_err);
   EXPECT_LE(sc.median_centroid_mm, same.median_centroid_mm + 0.15);
   EXPECT_LE(p75(scene_err), p75(same_err) + 0.6);
@@ -372,8 +376,8 @@ TEST(SceneReal, StandingObjectsKeepTheTopTheirPixelsShow) {
               "  only lifted:         median %.1f mm, p75 %.1f, p90 %.1f\n",
               rested.size(), q(rested, 0.5), q(rested, 0.75), q(rested, 0.9), q(lifted, 0.5), q(lifted, 0.75),
               q(lifted, 0.9));
-  // Measured (docs/scene.md): 30 objects, rested 1.5 mm (p75 2.6, p90 8.1), only lifted
-  // 7.6 mm (p75 17.0, p90 22.9). The worst, rested or not: learn33's mug fitted 55 mm
+  // Measured (docs/scene.md): 30 objects, rested 1.6 mm (p75 2.5, p90 6.9), only lifted
+  // 8.5 mm (p75 14.0, p90 15.8). The worst, rested or not: learn33's mug fitted 55 mm
   // too tall (its handle split off), and the milk carton, whose gable top a superquadric
   // cannot follow (18 mm low rested, 6 mm high lifted).
   EXPECT_LT(q(rested, 0.5), 3.0);

@@ -62,7 +62,7 @@ struct ClassicOptions {
 /// pulled to rest on it by one more residual, the plane gap (support_gap), weighted so
 /// that a gap of delta costs `weight` times what every point lying delta off the surface
 /// would; and it never ends below it (a result that passes below is lifted onto the
-/// plane). Pass it only for objects that do stand on the plane.
+/// plane, its FitResult::error measured again for the lifted solid). Pass it only for objects that do stand on the plane.
 struct PlanePrior {
   bool enabled = false;
   SupportPlane plane{};  ///< cloud units; the normal points to the object's side
@@ -105,7 +105,9 @@ struct MultiscaleOptions {
   /// Not in the paper (1 turns it off): those short start solves run on voxels this many
   /// times the first scale's edge, when that still leaves kMinStartVoxels of them (else on
   /// the first scale's own). They only bring each start into its basin, and a 1.5 times
-  /// coarser set holds less than half the voxels (the scene's fits: docs/scene.md).
+  /// coarser set holds less than half the voxels (the scene's fits: docs/scene.md). The
+  /// start score that ranks them (with keep_starts < 3 it picks who goes on) is then
+  /// taken on the coarser set too.
   double start_leaf_factor = 1.0;
   static constexpr std::size_t kMinStartVoxels = 40;
   /// How many of the three starts go on through the scales after those short solves (not
@@ -269,11 +271,11 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& optio
 /// kernel (float); for tests and reporting. Allocation: none.
 double algebraic_error(const Superquadric& sq, PointSpan cloud);
 
-/// The eq. 4 error of `sq` (cloud units) on the evaluation set of the last fit over `ws`,
-/// when that was a fit_multiscale that got as far as building it: what that fit's
-/// FitResult::error measures, for another solid (the scene moves fitted solids onto the
-/// table). NaN when `ws` holds no evaluation set (no fit yet, fit_classic, or a fit that
-/// failed before its scales).
+/// The eq. 4 error of `sq` (given in cloud units) on the evaluation set of the last fit
+/// over `ws`, when that was a fit_multiscale that got as far as building it: what that
+/// fit's FitResult::error measures, for another solid (the scene moves fitted solids onto
+/// the table). NaN when `ws` holds no evaluation set (no fit yet, the last one a
+/// fit_classic, or a fit_multiscale that failed before its scales).
 /// Allocation: none.
 double evaluation_error(const Superquadric& sq, const FitWorkspace& ws);
 
