@@ -70,18 +70,6 @@ namespace {
 
 constexpr int kRow = SilhouetteField::kSide;
 
-// One pass of spread_right / spread_left: dst[u] = min(src[u], src[u -+ s] + s).
-[[gnu::always_inline]] inline void spread_step_right(const float* __restrict src, float* __restrict dst, int s) {
-  const float fs = static_cast<float>(s);
-  for (int u = 0; u < s; ++u) dst[u] = src[u];
-  for (int u = s; u < kRow; ++u) dst[u] = std::min(src[u], src[u - s] + fs);
-}
-[[gnu::always_inline]] inline void spread_step_left(const float* __restrict src, float* __restrict dst, int s) {
-  const float fs = static_cast<float>(s);
-  for (int u = 0; u + s < kRow; ++u) dst[u] = std::min(src[u], src[u + s] + fs);
-  for (int u = kRow - s; u < kRow; ++u) dst[u] = src[u];
-}
-
 // The in-row passes of the chamfer: d[u] = min over j >= 0 of d[u - j] + j (left to
 // right; right to left: d[u + j] + j). As a scan (d[u] = min(d[u], d[u - 1] + 1), u
 // rising) each element waits for the one before: a chain of 128 dependent adds and mins
@@ -90,13 +78,18 @@ constexpr int kRow = SilhouetteField::kSide;
 // the last one back into the row) cover it, each a loop without a carried dependence (it
 // vectorises). The same minima, rounded once a pass instead of once a cell (d + 1 + 1
 // against d + 2, where d holds sqrt(2) terms): within an ulp of the scan's.
-static_assert(kRow == 128, "spread_*: seven doubling passes cover 128 cells");
+static_assert(kRow == 128, "spread: seven doubling passes cover 128 cells");
+// One pass: to[u] = min(from[u], from[u - s] + s) (right; left: from[u + s] + s).
 template <bool kRight>
-[[gnu::always_inline]] inline void spread_step(const float* from, float* to, int s) {
-  if constexpr (kRight)
-    spread_step_right(from, to, s);
-  else
-    spread_step_left(from, to, s);
+[[gnu::always_inline]] inline void spread_step(const float* __restrict from, float* __restrict to, int s) {
+  const float fs = static_cast<float>(s);
+  if constexpr (kRight) {
+    for (int u = 0; u < s; ++u) to[u] = from[u];
+    for (int u = s; u < kRow; ++u) to[u] = std::min(from[u], from[u - s] + fs);
+  } else {
+    for (int u = 0; u + s < kRow; ++u) to[u] = std::min(from[u], from[u + s] + fs);
+    for (int u = kRow - s; u < kRow; ++u) to[u] = from[u];
+  }
 }
 template <bool kRight>
 [[gnu::always_inline]] inline void spread(const float* src, float* dst) {

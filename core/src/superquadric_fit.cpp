@@ -1330,35 +1330,33 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
     }
     return {};
   };
+  lm::Options short_lm = o.lm;
+  short_lm.max_iterations = std::min(o.start_iterations, o.lm.max_iterations);
+  // The short start solves on the set in ws.sx.. (voxel edge s, cloud units).
+  auto solve_starts_here = [&](double s) {
+    if (mixture) set_mixture(s * inv_scale, 0.0);
+    return solve_starts(*st, PointSet{ws.sx, ws.sy, ws.sz, ws.ns, o.count_weights ? ws.sw : nullptr}, short_lm, rb,
+                        iterations);
+  };
   for (int i = 1; i <= o.scales; ++i) {
     // Scale i: s_i = s_max - (i - 1) delta, never finer than the evaluation set.
     const double s_i = std::max(s_max - (i - 1) * delta, s_eval);
+    // The first usable scale starts with a short solve from each of the three PCA starts,
+    // on the coarser start set when that has voxels enough: built and solved on first,
+    // then this scale's own set (a start set the grid cannot build, e.g. an edge beyond
+    // float, counts as too few). The start score that ranks them (which matters with
+    // keep_starts < 3) is then on the coarser set too.
+    StartSolves r;
+    const double s_start = s_i * o.start_leaf_factor;
+    const bool coarse_start = n_cand == 0 && o.start_leaf_factor > 1.0 && load_set(s_start).ok() &&
+                              ws.ns >= MultiscaleOptions::kMinStartVoxels;
+    if (coarse_start) r = solve_starts_here(s_start);
     if (const Status vs = load_set(s_i); !vs.ok()) return unexpected(vs.error());
     if (ws.ns < static_cast<std::size_t>(kParams)) continue;  // too coarse for this object
     const PointSet set{ws.sx, ws.sy, ws.sz, ws.ns, o.count_weights ? ws.sw : nullptr};
     s_last = s_i;
     if (n_cand == 0) {
-      // First usable scale: a short solve from each of the three PCA starts, on the
-      // coarser start set when it has voxels enough (then this scale's set again; a
-      // start set the grid cannot build, e.g. an edge beyond float, counts as too few).
-      // The start score that ranks them (which matters with keep_starts < 3) is then on
-      // the coarser set too.
-      lm::Options short_lm = o.lm;
-      short_lm.max_iterations = std::min(o.start_iterations, o.lm.max_iterations);
-      bool coarse_start = false;
-      if (o.start_leaf_factor > 1.0) {
-        coarse_start = load_set(s_i * o.start_leaf_factor).ok() && ws.ns >= MultiscaleOptions::kMinStartVoxels;
-        if (!coarse_start) {
-          if (const Status vs = load_set(s_i); !vs.ok()) return unexpected(vs.error());
-        }
-      }
-      if (mixture) set_mixture((coarse_start ? s_i * o.start_leaf_factor : s_i) * inv_scale, 0.0);
-      const PointSet start_set{ws.sx, ws.sy, ws.sz, ws.ns, o.count_weights ? ws.sw : nullptr};
-      const StartSolves r = solve_starts(*st, start_set, short_lm, rb, iterations);
-      if (coarse_start) {
-        if (const Status vs = load_set(s_i); !vs.ok()) return unexpected(vs.error());
-        SQPOSE_ASSERT(ws.ns == set.n);  // the same build: `set` holds this scale's voxels again
-      }
+      if (!coarse_start) r = solve_starts_here(s_i);
       for (int j = 0; j < keep; ++j) {
         const int k = r.order[j];
         if (!(r.score[k] < kInf)) break;
@@ -1453,9 +1451,8 @@ Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, Fi
   FitResult r = finish(x, ws);
   r.error = e_prev;
   if (prior.enabled) {
-    const Vec3d t_fitted = r.superquadric.t;
     lift_onto(r.superquadric, plane);  // never below the support
-    if (r.superquadric.t != t_fitted) r.error = evaluation_error(r.superquadric, ws);  // of the lifted solid
+    r.error = evaluation_error(r.superquadric, ws);  // of the solid returned, lifted or not
   }
   r.points_in = cloud.size();
   r.points_finite = finite;
