@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "kernel_clones.hpp"
+#include "silhouette_internal.hpp"
 #include "sqpose/core/math/even_subsample.hpp"
 
 namespace sqpose {
@@ -77,7 +78,8 @@ constexpr int kRow = SilhouetteField::kSide;
 // holds the least of d[u - j] + j over j < 2s, so seven passes (between two scratch rows,
 // the last one back into the row) cover it, each a loop without a carried dependence (it
 // vectorises). The same minima, rounded once a pass instead of once a cell (d + 1 + 1
-// against d + 2, where d holds sqrt(2) terms): within an ulp of the scan's.
+// against d + 2, where d holds sqrt(2) terms): within an ulp of the scan's (the test
+// Silhouette.ChamferFieldMatchesTheSerialScan compares them: the same bits on its masks).
 static_assert(kRow == 128, "spread: seven doubling passes cover 128 cells");
 // One pass: to[u] = min(from[u], from[u - s] + s) (right; left: from[u + s] + s).
 template <bool kRight>
@@ -116,27 +118,34 @@ template <bool kRight>
 
 }  // namespace
 
+namespace internal {
+
 SQPOSE_KERNEL_CLONES
-void SilhouetteField::chamfer() {
+void chamfer_field(const std::uint8_t* mask, float* dist) {
   // Chamfer distance (1, sqrt 2) to the mask, two passes; in each row the terms from the
   // row before are taken a whole row at a time (from_row), then the ones along the row
   // (spread).
+  constexpr int kSide = SilhouetteField::kSide;
   constexpr float kFar = 1e6f;
-  for (int i = 0; i < kSide * kSide; ++i) dist_[i] = mask_[i] ? 0.0f : kFar;
+  for (int i = 0; i < kSide * kSide; ++i) dist[i] = mask[i] ? 0.0f : kFar;
   float r[kSide];
-  spread<true>(dist_, dist_);  // row 0
+  spread<true>(dist, dist);  // row 0
   for (int v = 1; v < kSide; ++v) {
-    float* d = dist_ + v * kSide;
+    float* d = dist + v * kSide;
     from_row(d, d - kSide, r);
     spread<true>(r, d);
   }
-  spread<false>(dist_ + (kSide - 1) * kSide, dist_ + (kSide - 1) * kSide);  // the last row, right to left
+  spread<false>(dist + (kSide - 1) * kSide, dist + (kSide - 1) * kSide);  // the last row, right to left
   for (int v = kSide - 2; v >= 0; --v) {
-    float* d = dist_ + v * kSide;
+    float* d = dist + v * kSide;
     from_row(d, d + kSide, r);
     spread<false>(r, d);
   }
 }
+
+}  // namespace internal
+
+void SilhouetteField::chamfer() { internal::chamfer_field(mask_, dist_); }
 
 void SilhouetteField::window_min(int r) {
   // Separable: along the rows, then down the columns, each from a copy of its line.

@@ -1,9 +1,13 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include "sqpose/core/fit/silhouette.hpp"
 
+#include "silhouette_internal.hpp"
+
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <memory>
 #include <random>
@@ -28,6 +32,86 @@ Patch rectangle() {
   for (int i = 0; i < 60; ++i)
     for (int j = 0; j < 40; ++j) p.add(i / 575.0, j / 575.0, 1.0);
   return p;
+}
+
+// The textbook two-pass (1, sqrt 2) chamfer scan, one cell after another: the reference
+// for the field's row-at-a-time version (whose in-row terms come by doubling).
+std::vector<float> serial_chamfer(const std::vector<std::uint8_t>& mask) {
+  constexpr int n = SilhouetteField::kSide;
+  constexpr float kDiag = 1.41421356f;
+  std::vector<float> d(mask.size());
+  for (std::size_t i = 0; i < mask.size(); ++i) d[i] = mask[i] ? 0.0f : 1e6f;
+  auto at = [&](int u, int v) -> float& { return d[static_cast<std::size_t>(v * n + u)]; };
+  for (int v = 0; v < n; ++v)
+    for (int u = 0; u < n; ++u) {
+      float& c = at(u, v);
+      if (u > 0) c = std::min(c, at(u - 1, v) + 1.0f);
+      if (v > 0) {
+        c = std::min(c, at(u, v - 1) + 1.0f);
+        if (u > 0) c = std::min(c, at(u - 1, v - 1) + kDiag);
+        if (u + 1 < n) c = std::min(c, at(u + 1, v - 1) + kDiag);
+      }
+    }
+  for (int v = n - 1; v >= 0; --v)
+    for (int u = n - 1; u >= 0; --u) {
+      float& c = at(u, v);
+      if (u + 1 < n) c = std::min(c, at(u + 1, v) + 1.0f);
+      if (v + 1 < n) {
+        c = std::min(c, at(u, v + 1) + 1.0f);
+        if (u + 1 < n) c = std::min(c, at(u + 1, v + 1) + kDiag);
+        if (u > 0) c = std::min(c, at(u - 1, v + 1) + kDiag);
+      }
+    }
+  return d;
+}
+
+TEST(Silhouette, ChamferFieldMatchesTheSerialScan) {
+  constexpr int n = SilhouetteField::kSide;
+  constexpr std::size_t cells = static_cast<std::size_t>(n) * n;
+  std::mt19937 g(11);
+  std::vector<std::vector<std::uint8_t>> masks;
+  masks.emplace_back(cells, 0);  // empty: every cell unreached
+  masks.emplace_back(cells, 1);  // full: zero everywhere
+  for (int corner : {0, n - 1}) {  // one cell in a corner: the distance crosses the grid
+    std::vector<std::uint8_t> m(cells, 0);
+    m[static_cast<std::size_t>(corner * n + corner)] = 1;
+    masks.push_back(m);
+  }
+  for (double density : {0.0005, 0.01, 0.2}) {  // scattered cells
+    std::bernoulli_distribution on(density);
+    std::vector<std::uint8_t> m(cells);
+    for (auto& c : m) c = on(g) ? 1 : 0;
+    masks.push_back(m);
+  }
+  {  // a blob with a hole and a thin diagonal line, as silhouettes look
+    std::vector<std::uint8_t> m(cells, 0);
+    for (int v = 0; v < n; ++v)
+      for (int u = 0; u < n; ++u) {
+        const double r = std::hypot(u - 70.0, v - 50.0);
+        m[static_cast<std::size_t>(v * n + u)] = (r < 30.0 && r > 8.0) || (u == v && u > 90) ? 1 : 0;
+      }
+    masks.push_back(m);
+  }
+  std::vector<float> dist(cells);
+  for (std::size_t k = 0; k < masks.size(); ++k) {
+    SCOPED_TRACE(k);
+    std::fill(dist.begin(), dist.end(), -1.0f);
+    internal::chamfer_field(masks[k].data(), dist.data());
+    const std::vector<float> want = serial_chamfer(masks[k]);
+    int differ = 0;
+    float worst = 0.0f;
+    for (std::size_t i = 0; i < cells; ++i) {
+      // The same minimum over the same paths, rounded once per doubling pass instead of
+      // once per cell (d + 1 + 1 against d + 2): at most a few ulps apart (measured: the
+      // same bits on every one of these masks).
+      const float err = std::abs(dist[i] - want[i]);
+      worst = std::max(worst, err);
+      if (!(err <= 4.0f * std::numeric_limits<float>::epsilon() * std::max(1.0f, want[i]))) ++differ;
+    }
+    EXPECT_EQ(differ, 0) << "worst difference " << worst;
+    if (k == 0) EXPECT_EQ(dist[0], 1e6f);
+    if (k == 1) EXPECT_EQ(*std::max_element(dist.begin(), dist.end()), 0.0f);
+  }
 }
 
 TEST(Silhouette, ZeroInsideGrowingOutsideWithAGradientThatPointsOut) {
