@@ -147,28 +147,42 @@ void chamfer_field(const std::uint8_t* mask, float* dist) {
 
 void SilhouetteField::chamfer() { internal::chamfer_field(mask_, dist_); }
 
-void SilhouetteField::window_min(int r) {
-  // Separable: along the rows, then down the columns, each from a copy of its line.
+namespace internal {
+
+SQPOSE_KERNEL_CLONES
+void window_min_field(float* field, float* scratch, int r) {
+  // Separable: along the rows into `scratch`, then down the columns back into `field`.
+  // Each pass takes the least of 2r + 1 shifted copies, a whole line at a time (loops
+  // without a carried dependence: they vectorise); beyond the grid counts as +inf. A
+  // minimum is exact in any order, so the result is that of the plain double loop.
+  constexpr int kSide = SilhouetteField::kSide;
   r = std::clamp(r, 0, kSide);
-  float line[kSide];
+  float pad[3 * kSide];
+  std::fill(pad, pad + 3 * kSide, INFINITY);
   for (int v = 0; v < kSide; ++v) {
-    float* row = near_ + v * kSide;
-    std::copy(row, row + kSide, line);
-    for (int u = 0; u < kSide; ++u) {
-      float m = INFINITY;
-      for (int k = std::max(0, u - r); k <= std::min(kSide - 1, u + r); ++k) m = std::min(m, line[k]);
-      row[u] = m;
+    const float* row = field + v * kSide;
+    float* out = scratch + v * kSide;
+    std::copy(row, row + kSide, pad + r);  // pad[r + u] = row[u]
+    std::copy(pad, pad + kSide, out);      // shift 0: u - r
+    for (int s = 1; s <= 2 * r; ++s) {
+      const float* shifted = pad + s;
+      for (int u = 0; u < kSide; ++u) out[u] = std::min(out[u], shifted[u]);
     }
   }
-  for (int u = 0; u < kSide; ++u) {
-    for (int v = 0; v < kSide; ++v) line[v] = near_[v * kSide + u];
-    for (int v = 0; v < kSide; ++v) {
-      float m = INFINITY;
-      for (int k = std::max(0, v - r); k <= std::min(kSide - 1, v + r); ++k) m = std::min(m, line[k]);
-      near_[v * kSide + u] = m;
+  for (int v = 0; v < kSide; ++v) {
+    float* out = field + v * kSide;
+    const int k0 = std::max(0, v - r), k1 = std::min(kSide - 1, v + r);
+    std::copy(scratch + k0 * kSide, scratch + (k0 + 1) * kSide, out);
+    for (int k = k0 + 1; k <= k1; ++k) {
+      const float* row = scratch + k * kSide;
+      for (int u = 0; u < kSide; ++u) out[u] = std::min(out[u], row[u]);
     }
   }
 }
+
+}  // namespace internal
+
+void SilhouetteField::window_min(int r) { internal::window_min_field(near_, dist_, r); }
 
 bool SilhouetteField::build(const float* x, const float* y, const float* z, std::size_t n, const Vec3d& offset,
                             double scale, const OccludedDirections& occluded, bool front_depths) {

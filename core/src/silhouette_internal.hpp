@@ -15,4 +15,9 @@ namespace sqpose::internal {
 /// ulp or so of the scan's rounding.
 void chamfer_field(const std::uint8_t* mask, float* dist);
 
+/// SilhouetteField's nearest depths over a window: field (kSide x kSide, row-major) gets
+/// each cell's least value over the (2r + 1)^2 cells around it that lie in the grid (r
+/// clamped to [0, kSide]); `scratch` (kSide x kSide) is overwritten.
+void window_min_field(float* field, float* scratch, int r);
+
 }  // namespace sqpose::internal

@@ -114,6 +114,42 @@ TEST(Silhouette, ChamferFieldMatchesTheSerialScan) {
   }
 }
 
+TEST(Silhouette, WindowMinIsTheLeastOverEachCellsWindow) {
+  // Against the direct definition: each cell the least of the cells within r of it (in
+  // each direction) that lie in the grid. Sparse finite depths among +inf cells, as the
+  // rasterised nearest depths are, and a dense field.
+  constexpr int n = SilhouetteField::kSide;
+  constexpr std::size_t cells = static_cast<std::size_t>(n) * n;
+  std::mt19937 g(5);
+  std::uniform_real_distribution<float> depth(0.3f, 4.0f);
+  for (double density : {0.0, 0.002, 0.05, 1.0}) {
+    std::bernoulli_distribution on(density);
+    std::vector<float> field(cells);
+    for (auto& c : field) c = on(g) ? depth(g) : std::numeric_limits<float>::infinity();
+    for (int r : {0, 1, 3, 8, n - 1, n + 5, -2}) {
+      SCOPED_TRACE(testing::Message() << "density " << density << " r " << r);
+      const int rc = std::clamp(r, 0, n);
+      std::vector<float> want(cells);
+      if (rc >= n - 1)  // every window covers the grid
+        std::fill(want.begin(), want.end(), *std::min_element(field.begin(), field.end()));
+      else
+        for (int v = 0; v < n; ++v)
+          for (int u = 0; u < n; ++u) {
+            float m = std::numeric_limits<float>::infinity();
+            for (int vv = std::max(0, v - rc); vv <= std::min(n - 1, v + rc); ++vv)
+              for (int uu = std::max(0, u - rc); uu <= std::min(n - 1, u + rc); ++uu)
+                m = std::min(m, field[static_cast<std::size_t>(vv * n + uu)]);
+            want[static_cast<std::size_t>(v * n + u)] = m;
+          }
+      std::vector<float> got = field, scratch(cells, -1.0f);
+      internal::window_min_field(got.data(), scratch.data(), r);
+      int differ = 0;
+      for (std::size_t i = 0; i < cells; ++i) differ += got[i] != want[i];
+      EXPECT_EQ(differ, 0);
+    }
+  }
+}
+
 TEST(Silhouette, ZeroInsideGrowingOutsideWithAGradientThatPointsOut) {
   auto f = std::make_unique<SilhouetteField>();
   Patch p = rectangle();
