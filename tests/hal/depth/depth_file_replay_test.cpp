@@ -133,6 +133,25 @@ TEST_F(DepthFiles, RawPgmsPlayExactlyAndInOrder) {
   EXPECT_EQ(src.calibration().intrinsics.fx, kinect::fallback_calibration().intrinsics.fx);
 }
 
+TEST_F(DepthFiles, ADamagedPgmSampleIsNoReadingAndCounted) {
+  // One sample beyond 11 bits in a libfreenect frame: the frame plays, that pixel is no
+  // reading, and it counts as out of range (io::read_depth_pgm keeps the byte order).
+  std::vector<std::uint16_t> v = raw_frame(0);
+  v[777] = 0xFFFF;
+  write_pgm(dir / "damaged.pgm", W, H, v);
+  Src::Options o;
+  o.files = {file("damaged.pgm")};
+  Src src(o);
+  ASSERT_TRUE(src.start().ok()) << src.last_error();
+  auto f = src.next_frame(0);
+  ASSERT_TRUE(f.has_value()) << src.last_error();
+  EXPECT_EQ(f->raw[777], kRawDepthInvalid);
+  EXPECT_EQ(f->raw[776], raw_at(776, 0));
+  EXPECT_EQ(f->raw[778], raw_at(778, 0));
+  EXPECT_EQ(src.pixels_out_of_range(), 1u);
+  src.release(*f);
+}
+
 TEST_F(DepthFiles, MetricPngIsQuantisedToTheNearestRawValue) {
   std::vector<std::uint16_t> mm(std::size_t{W} * H);
   for (std::size_t i = 0; i < mm.size(); ++i) mm[i] = static_cast<std::uint16_t>(500 + i % 4000);

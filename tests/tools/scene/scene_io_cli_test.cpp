@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -121,6 +122,48 @@ TEST(DepthPgm, ByteOrderFromTheDataAndRefusals) {
   EXPECT_FALSE(io::read_depth_image(t.file("le.txt")));
 }
 
+TEST(DepthPgm, ADamagedSampleNeitherFlipsTheByteOrderNorLosesTheFrame) {
+  TempDir t;
+  // A libfreenect frame (little-endian raw disparity) with one sample in a thousand
+  // damaged to 0xFFFF: still little-endian, the damaged ones read as 2047 (no reading).
+  std::vector<std::uint16_t> raw(4000);
+  for (std::size_t i = 0; i < raw.size(); ++i) raw[i] = static_cast<std::uint16_t>(i % 7 == 0 ? 2047 : 600 + i % 400);
+  std::vector<std::uint16_t> damaged = raw;
+  for (std::size_t i : {std::size_t{0}, std::size_t{1234}, std::size_t{3999}, std::size_t{2500}}) damaged[i] = 0xFFFF;
+  write_bytes(t.file("d.pgm"), pgm(80, 50, 65535, damaged, true));
+  auto r = io::read_depth_pgm(t.file("d.pgm"));
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_TRUE(r->little_endian);
+  EXPECT_EQ(r->damaged_samples, 4u);
+  std::vector<std::uint16_t> want = raw;
+  for (std::size_t i : {std::size_t{0}, std::size_t{1234}, std::size_t{3999}, std::size_t{2500}}) want[i] = 2047;
+  EXPECT_EQ(r->samples, want);
+  // More than one in a thousand does not fit 11 bits: not a raw little-endian frame (read
+  // big-endian, as the PGM specification says).
+  damaged[7] = damaged[8] = 0xFFFF;
+  write_bytes(t.file("d2.pgm"), pgm(80, 50, 65535, damaged, true));
+  r = io::read_depth_pgm(t.file("d2.pgm"));
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_FALSE(r->little_endian);
+  EXPECT_EQ(r->damaged_samples, 0u);
+  // A big-endian millimetre frame stays big-endian, whatever its values' low bytes (here
+  // a quarter of them read as 11-bit little-endian values).
+  std::vector<std::uint16_t> mm(4000);
+  for (std::size_t i = 0; i < mm.size(); ++i) mm[i] = static_cast<std::uint16_t>((i % 4 == 0 ? 0x0900 : 0x0898) + i % 5);
+  write_bytes(t.file("mm.pgm"), pgm(80, 50, 65535, mm, false));
+  r = io::read_depth_pgm(t.file("mm.pgm"));
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_FALSE(r->little_endian);
+  EXPECT_EQ(r->samples, mm);
+  // Both byte orders fit 11 bits everywhere (every byte <= 7): the specification's.
+  const std::vector<std::uint16_t> both = {0x0001, 0x0203, 0x0700, 0x0000, 0x0605, 0x0104};
+  write_bytes(t.file("both.pgm"), pgm(3, 2, 65535, both, false));
+  r = io::read_depth_pgm(t.file("both.pgm"));
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_FALSE(r->little_endian);
+  EXPECT_EQ(r->samples, both);
+}
+
 std::string shared(const char* rel) { return std::string(SQPOSE_SHARED_DATA) + "/" + rel; }
 
 TEST(DepthReal, NyuTumAndFakenectFramesRead) {
@@ -230,6 +273,36 @@ TEST(SceneCli, APartIsCountedInItsObjectNotListed) {
   const long points = number_after("points"), points_in = number_after("points_in");
   ASSERT_GT(points_in, 0) << out;
   EXPECT_EQ(points, points_in + static_cast<long>(patch.size())) << out;
+}
+
+TEST(SceneCli, OneDamagedSampleInARealKinectFrameChangesNothingButItself) {
+  const std::string nyu = shared("open3d_test_data/NYU_depth.pgm");
+  if (!fs::exists(nyu)) GTEST_SKIP() << "../shared/data/real not present: " << nyu;
+  TempDir t;
+  std::ifstream in(nyu, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  ASSERT_GT(bytes.size(), 640u * 480u * 2u);
+  const std::size_t data = bytes.size() - 640u * 480u * 2u;
+  // Pixel 0 is 2047 (no reading) in the frame: damaged to 0xFFFF it reads the same.
+  ASSERT_EQ(static_cast<unsigned char>(bytes[data]) | (static_cast<unsigned char>(bytes[data + 1]) << 8), 2047);
+  bytes[data] = bytes[data + 1] = static_cast<char>(0xFF);
+  write_bytes(t.file("damaged.pgm"), bytes);
+  std::string want, got, err;
+  ASSERT_EQ(run({"scene", nyu}, want, err), 0) << err;
+  EXPECT_EQ(err, "");
+  ASSERT_EQ(run({"scene", t.file("damaged.pgm")}, got, err), 0) << err;
+  EXPECT_NE(err.find("1 sample beyond the Kinect's 11 bits"), std::string::npos) << err;
+  // The same plane and objects (time_ms aside).
+  auto strip_times = [](std::string s) {
+    for (std::size_t at = 0; (at = s.find("\"time_ms\":", at)) != std::string::npos;) {
+      std::size_t end = at + 10;
+      while (end < s.size() && (std::isdigit(static_cast<unsigned char>(s[end])) || s[end] == '.' || s[end] == 'e' || s[end] == '-')) ++end;
+      s.erase(at, end - at);
+    }
+    return s;
+  };
+  EXPECT_EQ(strip_times(got), strip_times(want));
+  EXPECT_NE(want.find("\"pixel_bbox\""), std::string::npos) << want;
 }
 
 TEST(SceneCli, BadInputGivesAReasonOrAnError) {

@@ -194,6 +194,9 @@ int cmd_scene(const std::vector<std::string_view>& positional,
       return 1;
     }
     image = std::move(*r);
+    if (image.damaged_samples > 0)
+      err << "sqpose scene: " << path << ": " << image.damaged_samples
+          << (image.damaged_samples == 1 ? " sample" : " samples") << " beyond the Kinect's 11 bits, read as no reading\n";
     scene::DepthImage di{image.samples, static_cast<int>(image.width), static_cast<int>(image.height)};
     const bool pgm = ends_with_ci(path, ".pgm");
     const double sx = image.width / 640.0, sy = image.height / 480.0;

@@ -199,15 +199,26 @@ Result<DepthImageFile, std::string> read_depth_pgm(const std::string& path) {
     img.maxval = static_cast<std::uint32_t>(maxval);
     img.samples.resize(static_cast<std::size_t>(w * h));
     const auto* p = reinterpret_cast<const unsigned char*>(s.data() + pos);
-    bool le_fits = true, be_fits = true;
-    for (std::size_t i = 0; i < img.samples.size(); ++i) {
+    // The byte order: little-endian (libfreenect) when all but at most one sample in a
+    // thousand read that way fit the Kinect's 11 bits and more do so than read big-endian
+    // (a genuine big-endian frame fits 11 bits read little-endian only where its low byte
+    // is <= 7, about 3 % of the samples). The few that do not fit are damaged samples: they
+    // become 2047, no reading, and are counted, so one bad sample neither flips the frame's
+    // byte order nor loses it.
+    const std::size_t n = img.samples.size();
+    std::size_t le_fit = 0, be_fit = 0;
+    for (std::size_t i = 0; i < n; ++i) {
       const unsigned le = p[2 * i] | (p[2 * i + 1] << 8u), be = (p[2 * i] << 8u) | p[2 * i + 1];
-      le_fits = le_fits && le <= 2047;
-      be_fits = be_fits && be <= 2047;
+      le_fit += le <= 2047;
+      be_fit += be <= 2047;
     }
-    img.little_endian = le_fits && !be_fits;
-    for (std::size_t i = 0; i < img.samples.size(); ++i) {
-      const unsigned v = img.little_endian ? (p[2 * i] | (p[2 * i + 1] << 8u)) : ((p[2 * i] << 8u) | p[2 * i + 1]);
+    img.little_endian = le_fit > be_fit && n - le_fit <= n / 1000;
+    for (std::size_t i = 0; i < n; ++i) {
+      unsigned v = img.little_endian ? (p[2 * i] | (p[2 * i + 1] << 8u)) : ((p[2 * i] << 8u) | p[2 * i + 1]);
+      if (img.little_endian && v > 2047) {
+        v = 2047;
+        ++img.damaged_samples;
+      }
       if (v > maxval)
         return fail(path, "PGM sample " + std::to_string(v) + " above maxval " + std::to_string(maxval) +
                               " at pixel " + std::to_string(i));

@@ -143,7 +143,7 @@ Result<std::size_t> DepthFileReplaySource::read_file(const std::string& path,
         }
         out[i] = v;
       }
-      return std::size_t{0};
+      return img->damaged_samples;  // read as 2047, no reading (io::read_depth_pgm)
     }
     case Kind::pcd: {
       auto cloud = io::read_pcd(path);

@@ -7,6 +7,7 @@
 // target atomically.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <span>
 #include <string>
@@ -26,6 +27,8 @@ struct DepthImageFile {
   std::vector<std::uint16_t> samples;
   std::uint32_t maxval = 65535;  ///< PGM maxval (65535 for PNG)
   bool little_endian = false;    ///< PGM: the samples were stored little-endian
+  /// PGM, little-endian: samples beyond 11 bits (damaged), stored as 2047 (no reading).
+  std::size_t damaged_samples = 0;
 };
 
 /// Reads a 16-bit greyscale PNG (colour type 0, bit depth 16). Other PNGs (8-bit, colour,
@@ -33,9 +36,12 @@ struct DepthImageFile {
 Result<DepthImageFile, std::string> read_depth_png(const std::string& path);
 
 /// Reads a binary PGM (P5) with maxval 256..65535 (two bytes per sample). The byte order
-/// is taken from the data: little-endian when every sample read that way is <= 2047 (the
-/// Kinect's 11-bit range, as libfreenect writes it) and some big-endian reading is not;
-/// otherwise big-endian as the PGM specification says. Samples above maxval are an error.
+/// is taken from the data: little-endian when all but at most one sample in a thousand
+/// read that way are <= 2047 (the Kinect's 11-bit range, as libfreenect writes it) and
+/// more samples fit 11 bits read so than big-endian; otherwise big-endian as the PGM
+/// specification says. In a little-endian frame the samples beyond 11 bits are damaged:
+/// they read as 2047 (no reading) and are counted in damaged_samples. Samples above
+/// maxval are an error.
 Result<DepthImageFile, std::string> read_depth_pgm(const std::string& path);
 
 /// Reads a depth image chosen by extension (.png, .pgm, any case).

@@ -10,7 +10,8 @@
 // nearest, so it comes back through calibration() quantised to the Kinect's disparity
 // steps (about 3 mm at 1 m, 2.5 cm at 3 m), as the sensor would have delivered it. Depths
 // outside the table's range become kRawDepthInvalid and are counted
-// (pixels_out_of_range()). Files must be 640x480: larger ones are Errc::capacity_exceeded
+// (pixels_out_of_range()), as are a little-endian PGM's damaged samples (beyond 11 bits:
+// io::read_depth_pgm reads them as 2047). Files must be 640x480: larger ones are Errc::capacity_exceeded
 // (the ring's frames are 640x480), smaller ones Errc::invalid_argument.
 //
 // Calibration: the caller's, else the Kinect fallback (hal/depth/kinect/depth_convert.hpp).
@@ -85,7 +86,8 @@ class DepthFileReplaySource final : public DepthSource {
   /// The whole message of the last error, naming the file ("" if none).
   const std::string& last_error() const noexcept { return last_error_; }
   IntrinsicsOrigin intrinsics_origin() const noexcept { return intrinsics_origin_; }
-  /// Metric depths (PNG, PCD) outside the calibration table's range, delivered as invalid.
+  /// Metric depths (PNG, PCD) outside the calibration table's range and damaged PGM
+  /// samples (beyond 11 bits in a little-endian frame), delivered as invalid.
   std::uint64_t pixels_out_of_range() const noexcept { return out_of_range_; }
 
   /// Reads one file into `out` (640x480 raw values). Also fits intrinsics into *fitted
