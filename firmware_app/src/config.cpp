@@ -172,6 +172,13 @@ int on_key(void* user, const char* section_c, const char* key_c, const char* val
     if (key == "min_depth_m") return dbl_in(0.1, 20, c.scene.min_depth);
     if (key == "max_depth_m") return dbl_in(0.1, 20, c.scene.max_depth);
     if (key == "max_object_extent_m") return dbl_in(0.01, 2, c.scene.max_object_extent);
+    if (key == "up") {
+      if (value == "camera") c.up_from_base = false;
+      else if (value == "base") c.up_from_base = true;
+      else return fail("'" + std::string(value) + "' is not camera or base");
+      return 1;
+    }
+    if (key == "max_tilt_deg") return dbl_in(1, 90, c.scene.max_tilt_deg);
     if (key == "support_prior") {
       if (!parse_bool(value, b)) return fail("'" + std::string(value) + "' is not true or false");
       c.scene.use_support_prior = b;
@@ -324,6 +331,14 @@ Status validate(const Config& c, std::string& error) {
   return {};
 }
 
+scene::SceneOptions scene_options(const Config& c) {
+  scene::SceneOptions o = c.scene;
+  // A camera point p is base_R_camera p in the base frame, so the base's z seen from the
+  // camera is base_R_camera^T e_z: the matrix's third row (a unit vector: R is a rotation).
+  if (c.up_from_base) o.up_hint = c.base_R_camera.row(2).transpose();
+  return o;
+}
+
 std::string describe(const Config& c) {
   std::ostringstream o;
   const char* depth = c.depth == DepthKind::kinect ? "kinect" : c.depth == DepthKind::replay ? "replay" : "sim";
@@ -356,6 +371,8 @@ std::string describe(const Config& c) {
     << "extrinsics.rpy_deg = " << rpy.x() << " " << rpy.y() << " " << rpy.z() << "\n"
     << "scene.depth_m = " << c.scene.min_depth << " .. " << c.scene.max_depth << "\n"
     << "scene.support_prior = " << (c.scene.use_support_prior ? "true" : "false") << "\n"
+    << "scene.up = " << (c.up_from_base ? "base (the extrinsics' z)" : "camera (-y)") << ", max_tilt_deg "
+    << c.scene.max_tilt_deg << "\n"
     << "scene.cluster_points = " << c.scene.min_cluster_points << " .. " << c.scene.max_cluster_points << "\n"
     << "timeouts: status " << c.status_period_ms << " ms, controller lost " << c.controller_lost_ms
     << " ms, result " << c.default_result_timeout_ms << " ms\n"

@@ -27,6 +27,7 @@ constexpr hal::MonoNs kCameraRetryMinNs = 100 * hal::kNsPerMs;
 
 Daemon::Daemon(const Config& config, Io io)
     : config_(config),
+      scene_options_(scene_options(config)),
       io_(io),
       rx_(config.ids, protocol::Receiver::Side::module),
       ws_(std::make_unique<scene::SceneWorkspace>()),
@@ -548,7 +549,7 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
   if (config_.intrinsics_from_device) {
     k = {cal.intrinsics.fx, cal.intrinsics.fy, cal.intrinsics.cx, cal.intrinsics.cy};
   }
-  const scene::SceneOptions& opt = config_.scene;
+  const scene::SceneOptions& opt = scene_options_;
   scene::SceneResult& out = *scene_result_;
   out.reset();
   auto cloud = scene::depth_to_points({depth_m_.get(), n}, static_cast<int>(frame.width),

@@ -289,6 +289,12 @@ SimBoard::SimBoard(const SimOptions& o) : config_(o.config), quiet_(o.quiet), ke
   config_.estop_line = "SQ_ESTOP";
   config_.led_line = "SQ_STATUS_LED";
   sim_extrinsics(config_);
+  // The simulated mount is known: "up" from the base, a 25 degree cone (the rendered
+  // tables lie within 15 degrees of level in the base frame).
+  if (o.up_from_base) {
+    config_.up_from_base = true;
+    config_.scene.max_tilt_deg = 25.0;
+  }
   if (o.table_scene) {
     scene_ = synth::make_table_scene(o.seed).scene;
   } else {

@@ -85,6 +85,38 @@ TEST(Config, ReadsEverySection) {
   EXPECT_EQ(c->model_slots, 4);
 }
 
+TEST(Config, UpComesFromTheCameraOrFromTheBaseThroughTheExtrinsics) {
+  std::string err;
+  // The default: the camera's -y and the wide cone, whatever the extrinsics say.
+  auto c = parse("[extrinsics]\nrpy_deg = 0 30 0\n", err);
+  ASSERT_TRUE(c) << err;
+  EXPECT_FALSE(c->up_from_base);
+  EXPECT_TRUE(scene_options(*c).up_hint.isApprox(Vec3d(0, -1, 0)));
+  EXPECT_DOUBLE_EQ(scene_options(*c).max_tilt_deg, 75.0);
+  // up = base: the base's z seen from the camera. A camera pitched down by 45 degrees
+  // about the base's y (looking along the base's x, as the simulated board's): its rows
+  // give base z = (0, -cos 45, -sin 45) in the camera frame, the table's normal there.
+  c = parse("[scene]\nup = base\nmax_tilt_deg = 25\n", err);
+  ASSERT_TRUE(c) << err;
+  EXPECT_TRUE(c->up_from_base);
+  const double s = std::sin(std::numbers::pi / 4);
+  c->base_R_camera.col(0) = Vec3d(0, -1, 0);
+  c->base_R_camera.col(1) = Vec3d(-s, 0, -s);
+  c->base_R_camera.col(2) = Vec3d(s, 0, -s);
+  const scene::SceneOptions o = scene_options(*c);
+  EXPECT_NEAR((o.up_hint - Vec3d(0, -s, -s)).norm(), 0.0, 1e-12);
+  EXPECT_DOUBLE_EQ(o.max_tilt_deg, 25.0);
+  // The camera point straight above the camera in the base frame maps to the base's z.
+  EXPECT_NEAR((c->base_R_camera * o.up_hint - Vec3d::UnitZ()).norm(), 0.0, 1e-12);
+  EXPECT_NE(describe(*c).find("scene.up = base (the extrinsics' z), max_tilt_deg 25"), std::string::npos)
+      << describe(*c);
+  EXPECT_FALSE(parse("[scene]\nup = sky\n", err));
+  EXPECT_EQ(err, "t.conf:2: [scene] up: 'sky' is not camera or base");
+  EXPECT_FALSE(parse("[scene]\nmax_tilt_deg = 0\n", err));
+  EXPECT_NE(err.find("t.conf:2: [scene] max_tilt_deg"), std::string::npos) << err;
+  EXPECT_FALSE(parse("[scene]\nmax_tilt_deg = 120\n", err));
+}
+
 TEST(Config, BadInputNamesFileLineAndKey) {
   struct Case {
     const char* text;

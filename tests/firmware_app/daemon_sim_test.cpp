@@ -4,7 +4,9 @@
 // Kinect-like scene. Every expectation is about what crossed the bus.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
+#include <numbers>
 #include <sstream>
 
 #include "sqpose/app/sim_board.hpp"
@@ -394,6 +396,59 @@ TEST_F(SimTest, NoMatchingObjectEndsNoTargetAtTheDeadline) {
   EXPECT_NEAR(static_cast<double>(b->clock().now_ns() - t), 200.0 * kMs, 2.0 * kMs);
   EXPECT_TRUE(b->arm().results().empty());
   EXPECT_GE(b->daemon().stats().frames_analysed, 5u);
+}
+
+TEST(SimUp, TheSupportPlanesUpIsTheBasesZThroughTheExtrinsics) {
+  SimBoard b{SimOptions{}};
+  const scene::SceneOptions o = scene_options(b.config());
+  EXPECT_DOUBLE_EQ(o.max_tilt_deg, 25.0);
+  // The demo table's normal, in the camera frame, is the base's z.
+  EXPECT_NEAR((o.up_hint - demo_scene().table.n).norm(), 0.0, 1e-9);
+}
+
+// The table replaced by a ramp rolled 60 degrees about the optical axis (41 degrees from
+// level in the base frame, 69 from the camera's -y) with a block in front of it: a
+// surface nothing stands on.
+void ramp_with_a_block(synth::DepthFrame& f, const synth::KinectModel& cam) {
+  const double s = std::sqrt(0.5), b = 60.0 * std::numbers::pi / 180.0;
+  const Vec3d n(std::sin(b) * s, -std::cos(b) * s, -s);
+  const double d = -n.dot(Vec3d(0, 0, 1.0));
+  for (int v = 0; v < f.height; ++v)
+    for (int u = 0; u < f.width; ++u) {
+      const Vec3d r((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
+      const double t = -d / n.dot(r);
+      float& z = f.depth[static_cast<std::size_t>(v) * static_cast<std::size_t>(f.width) + static_cast<std::size_t>(u)];
+      z = t > 0.4 && t < 4.0 ? static_cast<float>(t) : 0.0f;
+      if (z > 0.0f && std::abs(u - 320) < 40 && std::abs(v - 240) < 40) z -= 0.06f;
+    }
+}
+
+TEST(SimUp, ASteepRampWithABlockIsNoSupportAndNothingReachesTheBus) {
+  // Within 25 degrees of the base's z only planes cutting the ramp and the block fit, and
+  // the camera sees the ramp through them (SceneOptions::max_see_through): no support, no
+  // target. Around the camera's -y (75 degrees) the ramp itself passes for a table.
+  for (bool from_base : {true, false}) {
+    SCOPED_TRACE(from_base ? "up = base" : "up = camera");
+    SimOptions so;
+    so.edit_depth = ramp_with_a_block;
+    so.up_from_base = from_base;
+    SimBoard b(so);
+    ASSERT_TRUE(b.start().ok());
+    b.run_for(250);
+    b.arm().request(Command::locate, FrameSel::camera, 0, SelectMode::nearest, 300);
+    b.run_for(2);
+    b.run_until([&] { return !b.daemon().request_running(); }, 500);
+    b.run_for(50);
+    if (from_base) {
+      EXPECT_EQ(b.daemon().request_state(), RequestState::no_target);
+      EXPECT_TRUE(b.arm().results().empty());
+    } else {
+      // The ramp is 69 degrees from the camera's -y: a support around it, and the
+      // block an object on it (what a known "up" is for).
+      EXPECT_EQ(b.daemon().request_state(), RequestState::result_ready);
+      EXPECT_FALSE(b.arm().results().empty());
+    }
+  }
 }
 
 TEST_F(SimTest, ClearFaultsRestartsAFailedDepthSource) {

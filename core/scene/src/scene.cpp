@@ -264,6 +264,8 @@ Status validate(const SceneOptions& o) {
     return Status(Errc::invalid_argument, "ransac_iterations must be in 1..100000");
   if (!(o.ransac_confidence > 0.0 && o.ransac_confidence < 1.0))
     return Status(Errc::invalid_argument, "ransac_confidence must be in (0, 1)");
+  if (!(o.max_see_through >= 0.0 && o.max_see_through <= 1.0))
+    return Status(Errc::invalid_argument, "max_see_through must be in [0, 1]");
   if (!(o.min_plane_fraction >= 0.0 && o.min_plane_fraction <= 1.0))
     return Status(Errc::invalid_argument, "min_plane_fraction must be in [0, 1]");
   if (o.crease_step < 0 || o.crease_step > 64)
@@ -492,6 +494,26 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
                                        static_cast<float>(q.dot(ws.plane_e2)));
   }
   convex_hull(ws, hm);
+  // Opaque: the lattice samples clearly below the plane whose rays (from the camera, at
+  // the origin, above the plane) cross it inside the hull were seen through it.
+  if (o.max_see_through < 1.0) {
+    std::size_t through = 0;
+    for (std::size_t i = 0; i < m; ++i) {
+      const Vec3d q = ws.samples[i].cast<double>();
+      const double s = nd.dot(q) + dd;
+      if (!(s < -2.0 * ws.sample_band[i])) continue;
+      const Vec3d x = (-dd / nd.dot(q)) * q - ws.plane_origin;  // nd.q < -dd < 0
+      through += inside_hull(ws, Eigen::Vector2f(static_cast<float>(x.dot(ws.plane_e1)),
+                                                 static_cast<float>(x.dot(ws.plane_e2))));
+    }
+    if (static_cast<double>(through) > o.max_see_through * static_cast<double>(hm)) {
+      for (std::size_t i = 0; i < n; ++i)
+        if (ws.label[i] == kLabelPlane) ws.label[i] = kLabelBackground;
+      ws.hull_size = 0;
+      ws.above_count = 0;
+      return unexpected(Errc::not_found, "the best plane is seen through (it cuts a steeper surface): no support");
+    }
+  }
 
   ScenePlane plane;
   plane.n = nd;

@@ -59,6 +59,12 @@ struct Config {
     o.use_support_prior = true;
     return o;
   }();
+  /// [scene] up = camera | base. Where the support plane's "up" comes from: the camera's
+  /// -y (camera, the default: any mount that looks down at a table, hence the wide
+  /// max_tilt_deg of 75) or the arm base's z through the extrinsics (base: the table is
+  /// level in the base frame, so a narrow max_tilt_deg rejects walls and furniture that
+  /// a wide cone around an unknown pitch lets through). scene_options() applies it.
+  bool up_from_base = false;
   // [timeouts]
   int status_period_ms = protocol::kStatusPeriodMs;
   int controller_lost_ms = protocol::kControllerLostMs;
@@ -82,6 +88,10 @@ Result<Config> parse_config(const std::string& text, const std::string& name, st
 /// Cross-field checks (timeouts against each other, capacities against capacity.hpp, the
 /// scene options' domains). \return ok or Errc::invalid_argument with `error` set.
 Status validate(const Config& c, std::string& error);
+
+/// The scene options the daemon runs with: c.scene, its up_hint the base frame's z seen
+/// from the camera (the third row of base_R_camera) when c.up_from_base.
+scene::SceneOptions scene_options(const Config& c);
 
 /// One line per setting, as `--check-config` prints it.
 std::string describe(const Config& c);

@@ -161,6 +161,7 @@ class Daemon {
   double fit_rms(const scene::SceneObject& o) const;
 
   Config config_;
+  scene::SceneOptions scene_options_;  ///< scene_options(config_), once
   Io io_;
   protocol::Receiver rx_;
   protocol::TxCounters tx_;

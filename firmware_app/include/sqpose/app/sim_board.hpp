@@ -176,6 +176,9 @@ struct SimOptions {
   /// the scene as rendered.
   void (*edit_depth)(synth::DepthFrame&, const synth::KinectModel&) = nullptr;
   Config config{};                ///< depth/can/gpio fields are overridden for the sim
+  /// The simulated mount is known: the support plane's "up" from the base (scene.up =
+  /// base) within 25 degrees; false: config's up and max_tilt_deg as given.
+  bool up_from_base = true;
 };
 
 /// The demo scene: a can, a box and a tall box on a table seen from 45 degrees, 0.9-1.2 m

@@ -100,6 +100,12 @@ struct SceneOptions {
   std::uint64_t seed = 0x5eedu;   ///< of RANSAC's deterministic sampler
   double min_plane_fraction = 0.05;  ///< the plane holds at least this of the valid pixels
   std::size_t min_plane_inliers = 500;
+  /// A support is opaque: the camera sees nothing beyond it through its own extent. When
+  /// more lattice samples lie below the plane (beyond its band) with their rays crossing
+  /// it inside the inliers' convex hull than this fraction of its inlier samples, the
+  /// plane is no support: a plane cutting through a steeper surface (a ramp, a box face
+  /// and the wall behind it) has as much of that surface beyond it as on it. 1: no test.
+  double max_see_through = 0.1;
 
   // Object clusters.
   double object_height_a = 0.004;  ///< an object pixel lies more than a + b z^2 above ...
