@@ -4,11 +4,10 @@
 // Kinect-like scene. Every expectation is about what crossed the bus.
 #include <gtest/gtest.h>
 
-#include <cmath>
 #include <fstream>
-#include <numbers>
 #include <sstream>
 
+#include "scene_frames.hpp"
 #include "sqpose/app/sim_board.hpp"
 #include "sqpose/synth/metrics.hpp"
 
@@ -406,21 +405,13 @@ TEST(SimUp, TheSupportPlanesUpIsTheBasesZThroughTheExtrinsics) {
   EXPECT_NEAR((o.up_hint - demo_scene().table.n).norm(), 0.0, 1e-9);
 }
 
-// The table replaced by a ramp rolled 60 degrees about the optical axis (41 degrees from
-// level in the base frame, 69 from the camera's -y) with a block in front of it: a
-// surface nothing stands on.
+// The rendered frame replaced by test::ramp_with_a_block (41 degrees from level in the
+// base frame, 69 from the camera's -y).
 void ramp_with_a_block(synth::DepthFrame& f, const synth::KinectModel& cam) {
-  const double s = std::sqrt(0.5), b = 60.0 * std::numbers::pi / 180.0;
-  const Vec3d n(std::sin(b) * s, -std::cos(b) * s, -s);
-  const double d = -n.dot(Vec3d(0, 0, 1.0));
   for (int v = 0; v < f.height; ++v)
-    for (int u = 0; u < f.width; ++u) {
-      const Vec3d r((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
-      const double t = -d / n.dot(r);
-      float& z = f.depth[static_cast<std::size_t>(v) * static_cast<std::size_t>(f.width) + static_cast<std::size_t>(u)];
-      z = t > 0.4 && t < 4.0 ? static_cast<float>(t) : 0.0f;
-      if (z > 0.0f && std::abs(u - 320) < 40 && std::abs(v - 240) < 40) z -= 0.06f;
-    }
+    for (int u = 0; u < f.width; ++u)
+      f.depth[static_cast<std::size_t>(v) * static_cast<std::size_t>(f.width) + static_cast<std::size_t>(u)] =
+          test::ramp_with_a_block(u, v, cam.fx, cam.fy, cam.cx, cam.cy);
 }
 
 TEST(SimUp, ASteepRampWithABlockIsNoSupportAndNothingReachesTheBus) {

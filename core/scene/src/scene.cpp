@@ -437,6 +437,38 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
     }
   }
 
+  // The plane's extent: the convex hull of the inlier samples in plane coordinates (from
+  // the lattice alone, so a plane that is no support is refused before the frame's pass).
+  ws.plane_origin = -dd * nd;
+  ws.plane_e1 = (std::abs(nd.x()) < 0.9 ? Vec3d::UnitX() : Vec3d::UnitY()).cross(nd).normalized();
+  ws.plane_e2 = nd.cross(ws.plane_e1);
+  std::size_t hm = 0;
+  for (std::size_t i = 0; i < m; ++i) {
+    if (!ws.sample_inlier[i]) continue;
+    const Vec3d q = ws.samples[i].cast<double>() - ws.plane_origin;
+    ws.hull_in[hm++] = Eigen::Vector2f(static_cast<float>(q.dot(ws.plane_e1)),
+                                       static_cast<float>(q.dot(ws.plane_e2)));
+  }
+  convex_hull(ws, hm);
+  // Opaque: the lattice samples clearly below the plane whose rays (from the camera, at
+  // the origin, above the plane) cross it inside the hull were seen through it.
+  if (o.max_see_through < 1.0) {
+    std::size_t through = 0;
+    for (std::size_t i = 0; i < m; ++i) {
+      const Vec3d q = ws.samples[i].cast<double>();
+      const double s = nd.dot(q) + dd;
+      if (!(s < -2.0 * ws.sample_band[i])) continue;
+      const Vec3d x = (-dd / nd.dot(q)) * q - ws.plane_origin;  // nd.q < -dd < 0
+      through += inside_hull(ws, Eigen::Vector2f(static_cast<float>(x.dot(ws.plane_e1)),
+                                                 static_cast<float>(x.dot(ws.plane_e2))));
+    }
+    if (static_cast<double>(through) > o.max_see_through * static_cast<double>(hm)) {
+      ws.hull_size = 0;
+      label_without_plane(p, n, ws);
+      return unexpected(Errc::not_found, "the best plane is seen through (it cuts a steeper surface): no support");
+    }
+  }
+
   // Every pixel, in one pass: valid or not, height above the plane and 1 / z, plane inlier, and
   // the list of the pixels in the object band above it (segment_objects' candidates).
   const Vec3f nf = nd.cast<float>();
@@ -476,44 +508,12 @@ Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOp
   const double need = std::max<double>(static_cast<double>(o.min_plane_inliers),
                                        o.min_plane_fraction * static_cast<double>(valid));
   if (static_cast<double>(inliers) < need) {
+    ws.hull_size = 0;
     for (std::size_t i = 0; i < n; ++i)
       if (ws.label[i] == kLabelPlane) ws.label[i] = kLabelBackground;
     return unexpected(Errc::not_found, "the best plane holds too few pixels");
   }
   ws.above_count = above;
-
-  // The plane's extent: the convex hull of the inlier samples in plane coordinates.
-  ws.plane_origin = -dd * nd;
-  ws.plane_e1 = (std::abs(nd.x()) < 0.9 ? Vec3d::UnitX() : Vec3d::UnitY()).cross(nd).normalized();
-  ws.plane_e2 = nd.cross(ws.plane_e1);
-  std::size_t hm = 0;
-  for (std::size_t i = 0; i < m; ++i) {
-    if (!ws.sample_inlier[i]) continue;
-    const Vec3d q = ws.samples[i].cast<double>() - ws.plane_origin;
-    ws.hull_in[hm++] = Eigen::Vector2f(static_cast<float>(q.dot(ws.plane_e1)),
-                                       static_cast<float>(q.dot(ws.plane_e2)));
-  }
-  convex_hull(ws, hm);
-  // Opaque: the lattice samples clearly below the plane whose rays (from the camera, at
-  // the origin, above the plane) cross it inside the hull were seen through it.
-  if (o.max_see_through < 1.0) {
-    std::size_t through = 0;
-    for (std::size_t i = 0; i < m; ++i) {
-      const Vec3d q = ws.samples[i].cast<double>();
-      const double s = nd.dot(q) + dd;
-      if (!(s < -2.0 * ws.sample_band[i])) continue;
-      const Vec3d x = (-dd / nd.dot(q)) * q - ws.plane_origin;  // nd.q < -dd < 0
-      through += inside_hull(ws, Eigen::Vector2f(static_cast<float>(x.dot(ws.plane_e1)),
-                                                 static_cast<float>(x.dot(ws.plane_e2))));
-    }
-    if (static_cast<double>(through) > o.max_see_through * static_cast<double>(hm)) {
-      for (std::size_t i = 0; i < n; ++i)
-        if (ws.label[i] == kLabelPlane) ws.label[i] = kLabelBackground;
-      ws.hull_size = 0;
-      ws.above_count = 0;
-      return unexpected(Errc::not_found, "the best plane is seen through (it cuts a steeper surface): no support");
-    }
-  }
 
   ScenePlane plane;
   plane.n = nd;

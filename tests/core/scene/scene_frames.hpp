@@ -12,6 +12,24 @@
 
 namespace sqpose::test {
 
+/// Depth (m; 0 = none) at pixel (u, v) of a camera (fx, fy, cx, cy) that sees only a
+/// ramp through (0, 0, 1 m), 41 degrees off level for an "up" 45 degrees below the optical
+/// axis (the 45-degree table rolled 60 degrees about the optical axis; 69 degrees from the
+/// camera's -y), with a block 6 cm in front of it around the image centre: a surface
+/// nothing stands on.
+inline Vec3d ramp_normal() {
+  const double s = std::sqrt(0.5), b = 60.0 * 3.14159265358979 / 180.0;
+  return {std::sin(b) * s, -std::cos(b) * s, -s};
+}
+inline float ramp_with_a_block(int u, int v, double fx, double fy, double cx, double cy) {
+  const Vec3d n = ramp_normal();
+  const double d = -n.dot(Vec3d(0, 0, 1.0));
+  const double t = -d / n.dot(Vec3d((u - cx) / fx, (v - cy) / fy, 1.0));
+  float z = t > 0.4 && t < 4.0 ? static_cast<float>(t) : 0.0f;
+  if (z > 0.0f && std::abs(u - 320) < 40 && std::abs(v - 240) < 40) z -= 0.06f;
+  return z;
+}
+
 inline scene::Intrinsics intrinsics_of(const synth::KinectModel& m) { return {m.fx, m.fy, m.cx, m.cy}; }
 
 /// The table plane of a camera looking down at `elevation_deg`, through (0, 0, dist).

@@ -492,20 +492,17 @@ TEST(SceneBadInput, AWallFacingTheCameraIsNoPlane) {
 
 TEST(SceneBadInput, APlaneTheCameraSeesThroughIsNoSupport) {
   // "Up" known to be 45 degrees below the optical axis (the mount's), within 25 degrees;
-  // in view only a ramp 41 degrees off level (rolled 60 degrees about the optical axis)
-  // with a block 6 cm in front of it, at the Kinect's depth steps. Planes within the cone cut the ramp and the block
-  // along strips, and the camera sees the ramp beyond them, inside their extent: no
-  // support plane, no made-up object on one.
-  const double s = std::sqrt(0.5), b = 60.0 * 3.14159265358979 / 180.0;
-  const Vec3d n(std::sin(b) * s, -std::cos(b) * s, -s);
-  const double d = -n.dot(Vec3d(0, 0, 1.0));
+  // in view only a ramp 41 degrees off level with a block in front of it
+  // (test::ramp_with_a_block), at the Kinect's depth steps. Planes within the cone cut
+  // the ramp and the block along strips, and the camera sees the ramp beyond them, inside
+  // their extent: no support plane, no made-up object on one.
+  const double s = std::sqrt(0.5);
+  const Vec3d n = test::ramp_normal();
   const scene::Intrinsics k{575, 575, 319.5, 239.5};
   std::vector<float> depth(640 * 480);
   for (int v = 0; v < 480; ++v)
     for (int u = 0; u < 640; ++u) {
-      const double t = -d / n.dot(Vec3d((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0));
-      float z = t > 0.4 && t < 4.0 ? static_cast<float>(t) : 0.0f;
-      if (z > 0.0f && std::abs(u - 320) < 40 && std::abs(v - 240) < 40) z -= 0.06f;
+      float z = test::ramp_with_a_block(u, v, k.fx, k.fy, k.cx, k.cy);
       // Quantised as the Kinect's 11-bit disparity is (z = 351.3 / (1092.5 - raw)).
       if (z > 0.0f) z = static_cast<float>(351.3 / (1092.5 - std::round(1092.5 - 351.3 / z)));
       depth[static_cast<std::size_t>(v * 640 + u)] = z;
@@ -527,7 +524,6 @@ TEST(SceneBadInput, APlaneTheCameraSeesThroughIsNoSupport) {
   EXPECT_GT(std::acos(std::abs(run->result.plane.n.normalized().dot(n))), 10.0 * 3.14159265358979 / 180.0);
   // A real table with a box on it passes (nothing is seen through a table): the suite's
   // other scenes, and this one.
-  o = {};
   auto table = analyse(test::one_box());
   ASSERT_TRUE(table->status.ok());
   EXPECT_EQ(table->result.objects.size(), 1u);
