@@ -90,6 +90,17 @@ class FakeKinect {
     std::lock_guard lock(mutex_);
     return detaches_;
   }
+  /// GM commands are numbered 0, 1, ... as they arrive; command k is missed when bit k of
+  /// `mask` is set: its URB never completes (the host times out and discards it) and it
+  /// has no effect.
+  void miss_commands(std::uint32_t mask) {
+    std::lock_guard lock(mutex_);
+    miss_mask_ = mask;
+  }
+  int missed() {
+    std::lock_guard lock(mutex_);
+    return missed_;
+  }
 
  private:
   static gboolean on_ioctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, gpointer self) {
@@ -193,7 +204,7 @@ class FakeKinect {
     urb->actual_length = 0;
     bool complete_now = true;
     if (urb->type == USBDEVFS_URB_TYPE_CONTROL) {
-      control(bytes, urb);
+      complete_now = control(bytes, urb);
     } else if (urb->type == USBDEVFS_URB_TYPE_ISO && urb->endpoint == kinect::kEndpointDepth) {
       iso(bytes, urb);
     } else {
@@ -209,7 +220,8 @@ class FakeKinect {
     return TRUE;
   }
 
-  void control(std::uint8_t* b, usbdevfs_urb* urb) {
+  /// \return false for a missed command (its URB stays in flight).
+  bool control(std::uint8_t* b, usbdevfs_urb* urb) {
     const std::uint8_t type = b[0], req = b[1];
     const std::uint16_t value = static_cast<std::uint16_t>(b[2] | (b[3] << 8));
     const std::uint16_t length = static_cast<std::uint16_t>(b[6] | (b[7] << 8));
@@ -227,15 +239,21 @@ class FakeKinect {
         out[0] = static_cast<std::uint8_t>(out.size());
       }
     } else if (type == kinect::kCmdRequestType && req == 0) {  // a GM command
+      const std::uint32_t k = gm_count_++;
+      if (k < 32 && ((miss_mask_ >> k) & 1u) != 0) {
+        ++missed_;
+        return false;
+      }
       gm(data, length);
       urb->actual_length = length;
-      return;
+      return true;
     } else if (type == kinect::kReplyRequestType && req == 0) {  // its RB reply
       out.swap(reply_);
     }
     const std::size_t n = out.size() < length ? out.size() : length;
     std::memcpy(data, out.data(), n);
     urb->actual_length = static_cast<int>(n);
+    return true;
   }
 
   void gm(const std::uint8_t* d, std::size_t n) {
@@ -300,6 +318,8 @@ class FakeKinect {
   bool unplugged_ = false;
   bool driver_bound_ = true;
   int detaches_ = 0;
+  std::uint32_t miss_mask_ = 0, gm_count_ = 0;
+  int missed_ = 0;
   std::vector<std::uint8_t> reply_;
   std::vector<kinect::RegisterWrite> writes_;
   std::deque<UMockdevIoctlData*> flying_, done_;
@@ -471,6 +491,54 @@ namespace {
 bool under_umockdev() {
   const char* preload = std::getenv("LD_PRELOAD");
   return preload != nullptr && std::strstr(preload, "libumockdev-preload") != nullptr;
+}
+
+TEST_F(KinectUmockdev, AMissedCommandIsSentAgain) {
+  // GM commands in order: 0 fixed_params, 1 algorithm_params, 2.. the start sequence. The
+  // camera misses the first send of fixed_params and the first two of the first register
+  // write; each times out after kControlTimeoutMs and is sent again.
+  fake->miss_commands(1u << 0 | 1u << 3 | 1u << 4);
+  KinectDepthSource src(options());
+  const Status s = src.start();
+  ASSERT_TRUE(s.ok()) << to_string(s.code()) << ": " << s.detail();
+  EXPECT_EQ(fake->missed(), 3);
+  EXPECT_EQ(src.stats().command_retries, 3u);
+  EXPECT_EQ(src.calibration().origin, DepthCalibration::Origin::device);
+  const auto w = fake->writes();  // the start sequence, each write once
+  ASSERT_EQ(w.size(), std::size(kinect::kDepthStartSequence));
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    EXPECT_EQ(w[i].reg, kinect::kDepthStartSequence[i].reg) << i;
+    EXPECT_EQ(w[i].value, kinect::kDepthStartSequence[i].value) << i;
+  }
+  auto f = src.next_frame(2000);
+  ASSERT_TRUE(f) << f.error().detail;
+  src.release(*f);
+  src.stop();
+}
+
+TEST_F(KinectUmockdev, ACameraThatAnswersNoCommandFailsToStartAndIsNotAskedToStop) {
+  // GM commands 0 fixed_params, 1-3 algorithm_params (all missed): open() fails. Then 4
+  // fixed_params, 5 algorithm_params, 6-8 the first register write (all missed): the
+  // stream fails to start, and the camera is not sent the stop sequence. Then it answers.
+  fake->miss_commands(0b111'001'110u);
+  KinectDepthSource src(options());
+  const Status s = src.start();
+  EXPECT_EQ(s.code(), Errc::timeout) << s.detail();
+  EXPECT_EQ(fake->missed(), 3);
+  EXPECT_EQ(src.state(), SourceState::stopped);
+  EXPECT_EQ(src.next_frame(10).error().code, Errc::unavailable);
+  const Status second = src.start();
+  EXPECT_EQ(second.code(), Errc::timeout) << second.detail();
+  EXPECT_EQ(fake->missed(), 6);
+  EXPECT_EQ(src.state(), SourceState::stopped);
+  EXPECT_TRUE(fake->writes().empty());  // no register written, not even a stop
+  const Status third = src.start();
+  ASSERT_TRUE(third.ok()) << third.detail();
+  EXPECT_EQ(src.calibration().origin, DepthCalibration::Origin::device);
+  const auto w = fake->writes();
+  ASSERT_EQ(w.size(), std::size(kinect::kDepthStartSequence));
+  EXPECT_EQ(w[0].reg, kinect::kDepthStartSequence[0].reg);
+  src.stop();
 }
 
 class KinectHarness {

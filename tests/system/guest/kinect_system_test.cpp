@@ -6,11 +6,14 @@
 // registers, and streams isochronous URBs. Frames delivered complete must be exactly the
 // frames sent (told apart by the device clock); injected packet loss must show in exactly
 // the lossy frames, with the lost packet's pixels invalid and every other pixel intact; a
-// detach (unplug) must be reported as Errc::no_device. Needs vhci-hcd loaded.
+// detach (unplug) must be reported as Errc::no_device; a command the camera misses is sent
+// again, and a camera that answers none fails to start with Errc::timeout. Needs vhci-hcd
+// loaded.
 // SQPOSE_SCENE_DEPTH names the rendered scene (metres, float32) to stream.
 #include <dirent.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -270,6 +273,59 @@ TEST_F(KinectOverUsbip, UnplugIsReported) {
   ASSERT_FALSE(r);
   EXPECT_EQ(r.error().code, Errc::no_device);
   src.stop();
+}
+
+TEST_F(KinectOverUsbip, AMissedCommandIsSentAgain) {
+  // GM commands in order: 0 fixed_params, 1 algorithm_params, 2.. the start sequence. The
+  // camera misses the first send of fixed_params and the first two of the first register
+  // write; each times out after kControlTimeoutMs and is sent again.
+  emu->miss_commands(1u << 0 | 1u << 3 | 1u << 4);
+  KinectDepthSource::Options o;
+  o.serial = kSerial;
+  Status s;
+  auto source = started(o, s);
+  ASSERT_TRUE(source) << s.detail() << " (libusb error " << s.error().sys_errno << ")";
+  KinectDepthSource& src = *source;
+  EXPECT_EQ(src.calibration().origin, DepthCalibration::Origin::device);
+  // At least the three misses (a guest too slow to see an answer in time adds more).
+  EXPECT_GE(src.stats().command_retries, 3u);
+  EXPECT_EQ(emu->stats().commands_missed, 3u);
+  EXPECT_GE(emu->stats().unlinks, 3u);  // the host gave up on each missed URB
+  // What the camera took: the start sequence, each write once (a resend of a write that
+  // did arrive would repeat it; the sequence has no two equal writes in a row).
+  auto w = emu->writes();
+  w.erase(std::unique(w.begin(), w.end(),
+                      [](const kinect::RegisterWrite& a, const kinect::RegisterWrite& b) {
+                        return a.reg == b.reg && a.value == b.value;
+                      }),
+          w.end());
+  ASSERT_EQ(w.size(), std::size(kinect::kDepthStartSequence));
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    EXPECT_EQ(w[i].reg, kinect::kDepthStartSequence[i].reg) << i;
+    EXPECT_EQ(w[i].value, kinect::kDepthStartSequence[i].value) << i;
+  }
+  auto f = src.next_frame(3000);
+  ASSERT_TRUE(f) << f.error().detail;
+  src.release(*f);
+  src.stop();
+}
+
+TEST_F(KinectOverUsbip, ACameraThatAnswersNothingFailsToStart) {
+  // fixed_params answered; algorithm_params missed on every attempt.
+  emu->miss_commands(1u << 1 | 1u << 2 | 1u << 3);
+  KinectDepthSource::Options o;
+  o.serial = kSerial;
+  Status s;
+  auto source = started(o, s);
+  ASSERT_FALSE(source);
+  EXPECT_EQ(s.code(), Errc::timeout) << s.detail();
+  EXPECT_EQ(emu->stats().commands_missed, 3u);
+  EXPECT_TRUE(emu->writes().empty());  // no register was written, not even a stop
+  // Once the camera answers again, a new source starts.
+  source = started(o, s);
+  ASSERT_TRUE(source) << s.detail();
+  EXPECT_EQ(source->calibration().origin, DepthCalibration::Origin::device);
+  source->stop();
 }
 
 TEST(KinectAbsent, OpenFailsCleanlyWithoutACamera) {

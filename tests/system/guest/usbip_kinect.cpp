@@ -151,6 +151,13 @@ void UsbipKinect::serve() {
             break;
           }
         }
+        for (auto it = held_.begin(); it != held_.end(); ++it) {
+          if (*it == victim) {
+            held_.erase(it);
+            status = kEconnreset;
+            break;
+          }
+        }
         {
           std::lock_guard lock(mutex_);
           ++stats_.unlinks;
@@ -274,6 +281,13 @@ bool UsbipKinect::handle_control(std::uint32_t seq, std::uint32_t dir, const std
     // Standard OUT requests without data: SET_CONFIGURATION, SET_INTERFACE,
     // CLEAR_FEATURE (halt), SET_FEATURE: accepted.
   } else if (type == kin::kCmdRequestType && req == 0) {  // a GM command
+    const std::uint32_t k = gm_count_++;
+    if (k < 32 && ((miss_mask_.load() >> k) & 1u) != 0) {
+      held_.push_back(seq);  // missed: no answer until the host gives up and unlinks it
+      std::lock_guard lock(mutex_);
+      ++stats_.commands_missed;
+      return true;
+    }
     gm(out_data.data(), out_data.size());
     return send_ret(seq, 0, nullptr, length, 0, 0, nullptr);
   } else if (type == kin::kReplyRequestType && req == 0) {  // its RB reply (once)

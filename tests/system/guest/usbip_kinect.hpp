@@ -9,7 +9,8 @@
 // isochronous IN URBs on endpoint 0x82 with the depth packet stream of the frames it was
 // given (12-byte headers, start/middle/end flags, 8-bit sequence, 60 MHz clock; every
 // eighth microframe idle), paced at 125 us per packet slot. Packet loss is injectable:
-// a packet left out of the stream is a sequence gap, as a lost iso packet is.
+// a packet left out of the stream is a sequence gap, as a lost iso packet is; so is a
+// missed command (its URB never completes, as when the camera does not answer).
 // Endpoint 0x81 (video) never completes. Runs in the guest VM of tests/system.
 #pragma once
 
@@ -38,6 +39,7 @@ class UsbipKinect {
   };
   struct Stats {
     std::uint64_t control = 0, iso_urbs = 0, frames = 0, packets = 0, packets_dropped = 0, unlinks = 0;
+    std::uint64_t commands_missed = 0;
   };
 
   explicit UsbipKinect(Options o) : options_(std::move(o)) {}
@@ -52,6 +54,10 @@ class UsbipKinect {
     loss_index_ = index;
     loss_every_ = every;
   }
+  /// GM commands are numbered 0, 1, ... in the order they arrive; command k is missed when
+  /// bit k of `mask` is set: its OUT URB never completes (the host times out and unlinks
+  /// it) and it has no effect. Thread-safe; set before the driver starts.
+  void miss_commands(std::uint32_t mask) noexcept { miss_mask_ = mask; }
   /// Writes "port fd devid speed" to vhci_hcd.0/attach. \return "" or the error.
   std::string attach();
   /// Serves URBs until the kernel closes the socket (detach) or stop() is called.
@@ -88,6 +94,9 @@ class UsbipKinect {
   int fd_ = -1;
   std::atomic<bool> stop_{false};
   std::atomic<std::uint32_t> loss_every_{0}, loss_index_{0};
+  std::atomic<std::uint32_t> miss_mask_{0};
+  std::uint32_t gm_count_ = 0;     // GM commands seen (serve thread only)
+  std::vector<std::uint32_t> held_;  // seqnums of missed commands' URBs, until unlinked
   std::vector<std::vector<std::uint16_t>> frames_;
   std::vector<std::vector<std::uint8_t>> stream_;  // packets of the frame being sent
   std::size_t stream_pos_ = 0;

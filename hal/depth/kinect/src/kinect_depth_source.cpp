@@ -55,6 +55,7 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
   std::atomic<int> in_flight{0};
   std::atomic<bool> stopping{false};
   std::atomic<bool> lost{false};
+  bool unresponsive = false;  // the last command timed out on every attempt
   std::atomic<bool> abandon{false};
   std::thread events;
 
@@ -176,8 +177,31 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
   }
 
   // ---- control commands ----
+  /// One GM command and its RB reply. A command that times out (the camera missed it, or
+  /// the host was too busy to see the answer in time) is sent again, up to
+  /// kinect::kCommandAttempts times in all, with the same tag. That is safe because every
+  /// command sqpose sends is idempotent (a parameter read, a register write of a fixed
+  /// value); a reply to an earlier send that arrives late is read and dropped before the
+  /// next send, so it cannot be taken for the answer to the command after this one.
   Result<std::size_t> command(kinect::Opcode op, std::span<const std::uint16_t> payload,
                               std::span<std::uint8_t> reply_payload) noexcept {
+    Result<std::size_t> r = command_once(op, payload, reply_payload);
+    for (int attempt = 1; attempt < kinect::kCommandAttempts && !r && r.error().code == Errc::timeout; ++attempt) {
+      {
+        std::lock_guard lock(stats_mutex);
+        ++stats.command_retries;
+      }
+      std::uint8_t stale[kinect::kReplyBufferBytes];
+      (void)libusb_control_transfer(handle, kinect::kReplyRequestType, 0, 0, 0, stale, sizeof stale,
+                                    kinect::kStaleReplyTimeoutMs);
+      r = command_once(op, payload, reply_payload);
+    }
+    unresponsive = !r && r.error().code == Errc::timeout;
+    return r;
+  }
+
+  Result<std::size_t> command_once(kinect::Opcode op, std::span<const std::uint16_t> payload,
+                                   std::span<std::uint8_t> reply_payload) noexcept {
     std::uint8_t out[kinect::kCmdMaxBytes];
     auto n = kinect::build_command(op, tag, payload, out);
     if (!n) return unexpected(n.error());
@@ -211,19 +235,25 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
     return Status();
   }
 
-  void read_calibration() noexcept {
+  /// The unit's own constants when it gives them; the fallback table when its answer is
+  /// refused or unusable. \return ok, or the timeout of a camera that does not answer at
+  /// all (it would not take the start sequence either).
+  Status read_calibration() noexcept {
     const std::uint16_t zeros[5] = {};
     std::uint8_t fixed[kinect::kReplyBufferBytes];
     auto n = command(kinect::Opcode::fixed_params, zeros, fixed);
-    if (!n) return;  // keep the fallback
+    if (!n && n.error().code == Errc::timeout) return n.error();
+    if (!n) return Status();  // keep the fallback
     auto z = kinect::parse_zero_plane({fixed, *n});
-    if (!z) return;
+    if (!z) return Status();
     std::uint8_t shift[16];
     auto m = command(kinect::Opcode::algorithm_params, zeros, shift);
-    if (!m || *m < 2) return;
+    if (!m && m.error().code == Errc::timeout) return m.error();
+    if (!m || *m < 2) return Status();
     z->const_shift = static_cast<std::uint16_t>(shift[0] | (shift[1] << 8));
     auto c = kinect::device_calibration(*z);
     if (c) calibration = *c;
+    return Status();
   }
 
   // ---- open / stream ----
@@ -280,7 +310,16 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
     }
     tag = 0;
     lost = false;
-    if (options.read_calibration) read_calibration();
+    unresponsive = false;
+    if (options.read_calibration) {
+      const Status s = read_calibration();
+      if (!s.ok()) {
+        (void)libusb_release_interface(handle, 0);
+        libusb_close(handle);
+        handle = nullptr;
+        return s;
+      }
+    }
     return Status();
   }
 
@@ -334,7 +373,9 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
 
   void teardown_stream() noexcept {
     stopping = true;
-    if (handle && !lost.load()) {
+    // A camera that did not answer the last command is not asked to stop: it would only
+    // add another round of timeouts.
+    if (handle && !lost.load() && !unresponsive) {
       for (const kinect::RegisterWrite& w : kinect::kDepthStopSequence) {
         (void)write_register(w.reg, w.value);
       }

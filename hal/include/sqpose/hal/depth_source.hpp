@@ -70,6 +70,7 @@ struct DepthStats {
   std::uint64_t packets_recovered = 0;   ///< Late packets put back into their hole.
   std::uint64_t resyncs = 0;             ///< Frames abandoned to resynchronise.
   std::uint64_t disconnects = 0;         ///< Times the device went away.
+  std::uint64_t command_retries = 0;     ///< Control commands sent again after a timeout.
 };
 
 enum class SourceState : std::uint8_t {

@@ -27,6 +27,11 @@ inline constexpr int kIsoPacketSize = 1920;       ///< Slot size of one iso pack
 inline constexpr int kIsoPacketsPerTransfer = 16; ///< libfreenect's Linux choice...
 inline constexpr int kIsoTransfers = 16;          ///< ...16 x 16 (at most 1000 packets).
 inline constexpr unsigned kControlTimeoutMs = 500;
+/// A command that times out is sent this many times in all (it is idempotent; see
+/// KinectDepthSource). libfreenect waits without a limit; sqpose bounds each try instead.
+inline constexpr int kCommandAttempts = 3;
+/// How long a late reply to a timed-out command is waited for before the command is resent.
+inline constexpr unsigned kStaleReplyTimeoutMs = 50;
 
 // ---- isochronous stream ----
 inline constexpr std::size_t kPacketHeaderBytes = 12;
