@@ -101,7 +101,9 @@ class DepthFiles : public ::testing::Test {
   std::vector<std::string> pgms(int n = 3) {
     std::vector<std::string> v;
     for (int k = 0; k < n; ++k) {
-      v.push_back(file("f" + std::to_string(k) + ".pgm"));
+      char name[16];  // (not "f" + to_string(k): g++ 12 warns falsely on that, -Wstringop-overflow)
+      std::snprintf(name, sizeof name, "f%d.pgm", k);
+      v.push_back(file(name));
       write_pgm(v.back(), W, H, raw_frame(static_cast<std::uint32_t>(k)));
     }
     return v;

@@ -256,7 +256,9 @@ TEST_F(KinectOverUsbip, UnplugIsReported) {
   src.release(*f);
   ASSERT_EQ(emu->detach(), "");  // the kernel drops the port: URBs fail, the device goes
   Errc seen = Errc::ok;
-  for (int i = 0; i < 100 && seen != Errc::no_device; ++i) {
+  // Bounded by time, not by calls: frames completed before the unplug return at once.
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (seen != Errc::no_device && std::chrono::steady_clock::now() < give_up) {
     auto r = src.next_frame(100);
     if (r) {
       src.release(*r);  // frames completed before the unplug

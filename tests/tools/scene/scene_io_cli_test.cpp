@@ -331,8 +331,11 @@ TEST(SceneCli, BadInputGivesAReasonOrAnError) {
   EXPECT_NE(out.find("\"objects\":[],\"reason\":\"nothing graspable on the support plane"), std::string::npos) << out;
   EXPECT_EQ(out.find("\"plane\":null"), std::string::npos);
   // Absurd and malformed intrinsics.
-  EXPECT_EQ(run({"scene", t.file("table.png"), "--intrinsics", "0,525,320,240"}, out, err), 1);
-  EXPECT_NE(err.find("absurd intrinsics"), std::string::npos) << err;
+  // (exit 2, a usage error, for every kind of file: the PCD case is below)
+  EXPECT_EQ(run({"scene", t.file("table.png"), "--intrinsics", "0,525,320,240"}, out, err), 2);
+  EXPECT_NE(err.find("--intrinsics: absurd intrinsics"), std::string::npos) << err;
+  EXPECT_EQ(run({"scene", t.file("table.png"), "--intrinsics", "525,525,9000,240"}, out, err), 2);
+  EXPECT_NE(err.find("principal point"), std::string::npos) << err;
   EXPECT_EQ(run({"scene", t.file("table.png"), "--intrinsics", "525,525,320"}, out, err), 2);
   EXPECT_EQ(run({"scene", t.file("table.png"), "--depth-scale", "-3"}, out, err), 2);
   EXPECT_EQ(run({"scene", t.file("table.png"), "--bogus", "1"}, out, err), 2);
@@ -343,6 +346,14 @@ TEST(SceneCli, BadInputGivesAReasonOrAnError) {
   ASSERT_EQ(io::write_pcd(t.file("flat.pcd"), c, "ascii"), "");
   EXPECT_EQ(run({"scene", t.file("flat.pcd")}, out, err), 1);
   EXPECT_NE(err.find("organised"), std::string::npos) << err;
+  // Absurd intrinsics with an organised cloud: the same usage error as with an image.
+  io::Cloud grid;
+  grid.points.assign(64 * 48, Vec3f(0, 0, 1));
+  grid.width = 64;
+  grid.height = 48;
+  ASSERT_EQ(io::write_pcd(t.file("grid.pcd"), grid, "ascii"), "");
+  EXPECT_EQ(run({"scene", t.file("grid.pcd"), "--intrinsics", "0,525,32,24"}, out, err), 2);
+  EXPECT_NE(err.find("--intrinsics: absurd intrinsics"), std::string::npos) << err;
   // A malformed depth file.
   write_bytes(t.file("bad.pgm"), "P5\n640 480\n65535\nxx");
   EXPECT_EQ(run({"scene", t.file("bad.pgm")}, out, err), 1);

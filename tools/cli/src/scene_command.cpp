@@ -194,6 +194,13 @@ int cmd_scene(const std::vector<std::string_view>& positional,
       return 1;
     }
     image = std::move(*r);
+    // Intrinsics the caller gave are a usage error when absurd (exit 2), whatever the file.
+    if (have_k) {
+      if (Status s = scene::validate(k, static_cast<int>(image.width), static_cast<int>(image.height)); !s) {
+        err << "sqpose scene: --intrinsics: " << s.detail() << "\n";
+        return 2;
+      }
+    }
     if (image.damaged_samples > 0)
       err << "sqpose scene: " << path << ": " << image.damaged_samples
           << (image.damaged_samples == 1 ? " sample" : " samples") << " beyond the Kinect's 11 bits, read as no reading\n";
