@@ -251,7 +251,7 @@ class FakeKinect {
       out.swap(reply_);
     }
     const std::size_t n = out.size() < length ? out.size() : length;
-    std::memcpy(data, out.data(), n);
+    if (n > 0) std::memcpy(data, out.data(), n);  // (an empty reply has no data())
     urb->actual_length = static_cast<int>(n);
     return true;
   }

@@ -88,7 +88,9 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   if (dump_path && !dump) ADD_FAILURE() << "SQPOSE_EVAL_DUMP: cannot write " << dump_path;
   for (int s = 0; s < kScenes; ++s) {
     const synth::TableScene ts = synth::make_table_scene(1000 + static_cast<std::uint64_t>(s));
-    const scene::SceneOptions opt;
+    scene::SceneOptions opt;
+    // SQPOSE_EVAL_SUPPORT_PRIOR=1: the daemon's setting (firmware_app config.hpp), measured.
+    if (const char* prior = std::getenv("SQPOSE_EVAL_SUPPORT_PRIOR")) opt.use_support_prior = std::atoi(prior) != 0;
     auto cloud = scene::depth_to_points(ts.frame.depth, ts.frame.width, ts.frame.height,
                                         intrinsics_of(ts.camera), opt, ws());
     ASSERT_TRUE(cloud);
