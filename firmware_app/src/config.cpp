@@ -131,6 +131,7 @@ int on_key(void* user, const char* section_c, const char* key_c, const char* val
     }
     if (key == "frame_timeout_ms") return int_in(50, 60000, c.frame_timeout_ms);
     if (key == "max_lost_packets") return int_in(0, 100000, c.max_lost_packets);
+    if (key == "near_limit_m") return dbl_in(0, 5, c.near_limit_m);
   } else if (section == "camera") {
     if (key == "device") return c.camera_device = (value == "none" ? "" : std::string(value)), 1;
     if (key == "width") return int_in(16, 4096, c.camera_width);
@@ -353,6 +354,7 @@ std::string describe(const Config& c) {
   if (c.depth == DepthKind::replay) o << "depth.replay_dir = " << c.replay_dir << (c.replay_loop ? " (loop)" : "") << "\n";
   o << "depth.frame_timeout_ms = " << c.frame_timeout_ms << "\n"
     << "depth.max_lost_packets = " << c.max_lost_packets << "\n"
+    << "depth.near_limit_m = " << c.near_limit_m << "\n"
     << "camera.device = " << (c.camera_device.empty() ? "none" : c.camera_device) << "\n";
   if (!c.camera_device.empty()) {
     o << "camera.format = " << c.camera_width << "x" << c.camera_height << " " << (c.camera_grey ? "grey" : "yuyv")

@@ -289,6 +289,7 @@ void Daemon::on_request(const protocol::PoseRequest& r, hal::MonoNs now) {
   const int timeout = r.timeout_ms ? r.timeout_ms : config_.default_result_timeout_ms;
   deadline_ns_ = now + ms(timeout);
   analysed_any_ = false;
+  logged_too_near_ = false;
   last_confidence_ = 0;
   last_class_ = 0;
   io_.log.write(Level::info, "request %u: %s class %u frame %s", r.request_id, protocol::to_string(r.command),
@@ -595,6 +596,21 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
     ++stats_.results_holed;
     stages_ = st;
     return;
+  }
+  if (config_.near_limit_m > 0.0) {
+    // Part of it may be nearer than the sensor reads (invisible, not absent): a fragment.
+    constexpr double kNearMargin = 0.01;
+    const float z = scene::nearest_depth(*cloud, {ws_->label, n}, obj.label, {obj.u0, obj.v0, obj.u1, obj.v1});
+    if (!(z >= config_.near_limit_m + kNearMargin)) {
+      ++stats_.results_too_near;
+      if (!logged_too_near_) {
+        io_.log.write(Level::notice, "request %u: the target reaches %.3f m, within 1 cm of the sensor's near limit (%.2f m): no pose",
+                      req_.request_id, static_cast<double>(z), config_.near_limit_m);
+        logged_too_near_ = true;
+      }
+      stages_ = st;
+      return;
+    }
   }
   const Superquadric& sq = obj.fit.superquadric;
   protocol::ObjectResult r;

@@ -35,7 +35,7 @@ TEST(Config, TheShippedExampleIsValidAndSaysTheDefaults) {
 TEST(Config, CameraAndDepthLossKeys) {
   std::string err;
   auto c = parse("[camera]\ndevice = /dev/v4l/by-id/usb-cam\nwidth = 320\nheight = 240\nformat = grey\n"
-                 "frame_timeout_ms = 400\nretry_max_ms = 10000\n[depth]\nmax_lost_packets = 5\n",
+                 "frame_timeout_ms = 400\nretry_max_ms = 10000\n[depth]\nmax_lost_packets = 5\nnear_limit_m = 0.45\n",
                  err);
   ASSERT_TRUE(c) << err;
   EXPECT_EQ(c->camera_device, "/dev/v4l/by-id/usb-cam");
@@ -45,6 +45,11 @@ TEST(Config, CameraAndDepthLossKeys) {
   EXPECT_EQ(c->camera_frame_timeout_ms, 400);
   EXPECT_EQ(c->camera_retry_max_ms, 10000);
   EXPECT_EQ(c->max_lost_packets, 5);
+  EXPECT_DOUBLE_EQ(c->near_limit_m, 0.45);
+  EXPECT_NE(describe(*c).find("depth.near_limit_m = 0.45"), std::string::npos) << describe(*c);
+  EXPECT_DOUBLE_EQ(parse("", err)->near_limit_m, 0.5);  // the Kinect v1's
+  EXPECT_FALSE(parse("[depth]\nnear_limit_m = -0.1\n", err));
+  EXPECT_NE(err.find("t.conf:2: [depth] near_limit_m"), std::string::npos) << err;
   EXPECT_NE(describe(*c).find("camera.format = 320x240 grey"), std::string::npos);
   EXPECT_FALSE(parse("[camera]\n\nformat = rgb24\n", err));
   EXPECT_EQ(err, "t.conf:3: [camera] format: 'rgb24' is not yuyv or grey");

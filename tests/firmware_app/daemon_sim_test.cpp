@@ -4,6 +4,7 @@
 // Kinect-like scene. Every expectation is about what crossed the bus.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -438,6 +439,66 @@ TEST(SimUp, ASteepRampWithABlockIsNoSupportAndNothingReachesTheBus) {
       // block an object on it (what a known "up" is for).
       EXPECT_EQ(b.daemon().request_state(), RequestState::result_ready);
       EXPECT_FALSE(b.arm().results().empty());
+    }
+  }
+}
+
+// The depth range of the object nearest the camera in the demo's rendered frame (the
+// probe board's hook measures it), and the near limit the next board's "sensor" has.
+float g_nearest_lo = 0.0f, g_nearest_hi = 0.0f, g_near_limit = 0.0f;
+
+void measure_the_nearest_object(synth::DepthFrame& f, const synth::KinectModel&) {
+  float lo[16], hi[16];
+  std::fill(std::begin(lo), std::end(lo), 1e9f);
+  std::fill(std::begin(hi), std::end(hi), 0.0f);
+  for (std::size_t i = 0; i < f.depth.size(); ++i) {
+    const int k = f.label[i] - synth::object_label(0);
+    if (k < 0 || k >= 16 || !(f.depth[i] > 0.0f)) continue;
+    lo[k] = std::min(lo[k], f.depth[i]);
+    hi[k] = std::max(hi[k], f.depth[i]);
+  }
+  const auto k = std::min_element(std::begin(lo), std::end(lo)) - std::begin(lo);
+  g_nearest_lo = lo[k];
+  g_nearest_hi = hi[k];
+}
+
+/// Nothing nearer than g_near_limit reads, as nothing nearer than a Kinect's near limit.
+void blind_nearer_than_the_limit(synth::DepthFrame& f, const synth::KinectModel&) {
+  for (float& z : f.depth)
+    if (z > 0.0f && z < g_near_limit) z = 0.0f;
+}
+
+TEST(SimNearLimit, ATargetCutByTheSensorsNearLimitIsNotSent) {
+  {
+    SimOptions so;
+    so.edit_depth = measure_the_nearest_object;
+    SimBoard probe(so);
+  }
+  ASSERT_GT(g_nearest_hi, g_nearest_lo + 0.04f);
+  // The sensor sees only the far half of the nearest object: what it sees is a fragment
+  // (the nearest still), and its fit is not the object's pose.
+  g_near_limit = 0.5f * (g_nearest_lo + g_nearest_hi);
+  for (const double limit : {static_cast<double>(g_near_limit), 0.0}) {
+    SCOPED_TRACE(limit > 0.0 ? "near_limit_m at the cut" : "near_limit_m = 0 (no limit)");
+    SimOptions so;
+    so.edit_depth = blind_nearer_than_the_limit;
+    so.config.near_limit_m = limit;
+    SimBoard b(so);
+    ASSERT_TRUE(b.start().ok());
+    b.run_for(250);
+    b.arm().request(Command::locate, FrameSel::camera, 0, SelectMode::nearest, 300);
+    b.run_for(2);
+    b.run_until([&] { return !b.daemon().request_running(); }, 500);
+    b.run_for(50);
+    if (limit > 0.0) {
+      EXPECT_EQ(b.daemon().request_state(), RequestState::no_target);
+      EXPECT_TRUE(b.arm().results().empty());
+      EXPECT_GT(b.daemon().stats().results_too_near, 0u);
+    } else {
+      // Without the limit the fragment goes out as a pose.
+      EXPECT_EQ(b.daemon().request_state(), RequestState::result_ready);
+      EXPECT_FALSE(b.arm().results().empty());
+      EXPECT_EQ(b.daemon().stats().results_too_near, 0u);
     }
   }
 }

@@ -32,6 +32,11 @@ struct Config {
   /// request waits for the next frame). Kinect v1: 242 packets a frame, so 24 is ~10 %.
   /// Below it, a target next to a lost packet's blank rows is not sent either.
   int max_lost_packets = 24;
+  /// The nearest depth the sensor reads (m; Kinect v1: about 0.5). A target whose nearest
+  /// reading lies within 1 cm of it may go on nearer than the sensor sees: what is seen is
+  /// a fragment (a box's far edge, a can's back rim), and the fit of a fragment is not the
+  /// object's pose, so it is not sent (the request waits for the next frame). 0: no limit.
+  double near_limit_m = 0.5;
   // [camera] Opened at start-up when a device is named; its frames are dequeued and the
   // latest one kept (for tracking); a failure or this long without a frame is a camera
   // fault (DEGRADED), retried with back-off from 100 ms doubling to retry_max_ms.

@@ -81,6 +81,7 @@ struct DaemonStats {
   std::uint64_t results_unsent = 0;     ///< results whose frames the link refused (not committed)
   std::uint64_t frames_incomplete_skipped = 0;  ///< too many lost packets: not analysed
   std::uint64_t results_holed = 0;      ///< target next to a lost-packet band: not sent
+  std::uint64_t results_too_near = 0;   ///< target reaching the sensor's near limit: not sent
   std::uint64_t frames_link_down = 0;   ///< not analysed: the link could not carry a result
   std::uint64_t analyses_abandoned = 0; ///< cancelled, e-stopped or superseded mid-analysis
   std::uint64_t camera_frames = 0;      ///< camera frames dequeued
@@ -197,6 +198,7 @@ class Daemon {
   protocol::RequestState last_reply_state_ = protocol::RequestState::idle;
   hal::MonoNs accepted_ns_ = 0, deadline_ns_ = 0;
   bool analysed_any_ = false;
+  bool logged_too_near_ = false;  // this request's first too-near target was logged
   std::uint8_t tag_ = 0;
   std::uint8_t last_confidence_ = 0, last_class_ = 0;
 

@@ -355,6 +355,12 @@ OccludedDirections occluded_directions(const OrganisedCloud& frame, std::span<co
                                        std::int32_t self, const PixelBox& box, float zmax,
                                        std::span<float> u, std::span<float> v);
 
+/// The nearest reading of an object: the least z of the pixels labelled `self` inside
+/// `box` (the parts that joined it carry its label). NaN when it has none there or the
+/// frame is malformed. Allocation: none.
+float nearest_depth(const OrganisedCloud& frame, std::span<const std::int32_t> labels, std::int32_t self,
+                    const PixelBox& box) noexcept;
+
 /// Places a solid fitted to an object whose lowest point lies base_height above the plane
 /// as the scene does after each fit: standing on the plane (base_height <
 /// SceneOptions::support_contact), it rests on it, its top kept (rest_max_gap, rest_on);
