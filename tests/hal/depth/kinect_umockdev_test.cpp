@@ -101,6 +101,17 @@ class FakeKinect {
     std::lock_guard lock(mutex_);
     return missed_;
   }
+  /// Command k (numbered as for miss_commands) is carried out when bit k of `mask` is
+  /// set, but its URB never completes and its reply comes out only when the next command
+  /// arrives, ahead of that one's: a slow camera whose answer the host stopped waiting for.
+  void answer_late(std::uint32_t mask) {
+    std::lock_guard lock(mutex_);
+    late_mask_ = mask;
+  }
+  int late() {
+    std::lock_guard lock(mutex_);
+    return late_count_;
+  }
 
  private:
   static gboolean on_ioctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, gpointer self) {
@@ -244,11 +255,24 @@ class FakeKinect {
         ++missed_;
         return false;
       }
+      if (!late_.empty()) {  // a late answer comes out ahead of this command's
+        replies_.push_back(std::move(late_));
+        late_.clear();
+      }
       gm(data, length);
+      if (k < 32 && ((late_mask_ >> k) & 1u) != 0 && !replies_.empty()) {
+        late_ = std::move(replies_.back());
+        replies_.pop_back();
+        ++late_count_;
+        return false;
+      }
       urb->actual_length = length;
       return true;
-    } else if (type == kinect::kReplyRequestType && req == 0) {  // its RB reply
-      out.swap(reply_);
+    } else if (type == kinect::kReplyRequestType && req == 0) {  // the oldest RB reply
+      if (!replies_.empty()) {
+        out = std::move(replies_.front());
+        replies_.pop_front();
+      }
     }
     const std::size_t n = out.size() < length ? out.size() : length;
     if (n > 0) std::memcpy(data, out.data(), n);  // (an empty reply has no data())
@@ -274,10 +298,11 @@ class FakeKinect {
     } else {
       return;  // unknown command: no reply, the host times out
     }
-    reply_ = {'R', 'B', static_cast<std::uint8_t>(payload.size() / 2), 0,
-              static_cast<std::uint8_t>(cmd), static_cast<std::uint8_t>(cmd >> 8),
-              static_cast<std::uint8_t>(tag), static_cast<std::uint8_t>(tag >> 8)};
-    reply_.insert(reply_.end(), payload.begin(), payload.end());
+    std::vector<std::uint8_t> reply = {'R', 'B', static_cast<std::uint8_t>(payload.size() / 2), 0,
+                                       static_cast<std::uint8_t>(cmd), static_cast<std::uint8_t>(cmd >> 8),
+                                       static_cast<std::uint8_t>(tag), static_cast<std::uint8_t>(tag >> 8)};
+    reply.insert(reply.end(), payload.begin(), payload.end());
+    replies_.push_back(std::move(reply));
   }
 
   void iso(std::uint8_t* b, usbdevfs_urb* urb) {
@@ -320,7 +345,10 @@ class FakeKinect {
   int detaches_ = 0;
   std::uint32_t miss_mask_ = 0, gm_count_ = 0;
   int missed_ = 0;
-  std::vector<std::uint8_t> reply_;
+  std::deque<std::vector<std::uint8_t>> replies_;  // RB replies not read yet, oldest first
+  std::vector<std::uint8_t> late_;                  // a late command's reply, held back
+  std::uint32_t late_mask_ = 0;
+  int late_count_ = 0;
   std::vector<kinect::RegisterWrite> writes_;
   std::deque<UMockdevIoctlData*> flying_, done_;
   std::vector<std::vector<std::uint16_t>> frames_;
@@ -513,6 +541,27 @@ TEST_F(KinectUmockdev, AMissedCommandIsSentAgain) {
   auto f = src.next_frame(2000);
   ASSERT_TRUE(f) << f.error().detail;
   src.release(*f);
+  src.stop();
+}
+
+TEST_F(KinectUmockdev, ALateAnswerToACommandSentAgainIsNotTakenForTheNextOnesAnswer) {
+  // fixed_params (command 0) is answered late: the host times out and sends it again; the
+  // camera then answers both sends, in order. The first answer is the resend's (the same
+  // tag and command); the second must not be taken for algorithm_params' answer.
+  fake->answer_late(1u << 0);
+  KinectDepthSource src(options());
+  const Status s = src.start();
+  ASSERT_TRUE(s.ok()) << to_string(s.code()) << ": " << s.detail();
+  EXPECT_EQ(fake->late(), 1);
+  EXPECT_EQ(src.stats().command_retries, 1u);
+  EXPECT_EQ(src.calibration().origin, DepthCalibration::Origin::device);  // const_shift read
+  EXPECT_NEAR(src.calibration().to_metres(800), 1.19f, 0.02f);
+  const auto w = fake->writes();
+  ASSERT_EQ(w.size(), std::size(kinect::kDepthStartSequence));
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    EXPECT_EQ(w[i].reg, kinect::kDepthStartSequence[i].reg) << i;
+    EXPECT_EQ(w[i].value, kinect::kDepthStartSequence[i].value) << i;
+  }
   src.stop();
 }
 

@@ -181,8 +181,9 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
   /// the host was too busy to see the answer in time) is sent again, up to
   /// kinect::kCommandAttempts times in all, with the same tag. That is safe because every
   /// command sqpose sends is idempotent (a parameter read, a register write of a fixed
-  /// value); a reply to an earlier send that arrives late is read and dropped before the
-  /// next send, so it cannot be taken for the answer to the command after this one.
+  /// value). A reply to an earlier send that is there by then is read and dropped before
+  /// the next send; one that comes later still carries this command's tag and answers it,
+  /// and the resend's own answer, one tag behind the next command's, is dropped there.
   Result<std::size_t> command(kinect::Opcode op, std::span<const std::uint16_t> payload,
                               std::span<std::uint8_t> reply_payload) noexcept {
     Result<std::size_t> r = command_once(op, payload, reply_payload);
@@ -214,6 +215,13 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
       r = libusb_control_transfer(handle, kinect::kReplyRequestType, 0, 0, 0, in, sizeof in,
                                   kinect::kControlTimeoutMs);
       if (r < 0) return unexpected(usb_error(r, "Kinect reply failed"));
+      // A second answer to the command before this one (it was sent again after a
+      // timeout, and in the end both sends were answered) is not this one's: dropped.
+      if (r >= 8 && in[0] == 'R' && in[1] == 'B' &&
+          static_cast<std::uint16_t>(in[6] | (in[7] << 8)) == static_cast<std::uint16_t>(tag - 1)) {
+        r = 0;
+        continue;
+      }
       if (r > 0) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
