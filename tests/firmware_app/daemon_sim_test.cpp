@@ -495,7 +495,7 @@ TEST(SimNearLimit, ATargetCutByTheSensorsNearLimitIsNotSent) {
       EXPECT_TRUE(b.arm().results().empty());
       EXPECT_GT(b.daemon().stats().results_too_near, 0u);
     } else {
-      // Without the limit the fragment goes out as a pose.
+      // Without the limit the same frame's target, the fragment, is sent.
       EXPECT_EQ(b.daemon().request_state(), RequestState::result_ready);
       EXPECT_FALSE(b.arm().results().empty());
       EXPECT_EQ(b.daemon().stats().results_too_near, 0u);

@@ -90,23 +90,23 @@ class FakeKinect {
     std::lock_guard lock(mutex_);
     return detaches_;
   }
-  /// GM commands are numbered 0, 1, ... as they arrive; command k is missed when bit k of
-  /// `mask` is set: its URB never completes (the host times out and discards it) and it
-  /// has no effect.
-  void miss_commands(std::uint32_t mask) {
+  /// The next `times` GM commands with opcode `op` are missed: their URBs never complete
+  /// (the host times out and discards them) and they have no effect. Counted per opcode,
+  /// so a send the host repeats for reasons of its own does not move the misses.
+  void miss(kinect::Opcode op, unsigned times) {
     std::lock_guard lock(mutex_);
-    miss_mask_ = mask;
+    miss_left_[static_cast<std::uint16_t>(op) & 0xff] = times;
   }
   int missed() {
     std::lock_guard lock(mutex_);
     return missed_;
   }
-  /// Command k (numbered as for miss_commands) is carried out when bit k of `mask` is
-  /// set, but its URB never completes and its reply comes out only when the next command
-  /// arrives, ahead of that one's: a slow camera whose answer the host stopped waiting for.
-  void answer_late(std::uint32_t mask) {
+  /// The next `times` GM commands with opcode `op` are carried out, but their URBs never
+  /// complete and each one's reply comes out only when the next command arrives, ahead of
+  /// that one's: a slow camera whose answer the host stopped waiting for.
+  void answer_late(kinect::Opcode op, unsigned times) {
     std::lock_guard lock(mutex_);
-    late_mask_ = mask;
+    late_left_[static_cast<std::uint16_t>(op) & 0xff] = times;
   }
   int late() {
     std::lock_guard lock(mutex_);
@@ -250,8 +250,9 @@ class FakeKinect {
         out[0] = static_cast<std::uint8_t>(out.size());
       }
     } else if (type == kinect::kCmdRequestType && req == 0) {  // a GM command
-      const std::uint32_t k = gm_count_++;
-      if (k < 32 && ((miss_mask_ >> k) & 1u) != 0) {
+      const std::uint8_t op = length >= 6 ? data[4] : 0;  // the opcode's low byte
+      if (miss_left_[op] > 0) {
+        --miss_left_[op];
         ++missed_;
         return false;
       }
@@ -260,7 +261,8 @@ class FakeKinect {
         late_.clear();
       }
       gm(data, length);
-      if (k < 32 && ((late_mask_ >> k) & 1u) != 0 && !replies_.empty()) {
+      if (late_left_[op] > 0 && !replies_.empty()) {
+        --late_left_[op];
         late_ = std::move(replies_.back());
         replies_.pop_back();
         ++late_count_;
@@ -343,11 +345,11 @@ class FakeKinect {
   bool unplugged_ = false;
   bool driver_bound_ = true;
   int detaches_ = 0;
-  std::uint32_t miss_mask_ = 0, gm_count_ = 0;
+  unsigned miss_left_[256] = {};  // per opcode (low byte): sends still to miss
+  unsigned late_left_[256] = {};  // per opcode: sends still to answer late
   int missed_ = 0;
   std::deque<std::vector<std::uint8_t>> replies_;  // RB replies not read yet, oldest first
   std::vector<std::uint8_t> late_;                  // a late command's reply, held back
-  std::uint32_t late_mask_ = 0;
   int late_count_ = 0;
   std::vector<kinect::RegisterWrite> writes_;
   std::deque<UMockdevIoctlData*> flying_, done_;
@@ -522,15 +524,15 @@ bool under_umockdev() {
 }
 
 TEST_F(KinectUmockdev, AMissedCommandIsSentAgain) {
-  // GM commands in order: 0 fixed_params, 1 algorithm_params, 2.. the start sequence. The
-  // camera misses the first send of fixed_params and the first two of the first register
-  // write; each times out after kControlTimeoutMs and is sent again.
-  fake->miss_commands(1u << 0 | 1u << 3 | 1u << 4);
+  // The camera misses the first send of fixed_params and both first sends of the first
+  // register write; each times out after kControlTimeoutMs and is sent again.
+  fake->miss(kinect::Opcode::fixed_params, 1);
+  fake->miss(kinect::Opcode::write_register, 2);
   KinectDepthSource src(options());
   const Status s = src.start();
   ASSERT_TRUE(s.ok()) << to_string(s.code()) << ": " << s.detail();
   EXPECT_EQ(fake->missed(), 3);
-  EXPECT_EQ(src.stats().command_retries, 3u);
+  EXPECT_GE(src.stats().command_retries, 3u);  // (more if the host was too slow besides)
   EXPECT_EQ(src.calibration().origin, DepthCalibration::Origin::device);
   const auto w = fake->writes();  // the start sequence, each write once
   ASSERT_EQ(w.size(), std::size(kinect::kDepthStartSequence));
@@ -548,12 +550,12 @@ TEST_F(KinectUmockdev, ALateAnswerToACommandSentAgainIsNotTakenForTheNextOnesAns
   // fixed_params (command 0) is answered late: the host times out and sends it again; the
   // camera then answers both sends, in order. The first answer is the resend's (the same
   // tag and command); the second must not be taken for algorithm_params' answer.
-  fake->answer_late(1u << 0);
+  fake->answer_late(kinect::Opcode::fixed_params, 1);
   KinectDepthSource src(options());
   const Status s = src.start();
   ASSERT_TRUE(s.ok()) << to_string(s.code()) << ": " << s.detail();
   EXPECT_EQ(fake->late(), 1);
-  EXPECT_EQ(src.stats().command_retries, 1u);
+  EXPECT_GE(src.stats().command_retries, 1u);
   EXPECT_EQ(src.calibration().origin, DepthCalibration::Origin::device);  // const_shift read
   EXPECT_NEAR(src.calibration().to_metres(800), 1.19f, 0.02f);
   const auto w = fake->writes();
@@ -566,10 +568,11 @@ TEST_F(KinectUmockdev, ALateAnswerToACommandSentAgainIsNotTakenForTheNextOnesAns
 }
 
 TEST_F(KinectUmockdev, ACameraThatAnswersNoCommandFailsToStartAndIsNotAskedToStop) {
-  // GM commands 0 fixed_params, 1-3 algorithm_params (all missed): open() fails. Then 4
-  // fixed_params, 5 algorithm_params, 6-8 the first register write (all missed): the
-  // stream fails to start, and the camera is not sent the stop sequence. Then it answers.
-  fake->miss_commands(0b111'001'110u);
+  // algorithm_params missed on all three sends: open() fails. Then the first register
+  // write missed on all three: the stream fails to start, and the camera is not sent the
+  // stop sequence. Then it answers.
+  fake->miss(kinect::Opcode::algorithm_params, 3);
+  fake->miss(kinect::Opcode::write_register, 3);
   KinectDepthSource src(options());
   const Status s = src.start();
   EXPECT_EQ(s.code(), Errc::timeout) << s.detail();

@@ -7,7 +7,7 @@
 // frames sent (told apart by the device clock); injected packet loss must show in exactly
 // the lossy frames, with the lost packet's pixels invalid and every other pixel intact; a
 // detach (unplug) must be reported as Errc::no_device; a command the camera misses is sent
-// again, and a camera that answers none fails to start with Errc::timeout. Needs vhci-hcd
+// again, and a command never answered fails the start with Errc::timeout. Needs vhci-hcd
 // loaded.
 // SQPOSE_SCENE_DEPTH names the rendered scene (metres, float32) to stream.
 #include <dirent.h>
@@ -278,10 +278,10 @@ TEST_F(KinectOverUsbip, UnplugIsReported) {
 }
 
 TEST_F(KinectOverUsbip, AMissedCommandIsSentAgain) {
-  // GM commands in order: 0 fixed_params, 1 algorithm_params, 2.. the start sequence. The
-  // camera misses the first send of fixed_params and the first two of the first register
-  // write; each times out after kControlTimeoutMs and is sent again.
-  emu->miss_commands(1u << 0 | 1u << 3 | 1u << 4);
+  // The camera misses the first send of fixed_params and the first two register writes
+  // (both sends of the first one); each times out after kControlTimeoutMs and is sent again.
+  emu->miss(kinect::Opcode::fixed_params, 1);
+  emu->miss(kinect::Opcode::write_register, 2);
   KinectDepthSource::Options o;
   o.serial = kSerial;
   Status s;
@@ -312,9 +312,9 @@ TEST_F(KinectOverUsbip, AMissedCommandIsSentAgain) {
   src.stop();
 }
 
-TEST_F(KinectOverUsbip, ACameraThatAnswersNothingFailsToStart) {
-  // fixed_params answered; algorithm_params missed on every attempt.
-  emu->miss_commands(1u << 1 | 1u << 2 | 1u << 3);
+TEST_F(KinectOverUsbip, ACommandNeverAnsweredFailsTheStart) {
+  // fixed_params answered; algorithm_params missed on every one of its three sends.
+  emu->miss(kinect::Opcode::algorithm_params, 3);
   KinectDepthSource::Options o;
   o.serial = kSerial;
   Status s;
@@ -322,7 +322,7 @@ TEST_F(KinectOverUsbip, ACameraThatAnswersNothingFailsToStart) {
   ASSERT_FALSE(source);
   EXPECT_EQ(s.code(), Errc::timeout) << s.detail();
   EXPECT_EQ(emu->stats().commands_missed, 3u);
-  EXPECT_TRUE(emu->writes().empty());  // no register was written, not even a stop
+  EXPECT_TRUE(emu->writes().empty());  // no register was written
   // Once the camera answers again, a new source starts.
   source = started(o, s);
   ASSERT_TRUE(source) << s.detail();

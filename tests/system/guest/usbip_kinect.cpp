@@ -281,12 +281,15 @@ bool UsbipKinect::handle_control(std::uint32_t seq, std::uint32_t dir, const std
     // Standard OUT requests without data: SET_CONFIGURATION, SET_INTERFACE,
     // CLEAR_FEATURE (halt), SET_FEATURE: accepted.
   } else if (type == kin::kCmdRequestType && req == 0) {  // a GM command
-    const std::uint32_t k = gm_count_++;
-    if (k < 32 && ((miss_mask_.load() >> k) & 1u) != 0) {
-      held_.push_back(seq);  // missed: no answer until the host gives up and unlinks it
+    if (out_data.size() >= 6) {
       std::lock_guard lock(mutex_);
-      ++stats_.commands_missed;
-      return true;
+      unsigned& left = miss_left_[out_data[4]];  // the opcode's low byte
+      if (left > 0) {
+        --left;
+        held_.push_back(seq);  // missed: no answer until the host gives up and unlinks it
+        ++stats_.commands_missed;
+        return true;
+      }
     }
     gm(out_data.data(), out_data.size());
     return send_ret(seq, 0, nullptr, length, 0, 0, nullptr);

@@ -54,10 +54,14 @@ class UsbipKinect {
     loss_index_ = index;
     loss_every_ = every;
   }
-  /// GM commands are numbered 0, 1, ... in the order they arrive; command k is missed when
-  /// bit k of `mask` is set: its OUT URB never completes (the host times out and unlinks
-  /// it) and it has no effect. Thread-safe; set before the driver starts.
-  void miss_commands(std::uint32_t mask) noexcept { miss_mask_ = mask; }
+  /// The next `times` GM commands with opcode `op` are missed: their OUT URBs never
+  /// complete (the host times out and unlinks them) and they have no effect. Counted per
+  /// opcode, so a command the host sends again for reasons of its own (a slow guest)
+  /// does not move the misses onto another one. Thread-safe; set before the driver starts.
+  void miss(hal::kinect::Opcode op, unsigned times) noexcept {
+    std::lock_guard lock(mutex_);
+    miss_left_[static_cast<std::uint16_t>(op) & 0xff] = times;
+  }
   /// Writes "port fd devid speed" to vhci_hcd.0/attach. \return "" or the error.
   std::string attach();
   /// Serves URBs until the kernel closes the socket (detach) or stop() is called.
@@ -94,8 +98,7 @@ class UsbipKinect {
   int fd_ = -1;
   std::atomic<bool> stop_{false};
   std::atomic<std::uint32_t> loss_every_{0}, loss_index_{0};
-  std::atomic<std::uint32_t> miss_mask_{0};
-  std::uint32_t gm_count_ = 0;     // GM commands seen (serve thread only)
+  unsigned miss_left_[256] = {};    // per opcode (low byte): sends still to miss (mutex_)
   std::vector<std::uint32_t> held_;  // seqnums of missed commands' URBs, until unlinked
   std::vector<std::vector<std::uint16_t>> frames_;
   std::vector<std::vector<std::uint8_t>> stream_;  // packets of the frame being sent

@@ -89,7 +89,8 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   for (int s = 0; s < kScenes; ++s) {
     const synth::TableScene ts = synth::make_table_scene(1000 + static_cast<std::uint64_t>(s));
     scene::SceneOptions opt;
-    // SQPOSE_EVAL_SUPPORT_PRIOR=1: the daemon's setting (firmware_app config.hpp), measured.
+    // SQPOSE_EVAL_SUPPORT_PRIOR=1: with the support-plane prior (off by default, in the
+    // daemon too since it was measured so: firmware_app config.hpp).
     if (const char* prior = std::getenv("SQPOSE_EVAL_SUPPORT_PRIOR")) opt.use_support_prior = std::atoi(prior) != 0;
     auto cloud = scene::depth_to_points(ts.frame.depth, ts.frame.width, ts.frame.height,
                                         intrinsics_of(ts.camera), opt, ws());

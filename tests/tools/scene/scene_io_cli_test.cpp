@@ -354,6 +354,11 @@ TEST(SceneCli, BadInputGivesAReasonOrAnError) {
   ASSERT_EQ(io::write_pcd(t.file("grid.pcd"), grid, "ascii"), "");
   EXPECT_EQ(run({"scene", t.file("grid.pcd"), "--intrinsics", "0,525,32,24"}, out, err), 2);
   EXPECT_NE(err.find("--intrinsics: absurd intrinsics"), std::string::npos) << err;
+  // ... and with a raw Kinect PGM.
+  write_bytes(t.file("raw.pgm"), pgm(64, 48, 65535, std::vector<std::uint16_t>(64 * 48, 800), true));
+  EXPECT_EQ(run({"scene", t.file("raw.pgm"), "--intrinsics", "0,525,32,24"}, out, err), 2);
+  EXPECT_NE(err.find("--intrinsics: absurd intrinsics"), std::string::npos) << err;
+  EXPECT_EQ(run({"scene", t.file("raw.pgm")}, out, err), 0) << err;  // the same file is fine
   // A malformed depth file.
   write_bytes(t.file("bad.pgm"), "P5\n640 480\n65535\nxx");
   EXPECT_EQ(run({"scene", t.file("bad.pgm")}, out, err), 1);

@@ -319,6 +319,13 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
     tag = 0;
     lost = false;
     unresponsive = false;
+    // A reply an earlier session left unread (a camera that answered after the host gave
+    // up) would be taken for the first command's: read and dropped.
+    {
+      std::uint8_t stale[kinect::kReplyBufferBytes];
+      (void)libusb_control_transfer(handle, kinect::kReplyRequestType, 0, 0, 0, stale, sizeof stale,
+                                    kinect::kStaleReplyTimeoutMs);
+    }
     if (options.read_calibration) {
       const Status s = read_calibration();
       if (!s.ok()) {

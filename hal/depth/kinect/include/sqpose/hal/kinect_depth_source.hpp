@@ -4,7 +4,7 @@
 // gspca_kinect driver, claims interface 0, reads the unit's depth calibration (zero plane
 // and const_shift; the documented fallback when its answer is unusable), writes the
 // depth-start registers (a command that times out is sent again, up to three times in
-// all; a camera that answers none fails open() with Errc::timeout) and streams
+// all; one left unanswered by all three fails open() or start() with Errc::timeout) and streams
 // isochronous transfers from endpoint 0x82 into the reassembler,
 // which fills a fixed ring of frames. An unplug (LIBUSB_TRANSFER_NO_DEVICE or
 // LIBUSB_ERROR_NO_DEVICE) is reported as Errc::no_device; later next_frame() calls try to
@@ -46,8 +46,8 @@ class KinectDepthSource final : public DepthSource {
   /// Finds, opens and claims the camera and reads its calibration.
   /// \return ok; Errc::no_device (no 045e:02ae with that serial); Errc::unavailable (a
   ///         camera that is not a 1414, or no permission); Errc::busy (claimed by another
-  ///         program); Errc::timeout (the camera answers no command, each sent
-  ///         kinect::kCommandAttempts times); Errc::io (sys_errno holds the libusb error).
+  ///         program); Errc::timeout (a calibration command left unanswered by all
+  ///         kinect::kCommandAttempts sends); Errc::io (sys_errno holds the libusb error).
   Status open();
   void close() noexcept;
 
