@@ -600,7 +600,7 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
   if (config_.near_limit_m > 0.0) {
     // Part of it may be nearer than the sensor reads (invisible, not absent): a fragment.
     constexpr double kNearMargin = 0.01;
-    const float z = scene::nearest_depth(*cloud, {ws_->label, n}, obj.label, {obj.u0, obj.v0, obj.u1, obj.v1});
+    const float z = obj.lo.z();  // its nearest reading, its parts' included
     if (!(z >= config_.near_limit_m + kNearMargin)) {
       ++stats_.results_too_near;
       if (!logged_too_near_) {

@@ -415,6 +415,16 @@ void ramp_with_a_block(synth::DepthFrame& f, const synth::KinectModel& cam) {
           test::ramp_with_a_block(u, v, cam.fx, cam.fy, cam.cx, cam.cy);
 }
 
+/// On a started board: a LOCATE (camera frame, nearest, 300 ms deadline) run until it
+/// ends, and 50 ms more.
+void locate_nearest_until_it_ends(SimBoard& b) {
+  b.run_for(250);
+  b.arm().request(Command::locate, FrameSel::camera, 0, SelectMode::nearest, 300);
+  b.run_for(2);
+  b.run_until([&] { return !b.daemon().request_running(); }, 500);
+  b.run_for(50);
+}
+
 TEST(SimUp, ASteepRampWithABlockIsNoSupportAndNothingReachesTheBus) {
   // Within 25 degrees of the base's z only planes cutting the ramp and the block fit, and
   // the camera sees the ramp through them (SceneOptions::max_see_through): no support, no
@@ -426,11 +436,7 @@ TEST(SimUp, ASteepRampWithABlockIsNoSupportAndNothingReachesTheBus) {
     so.up_from_base = from_base;
     SimBoard b(so);
     ASSERT_TRUE(b.start().ok());
-    b.run_for(250);
-    b.arm().request(Command::locate, FrameSel::camera, 0, SelectMode::nearest, 300);
-    b.run_for(2);
-    b.run_until([&] { return !b.daemon().request_running(); }, 500);
-    b.run_for(50);
+    locate_nearest_until_it_ends(b);
     if (from_base) {
       EXPECT_EQ(b.daemon().request_state(), RequestState::no_target);
       EXPECT_TRUE(b.arm().results().empty());
@@ -485,11 +491,7 @@ TEST(SimNearLimit, ATargetCutByTheSensorsNearLimitIsNotSent) {
     so.config.near_limit_m = limit;
     SimBoard b(so);
     ASSERT_TRUE(b.start().ok());
-    b.run_for(250);
-    b.arm().request(Command::locate, FrameSel::camera, 0, SelectMode::nearest, 300);
-    b.run_for(2);
-    b.run_until([&] { return !b.daemon().request_running(); }, 500);
-    b.run_for(50);
+    locate_nearest_until_it_ends(b);
     if (limit > 0.0) {
       EXPECT_EQ(b.daemon().request_state(), RequestState::no_target);
       EXPECT_TRUE(b.arm().results().empty());

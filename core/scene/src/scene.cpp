@@ -892,23 +892,6 @@ OccludedDirections occluded_directions(const OrganisedCloud& f, std::span<const 
   return OccludedDirections{out_u.data(), out_v.data(), n};
 }
 
-float nearest_depth(const OrganisedCloud& f, std::span<const std::int32_t> labels, std::int32_t self,
-                    const PixelBox& box) noexcept {
-  const std::size_t pixels = static_cast<std::size_t>(std::max(f.width, 0)) * static_cast<std::size_t>(std::max(f.height, 0));
-  float z = std::numeric_limits<float>::quiet_NaN();
-  if (pixels == 0 || f.points.size() != pixels || labels.size() != pixels) return z;
-  const int u0 = std::max(box.u0, 0), u1 = std::min(box.u1, f.width - 1);
-  const int v0 = std::max(box.v0, 0), v1 = std::min(box.v1, f.height - 1);
-  const std::size_t w = static_cast<std::size_t>(f.width);
-  for (int v = v0; v <= v1; ++v)
-    for (int u = u0; u <= u1; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * w + static_cast<std::size_t>(u);
-      const float pz = f.points[i].z();
-      if (labels[i] == self && pz > 0.0f && !(pz >= z)) z = pz;  // (z NaN: the first reading)
-    }
-  return z;
-}
-
 namespace {
 
 /// Whether fit_object fits `obj` with the frame's hull and three starts.

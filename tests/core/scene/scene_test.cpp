@@ -298,8 +298,11 @@ TEST(Scene, AClusterInsideAFittedSolidJoinsIt) {
   EXPECT_EQ(part.points, patch.size());
   EXPECT_EQ(host.part_points, patch.size());
   EXPECT_EQ(host.points + patch.size(), box.points);
-  // Every pixel of the object, its part's too, carries its label, inside its box.
+  // Every pixel of the object, its part's too, carries its label, inside its box, and
+  // its point box holds the part's.
   EXPECT_EQ(count_labelled(host, 0), host.points + host.part_points);
+  EXPECT_LE(host.lo.z(), part.lo.z());
+  EXPECT_GE(host.hi.z(), part.hi.z());
   EXPECT_EQ(count_labelled(part, 1), 0u);
   for (std::size_t i : patch) EXPECT_EQ(ws().label[i], 0);
   // The box's fit is about what it was without the patch (whose pixels it lacks now).
@@ -633,38 +636,28 @@ TEST(SceneOccluders, ReportExactlyWhatStoodInFront) {
   EXPECT_EQ(scene::occluded_directions(frame, labels, 0, box, 1.09f, {}, {}).n, 0u);
 }
 
-// An object's nearest reading, on a hand-made 40 x 30 frame: label 0 at 1.00-1.09 m in
-// pixels 15..24 x 10..19, its nearest pixel at (24, 19) moved to 0.80 m; nearer pixels of
-// other kinds around it and outside the box.
-TEST(SceneNearest, NearestDepthIsTheLeastReadingOfTheObjectsOwnPixels) {
-  constexpr int w = 40, h = 30;
-  std::vector<Vec3f> pts(static_cast<std::size_t>(w) * h, Vec3f(NAN, NAN, NAN));
-  std::vector<std::int32_t> labels(pts.size(), scene::kLabelInvalid);
-  auto at = [&](int u, int v, float z, std::int32_t l) {
-    const std::size_t i = static_cast<std::size_t>(v) * w + u;
-    pts[i] = Vec3f(0.0f, 0.0f, z);
-    labels[i] = l;
-  };
-  for (int v = 10; v <= 19; ++v)
-    for (int u = 15; u <= 24; ++u) at(u, v, 1.0f + 0.01f * static_cast<float>(u - 15), 0);
-  at(24, 19, 0.80f, 0);                      // its nearest: the box's last pixel
-  at(14, 12, 0.50f, 1);                      // another object, nearer
-  at(20, 20, 0.40f, scene::kLabelPlane);     // the plane, nearer
-  at(16, 11, 0.30f, scene::kLabelBackground);
-  const scene::OrganisedCloud frame{PointSpan(pts), w, h};
-  const scene::PixelBox box{15, 10, 24, 19};
-  EXPECT_FLOAT_EQ(scene::nearest_depth(frame, labels, 0, box), 0.80f);
-  EXPECT_FLOAT_EQ(scene::nearest_depth(frame, labels, 1, {0, 0, w - 1, h - 1}), 0.50f);
-  // Only the box is looked at; a box beyond the frame is clipped to it.
-  EXPECT_FLOAT_EQ(scene::nearest_depth(frame, labels, 0, {15, 10, 23, 19}), 1.0f);
-  EXPECT_FLOAT_EQ(scene::nearest_depth(frame, labels, 0, {-5, -5, 100, 100}), 0.80f);
-  // A pixel of its label without a reading (never made by the scene) does not count.
-  at(15, 10, NAN, 0);
-  EXPECT_FLOAT_EQ(scene::nearest_depth(frame, labels, 0, box), 0.80f);
-  // No pixel of that label, an empty box, a malformed frame: NaN.
-  EXPECT_TRUE(std::isnan(scene::nearest_depth(frame, labels, 7, box)));
-  EXPECT_TRUE(std::isnan(scene::nearest_depth(frame, labels, 0, scene::PixelBox{})));
-  EXPECT_TRUE(std::isnan(scene::nearest_depth(frame, std::span<const std::int32_t>(labels).first(10), 0, box)));
+// An object's box is that of its pixels: lo.z() is its nearest reading (the daemon's
+// near-limit rule reads it), hi.z() its farthest, over every pixel labelled as it.
+TEST(SceneNearest, AnObjectsBoxIsThatOfItsPixels) {
+  std::size_t checked = 0;
+  for (std::uint64_t seed = 5000; seed < 5004; ++seed) {
+    const synth::TableScene ts = synth::make_table_scene(seed);
+    auto run = analyse(ts.frame.depth, ts.frame.width, ts.frame.height, test::intrinsics_of(ts.camera));
+    ASSERT_TRUE(run->status.ok());
+    for (const scene::SceneObject& o : run->result.objects) {
+      if (o.part_of >= 0) continue;
+      float lo = INFINITY, hi = -INFINITY;
+      for (std::size_t i = 0; i < ts.frame.depth.size(); ++i) {
+        if (ws().label[i] != o.label) continue;
+        lo = std::min(lo, ws().points[i].z());
+        hi = std::max(hi, ws().points[i].z());
+      }
+      EXPECT_FLOAT_EQ(o.lo.z(), lo) << seed;
+      EXPECT_FLOAT_EQ(o.hi.z(), hi) << seed;
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 8u);
 }
 
 }  // namespace

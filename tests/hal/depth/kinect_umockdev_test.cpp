@@ -11,6 +11,7 @@
 #include <linux/usbdevice_fs.h>
 #include <umockdev.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
@@ -536,10 +537,7 @@ TEST_F(KinectUmockdev, AMissedCommandIsSentAgain) {
   EXPECT_EQ(src.calibration().origin, DepthCalibration::Origin::device);
   const auto w = fake->writes();  // the start sequence, each write once
   ASSERT_EQ(w.size(), std::size(kinect::kDepthStartSequence));
-  for (std::size_t i = 0; i < w.size(); ++i) {
-    EXPECT_EQ(w[i].reg, kinect::kDepthStartSequence[i].reg) << i;
-    EXPECT_EQ(w[i].value, kinect::kDepthStartSequence[i].value) << i;
-  }
+  EXPECT_TRUE(std::equal(w.begin(), w.end(), std::begin(kinect::kDepthStartSequence)));
   auto f = src.next_frame(2000);
   ASSERT_TRUE(f) << f.error().detail;
   src.release(*f);
@@ -560,10 +558,7 @@ TEST_F(KinectUmockdev, ALateAnswerToACommandSentAgainIsNotTakenForTheNextOnesAns
   EXPECT_NEAR(src.calibration().to_metres(800), 1.19f, 0.02f);
   const auto w = fake->writes();
   ASSERT_EQ(w.size(), std::size(kinect::kDepthStartSequence));
-  for (std::size_t i = 0; i < w.size(); ++i) {
-    EXPECT_EQ(w[i].reg, kinect::kDepthStartSequence[i].reg) << i;
-    EXPECT_EQ(w[i].value, kinect::kDepthStartSequence[i].value) << i;
-  }
+  EXPECT_TRUE(std::equal(w.begin(), w.end(), std::begin(kinect::kDepthStartSequence)));
   src.stop();
 }
 

@@ -296,16 +296,9 @@ TEST_F(KinectOverUsbip, AMissedCommandIsSentAgain) {
   // What the camera took: the start sequence, each write once (a resend of a write that
   // did arrive would repeat it; the sequence has no two equal writes in a row).
   auto w = emu->writes();
-  w.erase(std::unique(w.begin(), w.end(),
-                      [](const kinect::RegisterWrite& a, const kinect::RegisterWrite& b) {
-                        return a.reg == b.reg && a.value == b.value;
-                      }),
-          w.end());
+  w.erase(std::unique(w.begin(), w.end()), w.end());
   ASSERT_EQ(w.size(), std::size(kinect::kDepthStartSequence));
-  for (std::size_t i = 0; i < w.size(); ++i) {
-    EXPECT_EQ(w[i].reg, kinect::kDepthStartSequence[i].reg) << i;
-    EXPECT_EQ(w[i].value, kinect::kDepthStartSequence[i].value) << i;
-  }
+  EXPECT_TRUE(std::equal(w.begin(), w.end(), std::begin(kinect::kDepthStartSequence)));
   auto f = src.next_frame(3000);
   ASSERT_TRUE(f) << f.error().detail;
   src.release(*f);

@@ -192,13 +192,18 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
         std::lock_guard lock(stats_mutex);
         ++stats.command_retries;
       }
-      std::uint8_t stale[kinect::kReplyBufferBytes];
-      (void)libusb_control_transfer(handle, kinect::kReplyRequestType, 0, 0, 0, stale, sizeof stale,
-                                    kinect::kStaleReplyTimeoutMs);
+      drop_stale_reply();
       r = command_once(op, payload, reply_payload);
     }
     unresponsive = !r && r.error().code == Errc::timeout;
     return r;
+  }
+
+  /// Reads and drops a reply waiting unread (an answer that came after the host gave up).
+  void drop_stale_reply() noexcept {
+    std::uint8_t stale[kinect::kReplyBufferBytes];
+    (void)libusb_control_transfer(handle, kinect::kReplyRequestType, 0, 0, 0, stale, sizeof stale,
+                                  kinect::kStaleReplyTimeoutMs);
   }
 
   Result<std::size_t> command_once(kinect::Opcode op, std::span<const std::uint16_t> payload,
@@ -319,13 +324,7 @@ struct KinectDepthSource::Impl final : kinect::FrameSink {
     tag = 0;
     lost = false;
     unresponsive = false;
-    // A reply an earlier session left unread (a camera that answered after the host gave
-    // up) would be taken for the first command's: read and dropped.
-    {
-      std::uint8_t stale[kinect::kReplyBufferBytes];
-      (void)libusb_control_transfer(handle, kinect::kReplyRequestType, 0, 0, 0, stale, sizeof stale,
-                                    kinect::kStaleReplyTimeoutMs);
-    }
+    drop_stale_reply();  // an earlier session's, which would be taken for the first command's
     if (options.read_calibration) {
       const Status s = read_calibration();
       if (!s.ok()) {

@@ -237,7 +237,9 @@ struct SceneObject {
   std::int32_t label = -1;  ///< its pixels' value in SceneWorkspace::label
   double base_height = 0;   ///< height of its lowest point above the plane (m)
   double top_height = 0;    ///< height of its highest point above the plane (m)
-  Vec3f lo = Vec3f::Zero(), hi = Vec3f::Zero();  ///< camera-frame box of its points
+  /// Camera-frame box of its pixels' points, its parts' included (lo.z(): its nearest
+  /// reading).
+  Vec3f lo = Vec3f::Zero(), hi = Vec3f::Zero();
 };
 
 /// Pixel labels of SceneWorkspace::label (>= 0: the index of the object in the result).
@@ -354,12 +356,6 @@ struct PixelBox {
 OccludedDirections occluded_directions(const OrganisedCloud& frame, std::span<const std::int32_t> labels,
                                        std::int32_t self, const PixelBox& box, float zmax,
                                        std::span<float> u, std::span<float> v);
-
-/// The nearest reading of an object: the least z of the pixels labelled `self` inside
-/// `box` (the parts that joined it carry its label). NaN when it has none there or the
-/// frame is malformed. Allocation: none.
-float nearest_depth(const OrganisedCloud& frame, std::span<const std::int32_t> labels, std::int32_t self,
-                    const PixelBox& box) noexcept;
 
 /// Places a solid fitted to an object whose lowest point lies base_height above the plane
 /// as the scene does after each fit: standing on the plane (base_height <

@@ -127,6 +127,7 @@ inline constexpr std::uint16_t kDepthMirror = 0x17;      ///< 0 = off
 struct RegisterWrite {
   std::uint16_t reg;
   std::uint16_t value;
+  friend bool operator==(const RegisterWrite&, const RegisterWrite&) = default;
 };
 /// The depth start sequence, in order (after the iso transfers are submitted).
 inline constexpr RegisterWrite kDepthStartSequence[] = {
