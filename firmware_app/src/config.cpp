@@ -76,16 +76,18 @@ int on_key(void* user, const char* section_c, const char* key_c, const char* val
   double d = 0;
   bool b = false;
   Vec3d v3;
+  // 'value' opening a message (appended: g++ 12 warns falsely on "'" + std::string, -Wrestrict)
+  auto quoted = [](std::string_view v) { return std::string("'").append(v); };
   auto fail = [&](const std::string& w) {
     if (st.error.empty()) {
-      st.error = "[" + std::string(section) + "] " + std::string(key) + ": " + w;
+      st.error = std::string("[").append(section).append("] ").append(key).append(": ").append(w);
       st.error_line = lineno;
     }
     return 1;  // keep going; only the first error is reported
   };
   auto int_in = [&](long long lo, long long hi, int& dst) {
     if (!parse_int(value, lo, hi, i)) {
-      return fail("'" + std::string(value) + "' is not an integer in " + std::to_string(lo) + ".." + std::to_string(hi));
+      return fail(quoted(value) + "' is not an integer in " + std::to_string(lo) + ".." + std::to_string(hi));
     }
     dst = static_cast<int>(i);
     return 1;
@@ -94,7 +96,7 @@ int on_key(void* user, const char* section_c, const char* key_c, const char* val
     if (!parse_double(value, d) || d < lo || d > hi) {
       char b2[96];
       std::snprintf(b2, sizeof b2, "' is not a number in [%g, %g]", lo, hi);
-      return fail("'" + std::string(value) + b2);
+      return fail(quoted(value) + b2);
     }
     dst = d;
     return 1;
@@ -109,7 +111,7 @@ int on_key(void* user, const char* section_c, const char* key_c, const char* val
       return 1;
     }
     if (key == "base_id") {
-      if (!parse_int(value, 0, 0x7FF, i)) return fail("'" + std::string(value) + "' is not an 11-bit identifier");
+      if (!parse_int(value, 0, 0x7FF, i)) return fail(quoted(value) + "' is not an 11-bit identifier");
       c.ids.base = static_cast<std::uint16_t>(i);
       if (!c.ids.validate().ok()) return fail(c.ids.validate().detail());
       return 1;
@@ -119,13 +121,13 @@ int on_key(void* user, const char* section_c, const char* key_c, const char* val
       if (value == "kinect") c.depth = DepthKind::kinect;
       else if (value == "replay") c.depth = DepthKind::replay;
       else if (value == "sim") c.depth = DepthKind::sim;
-      else return fail("'" + std::string(value) + "' is not one of kinect, replay, sim");
+      else return fail(quoted(value) + "' is not one of kinect, replay, sim");
       return 1;
     }
     if (key == "kinect_serial") return c.kinect_serial = value, 1;
     if (key == "replay_dir") return c.replay_dir = value, 1;
     if (key == "replay_loop") {
-      if (!parse_bool(value, b)) return fail("'" + std::string(value) + "' is not true or false");
+      if (!parse_bool(value, b)) return fail(quoted(value) + "' is not true or false");
       c.replay_loop = b;
       return 1;
     }
@@ -139,7 +141,7 @@ int on_key(void* user, const char* section_c, const char* key_c, const char* val
     if (key == "format") {
       if (value == "yuyv") c.camera_grey = false;
       else if (value == "grey") c.camera_grey = true;
-      else return fail("'" + std::string(value) + "' is not yuyv or grey");
+      else return fail(quoted(value) + "' is not yuyv or grey");
       return 1;
     }
     if (key == "frame_timeout_ms") return int_in(50, 60000, c.camera_frame_timeout_ms);
@@ -151,7 +153,7 @@ int on_key(void* user, const char* section_c, const char* key_c, const char* val
     if (key == "source") {
       if (value == "device") c.intrinsics_from_device = true;
       else if (value == "manual") c.intrinsics_from_device = false;
-      else return fail("'" + std::string(value) + "' is not device or manual");
+      else return fail(quoted(value) + "' is not device or manual");
       return 1;
     }
     if (key == "fx") return dbl_in(10, 100000, c.intrinsics.fx);
@@ -176,12 +178,12 @@ int on_key(void* user, const char* section_c, const char* key_c, const char* val
     if (key == "up") {
       if (value == "camera") c.up_from_base = false;
       else if (value == "base") c.up_from_base = true;
-      else return fail("'" + std::string(value) + "' is not camera or base");
+      else return fail(quoted(value) + "' is not camera or base");
       return 1;
     }
     if (key == "max_tilt_deg") return dbl_in(1, 90, c.scene.max_tilt_deg);
     if (key == "support_prior") {
-      if (!parse_bool(value, b)) return fail("'" + std::string(value) + "' is not true or false");
+      if (!parse_bool(value, b)) return fail(quoted(value) + "' is not true or false");
       c.scene.use_support_prior = b;
       return 1;
     }
