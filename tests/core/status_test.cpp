@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
 #include <vector>
 
 namespace sqpose {
@@ -47,6 +48,34 @@ TEST(Result, HoldsValueOrError) {
 TEST(Result, AccessingTheValueOfAnErrorPanics) {
   auto b = half(7);
   EXPECT_DEATH((void)b.value(), "");
+}
+
+TEST(ErrorContext, HoldsTextUpToItsCapacityAndMarksACut) {
+  ErrorContext c("sqposed.conf:");
+  c.append_int(12).append(": key ").append_int(-7);
+  EXPECT_EQ(c.view(), "sqposed.conf:12: key -7");
+  EXPECT_FALSE(c.truncated());
+  ErrorContext full;
+  const std::string longer(capacity::kErrorContextChars + 40, 'x');
+  full.append(longer).append("more");
+  EXPECT_TRUE(full.truncated());
+  ASSERT_EQ(full.size(), capacity::kErrorContextChars);
+  EXPECT_EQ(full.view().substr(full.size() - 3), "...");
+  EXPECT_EQ(full.view().substr(0, 10), std::string(10, 'x'));
+  EXPECT_EQ(std::string(full.c_str()).size(), full.size());  // terminated
+}
+
+TEST(ErrorContext, MessageJoinsContextAndDetail) {
+  const Error e{Errc::io, 5, "cannot read", {}};
+  EXPECT_EQ(message(e).view(), "cannot read");
+  EXPECT_EQ(message(e.with_context("/tmp/a.pcd")).view(), "/tmp/a.pcd: cannot read");
+  EXPECT_EQ(message(Error{Errc::timeout, 0, "", {}}).view(), "timeout");
+  auto r = [] () -> Result<int> { return unexpected(Errc::invalid_argument, "f.ply:3: bad count", ""); }();
+  ASSERT_FALSE(r);
+  EXPECT_EQ(message(r.error()).view(), "f.ply:3: bad count");
+  const Status s = r.error().with_context("g");
+  EXPECT_EQ(s.message().view(), "g");
+  EXPECT_EQ(s.code(), Errc::invalid_argument);
 }
 
 TEST(FixedVector, BehavesLikeStdVectorUntilFull) {

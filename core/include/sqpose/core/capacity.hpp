@@ -40,6 +40,10 @@ inline constexpr std::size_t kMaxEvalPoints = 512;
 /// Levenberg-Marquardt iterations per solve (a hard cap: no fit can hang).
 inline constexpr int kMaxLmIterations = 200;
 
+/// Characters of an error's context (Error::context: which file, line, key or device,
+/// and the offending value). Longer text is cut and ends in "...".
+inline constexpr std::size_t kErrorContextChars = 160;
+
 static_assert(kPcaSamples <= kMaxVoxels, "the PCA subsample uses the fit's voxel-set arrays");
 static_assert((kVoxelHashSlots & (kVoxelHashSlots - 1)) == 0, "slots must be a power of two");
 static_assert(kVoxelHashSlots >= 2 * kMaxVoxels, "keep the hash load factor at most 0.5");

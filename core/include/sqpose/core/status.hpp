@@ -1,15 +1,20 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// Error values for sqpose: a small code set, an optional raw errno from the HAL, and
-// Status / Result<T> modelled on pw::Status / pw::Result and spelled as a subset of
-// std::expected (g++ 12 has no std::expected under C++20), so a move to C++23 is
-// mechanical. Nothing here allocates or throws.
+// Error values for sqpose: a small code set, an optional raw errno from the HAL, a static
+// detail and a bounded context (which file, line, key or device), and Status / Result<T>
+// modelled on pw::Status / pw::Result and spelled as a subset of std::expected (g++ 12
+// has no std::expected under C++20), so a move to C++23 is mechanical. Nothing here
+// allocates or throws: the context is a fixed array inside the Error.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <cstdlib>
 #include <new>
+#include <string_view>
 #include <type_traits>
 #include <utility>
+
+#include "sqpose/core/capacity.hpp"
 
 namespace sqpose {
 
@@ -52,13 +57,94 @@ constexpr const char* to_string(Errc c) noexcept {
   return "unknown";
 }
 
-/// An error: the code, the errno the HAL saw (0 if none) and a static detail string
-/// (a string literal, never owned), e.g. "cloud has no finite point".
+/// Text of at most N characters in a fixed array: never allocates; text beyond N is cut
+/// and the string then ends in "..." (truncated() says so).
+template <std::size_t N>
+class FixedString {
+  static_assert(N >= 8 && N < 65535, "a FixedString holds 8 to 65534 characters");
+
+ public:
+  constexpr FixedString() noexcept { data_[0] = '\0'; }
+  constexpr FixedString(std::string_view s) noexcept { append(s); }  // NOLINT: like a string
+
+  /// Appends s, cutting it (and marking the cut) when it does not fit.
+  constexpr FixedString& append(std::string_view s) noexcept {
+    if (truncated_) return *this;
+    std::size_t n = s.size();
+    if (size_ + n > N) {
+      n = N - size_;
+      truncated_ = true;
+    }
+    for (std::size_t i = 0; i < n; ++i) data_[size_ + i] = s[i];
+    size_ = static_cast<std::uint16_t>(size_ + n);
+    if (truncated_) {
+      for (std::size_t i = N - 3; i < N; ++i) data_[i] = '.';
+      size_ = static_cast<std::uint16_t>(N);
+    }
+    data_[size_] = '\0';
+    return *this;
+  }
+  /// Appends a non-negative or negative integer in decimal.
+  constexpr FixedString& append_int(long long v) noexcept {
+    char digits[24];
+    int n = 0;
+    unsigned long long u = v < 0 ? 0ull - static_cast<unsigned long long>(v) : static_cast<unsigned long long>(v);
+    do {
+      digits[n++] = static_cast<char>('0' + u % 10);
+      u /= 10;
+    } while (u != 0);
+    if (v < 0) digits[n++] = '-';
+    char text[24];
+    for (int i = 0; i < n; ++i) text[i] = digits[n - 1 - i];
+    return append(std::string_view(text, static_cast<std::size_t>(n)));
+  }
+
+  constexpr const char* c_str() const noexcept { return data_; }
+  constexpr std::string_view view() const noexcept { return {data_, size_}; }
+  constexpr std::size_t size() const noexcept { return size_; }
+  constexpr bool empty() const noexcept { return size_ == 0; }
+  constexpr bool truncated() const noexcept { return truncated_; }
+  static constexpr std::size_t capacity() noexcept { return N; }
+
+ private:
+  char data_[N + 1]{};
+  std::uint16_t size_ = 0;
+  bool truncated_ = false;
+};
+
+/// What an Error carries besides its static detail: the file and line, the key, the
+/// device or the value it is about.
+using ErrorContext = FixedString<capacity::kErrorContextChars>;
+
+/// An error: the code, the errno the HAL saw (0 if none), a static detail string (a
+/// string literal, never owned), e.g. "cloud has no finite point", and an optional
+/// bounded context naming what it is about, e.g. "/etc/sqpose/sqposed.conf:12".
 struct Error {
   Errc code = Errc::ok;
   std::int32_t sys_errno = 0;
   const char* detail = "";
+  ErrorContext context{};
+
+  /// This error with `where` as its context (replacing any context it had).
+  constexpr Error with_context(std::string_view where) const noexcept {
+    Error e = *this;
+    e.context = ErrorContext(where);
+    return e;
+  }
 };
+
+/// The one-line message of an error: "context: detail", or whichever of the two is set
+/// (the code's name when neither is). Bounded; never allocates.
+using ErrorMessage = FixedString<capacity::kErrorContextChars + 96>;
+constexpr ErrorMessage message(const Error& e) noexcept {
+  ErrorMessage m;
+  const std::string_view detail = e.detail ? std::string_view(e.detail) : std::string_view();
+  if (!e.context.empty()) m.append(e.context.view());
+  if (!e.context.empty() && !detail.empty()) m.append(": ");
+  if (!detail.empty()) m.append(detail);
+  if (m.empty()) m.append(to_string(e.code));
+  return m;
+}
 
 /// For programmer bugs only (broken preconditions), never for bad input.
 [[noreturn]] inline void panic(const char* file, int line, const char* msg) noexcept {
@@ -80,7 +166,11 @@ struct Unexpected {
 template <typename E>
 Unexpected(E) -> Unexpected<E>;
 inline Unexpected<Error> unexpected(Errc c, const char* detail = "") noexcept {
-  return Unexpected<Error>{Error{c, 0, detail}};
+  return Unexpected<Error>{Error{c, 0, detail, {}}};
+}
+/// An error whose text is all context (e.g. a reader's "FILE:LINE: what is wrong").
+inline Unexpected<Error> unexpected(Errc c, std::string_view context, const char* detail) noexcept {
+  return Unexpected<Error>{Error{c, 0, detail, ErrorContext(context)}};
 }
 inline Unexpected<Error> unexpected(const Error& e) noexcept { return Unexpected<Error>{e}; }
 
@@ -89,7 +179,7 @@ class [[nodiscard]] Status {
  public:
   constexpr Status() noexcept = default;
   constexpr Status(Error e) noexcept : error_(e) {}  // NOLINT: implicit like expected
-  constexpr Status(Errc c, const char* detail = "") noexcept : error_{c, 0, detail} {}
+  constexpr Status(Errc c, const char* detail = "") noexcept : error_{c, 0, detail, {}} {}
   constexpr Status(Unexpected<Error> u) noexcept : error_(u.error) {}  // NOLINT
   static constexpr Status ok_status() noexcept { return Status(); }
 
@@ -98,6 +188,9 @@ class [[nodiscard]] Status {
   constexpr Errc code() const noexcept { return error_.code; }
   constexpr const Error& error() const noexcept { return error_; }
   constexpr const char* detail() const noexcept { return error_.detail; }
+  constexpr const ErrorContext& context() const noexcept { return error_.context; }
+  /// "context: detail" (see message(const Error&)).
+  constexpr ErrorMessage message() const noexcept { return ::sqpose::message(error_); }
 
  private:
   Error error_{};
