@@ -5,7 +5,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(GPIOD REQUIRED IMPORTED_TARGET libgpiod)
 if(GPIOD_VERSION VERSION_GREATER_EQUAL 2)
   message(FATAL_ERROR "libgpiod ${GPIOD_VERSION} found: sqpose's GPIO backend is written "
-          "for the 1.6 C API (Debian 12); the 2.x backend is not implemented yet (issue 4).")
+          "for the 1.6 C API (Debian 12); a backend for the 2.x API is not implemented.")
 endif()
 
 add_library(sqpose_board STATIC src/board_description.cpp)
