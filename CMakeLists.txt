@@ -24,6 +24,7 @@ add_subdirectory(hal)
 add_subdirectory(board)
 add_subdirectory(tools)
 add_subdirectory(firmware_app)
+add_subdirectory(sim)
 
 if(SQPOSE_BUILD_TESTS)
   enable_testing()

@@ -4,6 +4,7 @@
 # architecture being built (arm64 from the aarch64 preset, armhf, or the host's).
 #   cmake --build --preset aarch64 && (cd build/aarch64 && cpack -G DEB)
 # The test package.deb_contents builds the package and checks its file list (dpkg-deb -c).
+# The simulated board, sqposed-sim, is a host and developer tool: not installed, not here.
 set(CPACK_GENERATOR DEB)
 set(CPACK_PACKAGE_NAME sqpose)
 set(CPACK_PACKAGE_VENDOR "sqpose")
@@ -44,6 +45,7 @@ elseif(SQPOSE_BUILD_TESTS)
       -DBINARY_DIR=${PROJECT_BINARY_DIR}
       -DARCH=${CPACK_DEBIAN_PACKAGE_ARCHITECTURE}
       -DVERSION=${PROJECT_VERSION}
+      -DNM=${CMAKE_NM}
       -P ${PROJECT_SOURCE_DIR}/cmake/check_deb.cmake)
   set_tests_properties(package.deb_contents PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
 endif()

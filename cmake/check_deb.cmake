@@ -1,8 +1,9 @@
 # SPDX-License-Identifier: BSD-3-Clause
 # ctest -P script: builds the .deb with cpack, lists it with dpkg-deb -c and fails unless
-# every expected file is there (and nothing lands under /usr/etc), the architecture is the
-# build's and the configuration is a conffile.
-foreach(v BINARY_DIR ARCH VERSION)
+# every expected file is there (and nothing lands under /usr/etc, and the simulated board,
+# sqposed-sim, a host tool, is not in it), the architecture is the build's, the
+# configuration is a conffile and the daemon links no simulator, renderer or mock.
+foreach(v BINARY_DIR ARCH VERSION NM)
   if(NOT DEFINED ${v})
     message(FATAL_ERROR "check_deb.cmake: -D${v}= is required")
   endif()
@@ -38,6 +39,12 @@ endif()
 if(listing MATCHES "\\./usr/etc/")
   message(FATAL_ERROR "${deb} puts configuration under /usr/etc")
 endif()
+if(listing MATCHES "sqposed-sim")
+  message(FATAL_ERROR "${deb} carries the simulated board (sqposed-sim), a host tool")
+endif()
+# The packaged sqposed is stripped: its symbols are checked in the build's copy.
+set(BINARY "${BINARY_DIR}/sqposed")
+include("${CMAKE_CURRENT_LIST_DIR}/check_deployed_symbols.cmake")
 execute_process(COMMAND dpkg-deb -f "${deb}" Architecture OUTPUT_VARIABLE arch
                 OUTPUT_STRIP_TRAILING_WHITESPACE)
 if(NOT arch STREQUAL ARCH)

@@ -1,29 +1,22 @@
 # SPDX-License-Identifier: BSD-3-Clause
 # sqposed, the perception daemon (see firmware_app/README.md): the loop and its pieces as a
-# library (tests link it), the simulated board as another, the executable, its systemd
-# unit and example configuration.
+# library (tests and the simulated board, sim/, link it), the executable, its systemd unit
+# and example configuration. sqposed links the real backends only: no mock, no renderer.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(INIH REQUIRED IMPORTED_TARGET inih)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 
 add_library(sqpose_app STATIC
-  src/config.cpp src/log.cpp src/model_store.cpp src/watchdog.cpp src/daemon.cpp)
+  src/config.cpp src/log.cpp src/model_store.cpp src/signals.cpp src/watchdog.cpp src/daemon.cpp)
 add_library(sqpose::app ALIAS sqpose_app)
 target_include_directories(sqpose_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(sqpose_app PUBLIC sqpose::protocol sqpose::scene sqpose::hal
   PRIVATE PkgConfig::INIH PkgConfig::SYSTEMD)
 sqpose_warnings(sqpose_app)
 
-# The simulated board: mock CAN bus, mock GPIO, a rendered scene, a simulated arm.
-add_library(sqpose_app_sim STATIC src/sim_board.cpp src/soak.cpp)
-add_library(sqpose::app_sim ALIAS sqpose_app_sim)
-target_link_libraries(sqpose_app_sim PUBLIC sqpose::app sqpose::hal_can_mock sqpose::board_gpio_mock
-  sqpose::hal_kinect sqpose::hal_camera_mock sqpose::synth)
-sqpose_warnings(sqpose_app_sim)
-
 add_executable(sqposed src/main.cpp)
-target_link_libraries(sqposed PRIVATE sqpose::app_sim sqpose::hal_socketcan sqpose::hal_depth_replay
-  sqpose::hal_v4l2 sqpose::board_gpiod)
+target_link_libraries(sqposed PRIVATE sqpose::app sqpose::hal_socketcan sqpose::hal_kinect
+  sqpose::hal_depth_replay sqpose::hal_v4l2 sqpose::board_gpiod)
 target_compile_definitions(sqposed PRIVATE SQPOSE_VERSION="${PROJECT_VERSION}")
 sqpose_warnings(sqposed)
 set_target_properties(sqposed PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// The product's edges fed bad input. The real binaries (`sqpose`, `sqposed`) run as child
-// processes on files this test writes: truncated, oversized, NaN-filled, wrong-typed and
-// adversarial files and arguments. Each case checks the exit code (1: unusable input,
+// The product's edges fed bad input. The real binaries (`sqpose`, `sqposed`, `sqposed-sim`)
+// run as child processes on files this test writes: truncated, oversized, NaN-filled,
+// wrong-typed and adversarial files and arguments. Each case checks the exit code (1: unusable input,
 // 2: bad usage), that stderr is exactly one line naming the problem, that nothing is
 // printed on stdout, that an output file (--surface-out, --png-out, synth's OUT) is not
 // left half-written (an existing one keeps its bytes, no temporary file remains), and
@@ -462,9 +462,8 @@ TEST_F(BadInput, DaemonStartupRefusesBadConfigurationsAndArguments) {
   EXPECT_LT(r.max_rss_kb, kRssLimitKb) << describe(r);
   EXPECT_EQ(run({SQPOSED, "--config", path("none.conf").string()}, 60).exit_code, 1);
   for (const auto& args : std::vector<std::vector<std::string>>{{"--frobnicate"},
-                                                                 {"--board", "sim", "--seed", "x"},
-                                                                 {"--board", "sim", "--command", "dance"},
-                                                                 {"--board", "sim", "--frame", "moon"},
+                                                                 {"--command", "locate"},
+                                                                 {"--board", "moon"},
                                                                  {"--check-config"}}) {
     std::vector<std::string> argv{SQPOSED};
     argv.insert(argv.end(), args.begin(), args.end());
@@ -473,6 +472,34 @@ TEST_F(BadInput, DaemonStartupRefusesBadConfigurationsAndArguments) {
     EXPECT_EQ(b.exit_code, 2) << describe(b);
     EXPECT_TRUE(b.out.empty()) << describe(b);
     EXPECT_FALSE(b.err.empty()) << describe(b);
+  }
+  // The simulated board is a program of its own, which sqposed names.
+  expect_refusal(run({SQPOSED, "--board", "sim"}, 60), 2, "sqposed: ", "run sqposed-sim");
+}
+
+// ---- sqposed-sim ----
+
+TEST_F(BadInput, SimulatedBoardRefusesBadArguments) {
+  for (const auto& args : std::vector<std::vector<std::string>>{{"--seed", "x"},
+                                                                 {"--seed", "-"},
+                                                                 {"--command", "dance"},
+                                                                 {"--frame", "moon"},
+                                                                 {"--select", "farthest"},
+                                                                 {"--soak", "0"},
+                                                                 {"--soak", "1e3"}}) {
+    SCOPED_TRACE(args.front() + " " + args.back());
+    std::vector<std::string> argv{SQPOSED_SIM};
+    argv.insert(argv.end(), args.begin(), args.end());
+    expect_refusal(run(argv, 60), 2, "sqposed-sim: ", args.front());
+  }
+  for (const auto& args : std::vector<std::vector<std::string>>{{"--frobnicate"}, {"--board", "sim"}, {"--seed"}}) {
+    std::vector<std::string> argv{SQPOSED_SIM};
+    argv.insert(argv.end(), args.begin(), args.end());
+    SCOPED_TRACE(args.front());
+    const Child b = run(argv, 60);
+    EXPECT_EQ(b.exit_code, 2) << describe(b);
+    EXPECT_TRUE(b.out.empty()) << describe(b);
+    EXPECT_EQ(b.err.rfind("sqposed-sim: unknown argument", 0), 0u) << describe(b);
   }
 }
 

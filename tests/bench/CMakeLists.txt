@@ -12,7 +12,7 @@ target_compile_definitions(sqpose_scene_benchmark PRIVATE SQPOSE_SHARED_DATA="${
 sqpose_warnings(sqpose_scene_benchmark)
 
 add_executable(sqpose_daemon_benchmark daemon_benchmark.cpp)
-target_link_libraries(sqpose_daemon_benchmark PRIVATE sqpose::app_sim benchmark::benchmark)
+target_link_libraries(sqpose_daemon_benchmark PRIVATE sqpose::sim benchmark::benchmark)
 sqpose_warnings(sqpose_daemon_benchmark)
 
 add_executable(sqpose_accuracy_benchmark accuracy_benchmark.cpp)

@@ -15,7 +15,7 @@
 #include <random>
 #include <vector>
 
-#include "sqpose/app/sim_board.hpp"
+#include "sqpose/sim/sim_board.hpp"
 
 namespace {
 

@@ -6,7 +6,7 @@
 #include <sstream>
 
 #include "can_tool.hpp"
-#include "sqpose/app/sim_board.hpp"
+#include "sqpose/sim/sim_board.hpp"
 
 namespace sqpose::can_tool {
 namespace {

@@ -9,7 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "alloc_counter.hpp"
-#include "sqpose/app/sim_board.hpp"
+#include "sqpose/sim/sim_board.hpp"
 #include "sqpose/hal/can_error.hpp"
 
 namespace sqpose::app::sim {

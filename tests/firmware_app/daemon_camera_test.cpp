@@ -10,7 +10,7 @@
 
 #include <algorithm>
 
-#include "sqpose/app/sim_board.hpp"
+#include "sqpose/sim/sim_board.hpp"
 #include "sqpose/synth/metrics.hpp"
 
 namespace sqpose::app::sim {

@@ -10,7 +10,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "sqpose/app/sim_board.hpp"
+#include "sqpose/sim/sim_board.hpp"
 #include "sqpose/hal/can_error.hpp"
 #include "sqpose/synth/metrics.hpp"
 #include "test_env.hpp"

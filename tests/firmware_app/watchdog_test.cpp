@@ -11,7 +11,7 @@
 #include <string>
 
 #include "sqpose/app/daemon.hpp"
-#include "sqpose/app/sim_board.hpp"
+#include "sqpose/sim/sim_board.hpp"
 
 namespace sqpose::app {
 namespace {

@@ -49,7 +49,7 @@ sqpose_fuzz_target(v4l2_camera SOURCES v4l2_camera_fuzz.cpp LIBS sqpose::hal_v4l
 sqpose_fuzz_target(config SOURCES config_fuzz.cpp LIBS sqpose::app)
 sqpose_fuzz_target(model_store SOURCES model_store_fuzz.cpp LIBS sqpose::app)
 # The daemon's request state machine on the mock HAL (the simulated board's pieces).
-sqpose_fuzz_target(daemon SOURCES daemon_fuzz.cpp LIBS sqpose::app_sim)
+sqpose_fuzz_target(daemon SOURCES daemon_fuzz.cpp LIBS sqpose::sim)
 
 if(SQPOSE_FUZZ)
   add_custom_target(fuzz_all DEPENDS ${SQPOSE_FUZZ_TARGETS})

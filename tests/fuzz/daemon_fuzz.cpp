@@ -44,7 +44,7 @@
 #include "fuzz_check.hpp"
 #include "scratch.hpp"
 #include "sqpose/app/daemon.hpp"
-#include "sqpose/app/sim_board.hpp"
+#include "sqpose/sim/sim_board.hpp"
 #include "sqpose/board/board_description.hpp"
 #include "sqpose/board/mock_gpio.hpp"
 #include "sqpose/hal/can_error.hpp"

@@ -41,7 +41,7 @@ sqpose_warnings(sqpose-system-arm)
 
 # ---- host side: the scene, the boot, the checks ----
 add_executable(sqpose_system_scene host/system_scene.cpp)
-target_link_libraries(sqpose_system_scene PRIVATE sqpose::app_sim)
+target_link_libraries(sqpose_system_scene PRIVATE sqpose::sim)
 sqpose_warnings(sqpose_system_scene)
 
 set(guest_programs sqposed sqpose-can sqpose-usbip-kinect sqpose-system-arm

@@ -14,7 +14,7 @@
 #include <cstdio>
 #include <string>
 
-#include "sqpose/app/sim_board.hpp"
+#include "sqpose/sim/sim_board.hpp"
 #include "sqpose/hal/depth_convert.hpp"
 #include "../common_encode.hpp"
 

@@ -2,19 +2,20 @@
 # SPDX-License-Identifier: BSD-3-Clause
 # The configuration is read once at start-up: replacing the file and sending SIGHUP changes
 # nothing (the daemon logs that it reloads nothing and keeps answering), SIGTERM stops it
-# cleanly. Runs `sqposed --board sim --soak` (the same signal handling as the board loop).
-# Usage: sighup_test.sh SQPOSED
+# cleanly. Runs `sqposed-sim --soak` (the daemon's signal handling, firmware_app's
+# signals.hpp, the same as the board loop's).
+# Usage: sighup_test.sh SQPOSED_SIM
 bin=$1
 dir=$(mktemp -d /tmp/sqpose-hup-XXXXXX)
 trap 'kill -9 $pid 2>/dev/null; rm -rf "$dir"' EXIT
 conf=$dir/sqposed.conf
 printf '[can]\nbase_id = 0x680\n' > "$conf"
-"$bin" --board sim --config "$conf" --soak 100000000 > "$dir/out" 2> "$dir/err" &
+"$bin" --config "$conf" --soak 100000000 > "$dir/out" 2> "$dir/err" &
 pid=$!
 wait_for() {  # FILE PATTERN: up to 120 s (a loaded host), behaviour not timing
   i=0
   while ! grep -q "$2" "$1"; do
-    kill -0 $pid 2>/dev/null || { echo "sqposed exited early"; cat "$dir/out" "$dir/err"; exit 1; }
+    kill -0 $pid 2>/dev/null || { echo "sqposed-sim exited early"; cat "$dir/out" "$dir/err"; exit 1; }
     i=$((i + 1)); [ $i -le 1200 ] || { echo "timed out waiting for: $2"; exit 1; }
     sleep 0.1
   done
@@ -23,7 +24,7 @@ wait_for "$dir/out" "soak: running"
 printf '[can]\nbase_id = 0x300\n' > "$conf.new" && mv "$conf.new" "$conf"
 kill -HUP $pid
 wait_for "$dir/err" "SIGHUP: the configuration"
-kill -0 $pid || { echo "sqposed died on SIGHUP"; exit 1; }
+kill -0 $pid || { echo "sqposed-sim died on SIGHUP"; exit 1; }
 kill -TERM $pid
 wait $pid
 rc=$?

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// The soak (firmware_app/include/sqpose/app/soak.hpp) in the normal suite: a short run
+// The soak (sim/include/sqpose/sim/soak.hpp) in the normal suite: a short run
 // by default (100 requests, 30 under an emulator), SQPOSE_SOAK_REQUESTS=N for a long
 // one. After one warm-up cycle, every request is acknowledged within 20 ms with the state
 // it should have, every LOCATE / LEARN / TRACK gets its results, none stale or made up,
@@ -11,7 +11,7 @@
 
 #include "alloc_counter.hpp"
 #include "test_env.hpp"
-#include "sqpose/app/soak.hpp"
+#include "sqpose/sim/soak.hpp"
 
 namespace sqpose::app::sim {
 namespace {

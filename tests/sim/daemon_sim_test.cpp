@@ -9,7 +9,7 @@
 #include <sstream>
 
 #include "scene_frames.hpp"
-#include "sqpose/app/sim_board.hpp"
+#include "sqpose/sim/sim_board.hpp"
 #include "sqpose/synth/metrics.hpp"
 
 namespace sqpose::app::sim {

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // The soak: see soak.hpp.
-#include "sqpose/app/soak.hpp"
+#include "sqpose/sim/soak.hpp"
 
 #include <fcntl.h>
 #include <unistd.h>

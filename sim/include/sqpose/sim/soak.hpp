@@ -7,14 +7,14 @@
 // its acknowledgement does not arrive within 20 ms of simulated time, or when a LOCATE /
 // LEARN / TRACK does not get its results; a result is wrong when it was captured before
 // its request or is not within 2 cm of one of the scene's objects.
-// Used by `sqposed --board sim --soak N` and tests/firmware_app/daemon_soak_test.cpp.
+// Used by `sqposed-sim --soak N` and tests/sim/daemon_soak_test.cpp.
 // Allocation: none per request (the arm's records are cleared, capacity kept).
 #pragma once
 
 #include <csignal>
 #include <cstdint>
 
-#include "sqpose/app/sim_board.hpp"
+#include "sqpose/sim/sim_board.hpp"
 
 namespace sqpose::app::sim {
 
