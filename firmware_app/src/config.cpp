@@ -65,208 +65,268 @@ bool parse_vec3(std::string_view s, Vec3d& out) {
   return k == 3 && i == s.size();
 }
 
+std::string quoted(std::string_view v) {
+  // 'value opening a message (appended: g++ 12 warns falsely on "'" + std::string, -Wrestrict)
+  return std::string("'").append(v);
+}
+
+using Key = const ConfigKey&;
+using Value = std::string_view;
+
+// How a value becomes a setting. Each returns "" or why the value is refused.
+
+std::string set_int(Key k, Value v, int& dst) {
+  const auto lo = static_cast<long long>(k.lo), hi = static_cast<long long>(k.hi);
+  long long i = 0;
+  if (!parse_int(v, lo, hi, i)) {
+    return quoted(v) + "' is not an integer in " + std::to_string(lo) + ".." + std::to_string(hi);
+  }
+  dst = static_cast<int>(i);
+  return {};
+}
+
+std::string set_count(Key k, Value v, std::size_t& dst) {
+  int n = 0;
+  std::string why = set_int(k, v, n);
+  if (why.empty()) dst = static_cast<std::size_t>(n);
+  return why;
+}
+
+std::string set_number(Key k, Value v, double& dst) {
+  double d = 0;
+  if (!parse_double(v, d) || d < k.lo || d > k.hi) {
+    char range[96];
+    std::snprintf(range, sizeof range, "' is not a number in [%g, %g]", k.lo, k.hi);
+    return quoted(v) + range;
+  }
+  dst = d;
+  return {};
+}
+
+std::string set_bool(Value v, bool& dst) {
+  if (!parse_bool(v, dst)) return quoted(v) + "' is not true or false";
+  return {};
+}
+
+/// One of two words: `a` sets `dst` to `a_is`, `b` to the opposite.
+std::string set_either(Value v, const char* a, const char* b, bool a_is, bool& dst) {
+  if (v != a && v != b) return quoted(v) + "' is not " + a + " or " + b;
+  dst = v == a ? a_is : !a_is;
+  return {};
+}
+
+std::string set_text(Value v, std::string& dst) {
+  dst = v;
+  return {};
+}
+
+std::string set_can_interface(Key, Value v, Config& c) {
+  if (v.empty() || v.size() > 15) return "an interface name of 1..15 characters";
+  c.can_interface = v;
+  return {};
+}
+
+std::string set_can_base_id(Key k, Value v, Config& c) {
+  long long i = 0;
+  if (!parse_int(v, static_cast<long long>(k.lo), static_cast<long long>(k.hi), i)) {
+    return quoted(v) + "' is not an 11-bit identifier";
+  }
+  c.ids.base = static_cast<std::uint16_t>(i);
+  if (!c.ids.validate().ok()) return c.ids.validate().detail();
+  return {};
+}
+
+std::string set_depth_source(Key, Value v, Config& c) {
+  if (v == "kinect") c.depth = DepthKind::kinect;
+  else if (v == "replay") c.depth = DepthKind::replay;
+  else if (v == "sim") c.depth = DepthKind::sim;
+  else return quoted(v) + "' is not one of kinect, replay, sim";
+  return {};
+}
+
+std::string set_translation(Key, Value v, Config& c) {
+  Vec3d t;
+  if (!parse_vec3(v, t) || t.cwiseAbs().maxCoeff() > 10.0) return "three numbers (metres, |x| <= 10)";
+  c.base_t_camera = t;
+  return {};
+}
+
+std::string set_rotation(Key, Value v, Config& c) {
+  Vec3d rpy;
+  if (!parse_vec3(v, rpy) || rpy.cwiseAbs().maxCoeff() > 360.0) return "three angles in degrees (roll pitch yaw)";
+  c.base_R_camera = protocol::matrix_from_rpy(rpy * (std::numbers::pi / 180.0));
+  return {};
+}
+
+std::string set_models_path(Key, Value v, Config& c) {
+  if (v.empty()) return "a file path";
+  c.models_path = v;
+  return {};
+}
+
+constexpr double kClusterPointsMax = static_cast<double>(capacity::kMaxClusterPoints);
+
+// Every key: section, key, range (integer and number keys), how it is set, what it is.
+// sqposed.conf documents each, in this order.
+constexpr ConfigKey kKeys[] = {
+    {"can", "interface", 0, 0, set_can_interface, "the SocketCAN interface"},
+    {"can", "base_id", 0, 0x7FF, set_can_base_id, "the first of the 16 identifiers"},
+    {"depth", "source", 0, 0, set_depth_source, "kinect, replay (a fakenect recording) or sim"},
+    {"depth", "kinect_serial", 0, 0, [](Key, Value v, Config& c) { return set_text(v, c.kinect_serial); },
+     "the Kinect's serial; empty: the first found"},
+    {"depth", "replay_dir", 0, 0, [](Key, Value v, Config& c) { return set_text(v, c.replay_dir); },
+     "the recording a replay source reads"},
+    {"depth", "replay_loop", 0, 0, [](Key, Value v, Config& c) { return set_bool(v, c.replay_loop); },
+     "the replay starts again at its end"},
+    {"depth", "frame_timeout_ms", 50, 60000,
+     [](Key k, Value v, Config& c) { return set_int(k, v, c.frame_timeout_ms); },
+     "no depth frame for this long: depth sensor fault"},
+    {"depth", "max_lost_packets", 0, 100000,
+     [](Key k, Value v, Config& c) { return set_int(k, v, c.max_lost_packets); },
+     "a frame with more lost transport packets is not analysed"},
+    {"depth", "near_limit_m", 0, 5, [](Key k, Value v, Config& c) { return set_number(k, v, c.near_limit_m); },
+     "the nearest depth the sensor reads"},
+    {"camera", "device", 0, 0,
+     [](Key, Value v, Config& c) { return set_text(v == "none" ? Value() : v, c.camera_device); },
+     "the colour camera's V4L2 node; none: no camera"},
+    {"camera", "width", 16, 4096, [](Key k, Value v, Config& c) { return set_int(k, v, c.camera_width); },
+     "the requested image width"},
+    {"camera", "height", 16, 4096, [](Key k, Value v, Config& c) { return set_int(k, v, c.camera_height); },
+     "the requested image height"},
+    {"camera", "format", 0, 0,
+     [](Key, Value v, Config& c) { return set_either(v, "yuyv", "grey", false, c.camera_grey); },
+     "the requested pixel format"},
+    {"camera", "frame_timeout_ms", 50, 60000,
+     [](Key k, Value v, Config& c) { return set_int(k, v, c.camera_frame_timeout_ms); },
+     "no camera frame for this long: camera fault"},
+    {"camera", "retry_max_ms", 100, 600000,
+     [](Key k, Value v, Config& c) { return set_int(k, v, c.camera_retry_max_ms); },
+     "the longest wait between reopen attempts"},
+    {"gpio", "estop_line", 0, 0, [](Key, Value v, Config& c) { return set_text(v, c.estop_line); },
+     "the e-stop input's line name; empty: none"},
+    {"gpio", "led_line", 0, 0, [](Key, Value v, Config& c) { return set_text(v, c.led_line); },
+     "the status LED's line name; empty: none"},
+    {"intrinsics", "source", 0, 0,
+     [](Key, Value v, Config& c) { return set_either(v, "device", "manual", true, c.intrinsics_from_device); },
+     "device (the depth source's calibration) or manual"},
+    {"intrinsics", "fx", 10, 100000, [](Key k, Value v, Config& c) { return set_number(k, v, c.intrinsics.fx); },
+     "manual focal length x (px)"},
+    {"intrinsics", "fy", 10, 100000, [](Key k, Value v, Config& c) { return set_number(k, v, c.intrinsics.fy); },
+     "manual focal length y (px)"},
+    {"intrinsics", "cx", -10000, 10000, [](Key k, Value v, Config& c) { return set_number(k, v, c.intrinsics.cx); },
+     "manual principal point x (px)"},
+    {"intrinsics", "cy", -10000, 10000, [](Key k, Value v, Config& c) { return set_number(k, v, c.intrinsics.cy); },
+     "manual principal point y (px)"},
+    {"extrinsics", "translation_m", 0, 0, set_translation, "base_T_camera's translation (m)"},
+    {"extrinsics", "rpy_deg", 0, 0, set_rotation, "base_T_camera's rotation, roll pitch yaw (deg)"},
+    {"scene", "min_depth_m", 0.1, 20, [](Key k, Value v, Config& c) { return set_number(k, v, c.scene.min_depth); },
+     "points nearer are ignored"},
+    {"scene", "max_depth_m", 0.1, 20, [](Key k, Value v, Config& c) { return set_number(k, v, c.scene.max_depth); },
+     "points farther are ignored"},
+    {"scene", "max_object_extent_m", 0.01, 2,
+     [](Key k, Value v, Config& c) { return set_number(k, v, c.scene.max_object_extent); },
+     "larger clusters are not objects"},
+    {"scene", "up", 0, 0,
+     [](Key, Value v, Config& c) { return set_either(v, "camera", "base", false, c.up_from_base); },
+     "where the support plane's up comes from"},
+    {"scene", "max_tilt_deg", 1, 90, [](Key k, Value v, Config& c) { return set_number(k, v, c.scene.max_tilt_deg); },
+     "the support plane's largest tilt from up"},
+    {"scene", "support_prior", 0, 0, [](Key, Value v, Config& c) { return set_bool(v, c.scene.use_support_prior); },
+     "the support-plane prior in each object's fit"},
+    {"scene", "min_cluster_points", 10, kClusterPointsMax,
+     [](Key k, Value v, Config& c) { return set_count(k, v, c.scene.min_cluster_points); },
+     "smaller clusters are not objects"},
+    {"scene", "max_cluster_points", 10, kClusterPointsMax,
+     [](Key k, Value v, Config& c) { return set_count(k, v, c.scene.max_cluster_points); },
+     "larger clusters are not objects"},
+    {"timeouts", "status_period_ms", 10, 1000,
+     [](Key k, Value v, Config& c) { return set_int(k, v, c.status_period_ms); }, "the cyclic status period"},
+    {"timeouts", "controller_lost_ms", 50, 10000,
+     [](Key k, Value v, Config& c) { return set_int(k, v, c.controller_lost_ms); },
+     "no AC_Alive for this long: controller lost"},
+    {"timeouts", "result_timeout_ms", 10, 65535,
+     [](Key k, Value v, Config& c) { return set_int(k, v, c.default_result_timeout_ms); },
+     "a request's deadline when it says TimeoutMs = 0"},
+    {"models", "path", 0, 0, set_models_path, "the learned models' file"},
+    {"models", "slots", 1, kMaxModelSlots, [](Key k, Value v, Config& c) { return set_int(k, v, c.model_slots); },
+     "how many LEARN slots"},
+};
+
+const ConfigKey* find_key(std::string_view section, std::string_view key) {
+  for (const ConfigKey& k : kKeys) {
+    if (k.section == section && k.key == key) return &k;
+  }
+  return nullptr;
+}
+
+bool known_section(std::string_view section) {
+  return std::any_of(std::begin(kKeys), std::end(kKeys), [&](const ConfigKey& k) { return k.section == section; });
+}
+
 int on_key(void* user, const char* section_c, const char* key_c, const char* value_c, int lineno) {
   auto& st = *static_cast<ParseState*>(user);
   st.line = lineno;
   if (!key_c) return 1;  // a section header
   const std::string_view section(section_c), key(key_c), value(value_c);
-  Config& c = st.config;
   std::string why;
-  long long i = 0;
-  double d = 0;
-  bool b = false;
-  Vec3d v3;
-  // 'value' opening a message (appended: g++ 12 warns falsely on "'" + std::string, -Wrestrict)
-  auto quoted = [](std::string_view v) { return std::string("'").append(v); };
-  auto fail = [&](const std::string& w) {
-    if (st.error.empty()) {
-      st.error = std::string("[").append(section).append("] ").append(key).append(": ").append(w);
-      st.error_line = lineno;
-    }
-    return 1;  // keep going; only the first error is reported
-  };
-  auto int_in = [&](long long lo, long long hi, int& dst) {
-    if (!parse_int(value, lo, hi, i)) {
-      return fail(quoted(value) + "' is not an integer in " + std::to_string(lo) + ".." + std::to_string(hi));
-    }
-    dst = static_cast<int>(i);
-    return 1;
-  };
-  auto dbl_in = [&](double lo, double hi, double& dst) {
-    if (!parse_double(value, d) || d < lo || d > hi) {
-      char b2[96];
-      std::snprintf(b2, sizeof b2, "' is not a number in [%g, %g]", lo, hi);
-      return fail(quoted(value) + b2);
-    }
-    dst = d;
-    return 1;
-  };
   if (section.empty()) {
-    return fail("a key before any [section]");
-  }
-  if (section == "can") {
-    if (key == "interface") {
-      if (value.empty() || value.size() > 15) return fail("an interface name of 1..15 characters");
-      c.can_interface = value;
-      return 1;
-    }
-    if (key == "base_id") {
-      if (!parse_int(value, 0, 0x7FF, i)) return fail(quoted(value) + "' is not an 11-bit identifier");
-      c.ids.base = static_cast<std::uint16_t>(i);
-      if (!c.ids.validate().ok()) return fail(c.ids.validate().detail());
-      return 1;
-    }
-  } else if (section == "depth") {
-    if (key == "source") {
-      if (value == "kinect") c.depth = DepthKind::kinect;
-      else if (value == "replay") c.depth = DepthKind::replay;
-      else if (value == "sim") c.depth = DepthKind::sim;
-      else return fail(quoted(value) + "' is not one of kinect, replay, sim");
-      return 1;
-    }
-    if (key == "kinect_serial") return c.kinect_serial = value, 1;
-    if (key == "replay_dir") return c.replay_dir = value, 1;
-    if (key == "replay_loop") {
-      if (!parse_bool(value, b)) return fail(quoted(value) + "' is not true or false");
-      c.replay_loop = b;
-      return 1;
-    }
-    if (key == "frame_timeout_ms") return int_in(50, 60000, c.frame_timeout_ms);
-    if (key == "max_lost_packets") return int_in(0, 100000, c.max_lost_packets);
-    if (key == "near_limit_m") return dbl_in(0, 5, c.near_limit_m);
-  } else if (section == "camera") {
-    if (key == "device") return c.camera_device = (value == "none" ? "" : std::string(value)), 1;
-    if (key == "width") return int_in(16, 4096, c.camera_width);
-    if (key == "height") return int_in(16, 4096, c.camera_height);
-    if (key == "format") {
-      if (value == "yuyv") c.camera_grey = false;
-      else if (value == "grey") c.camera_grey = true;
-      else return fail(quoted(value) + "' is not yuyv or grey");
-      return 1;
-    }
-    if (key == "frame_timeout_ms") return int_in(50, 60000, c.camera_frame_timeout_ms);
-    if (key == "retry_max_ms") return int_in(100, 600000, c.camera_retry_max_ms);
-  } else if (section == "gpio") {
-    if (key == "estop_line") return c.estop_line = value, 1;
-    if (key == "led_line") return c.led_line = value, 1;
-  } else if (section == "intrinsics") {
-    if (key == "source") {
-      if (value == "device") c.intrinsics_from_device = true;
-      else if (value == "manual") c.intrinsics_from_device = false;
-      else return fail(quoted(value) + "' is not device or manual");
-      return 1;
-    }
-    if (key == "fx") return dbl_in(10, 100000, c.intrinsics.fx);
-    if (key == "fy") return dbl_in(10, 100000, c.intrinsics.fy);
-    if (key == "cx") return dbl_in(-10000, 10000, c.intrinsics.cx);
-    if (key == "cy") return dbl_in(-10000, 10000, c.intrinsics.cy);
-  } else if (section == "extrinsics") {
-    if (key == "translation_m") {
-      if (!parse_vec3(value, v3) || v3.cwiseAbs().maxCoeff() > 10.0) return fail("three numbers (metres, |x| <= 10)");
-      c.base_t_camera = v3;
-      return 1;
-    }
-    if (key == "rpy_deg") {
-      if (!parse_vec3(value, v3) || v3.cwiseAbs().maxCoeff() > 360.0) return fail("three angles in degrees (roll pitch yaw)");
-      c.base_R_camera = protocol::matrix_from_rpy(v3 * (std::numbers::pi / 180.0));
-      return 1;
-    }
-  } else if (section == "scene") {
-    if (key == "min_depth_m") return dbl_in(0.1, 20, c.scene.min_depth);
-    if (key == "max_depth_m") return dbl_in(0.1, 20, c.scene.max_depth);
-    if (key == "max_object_extent_m") return dbl_in(0.01, 2, c.scene.max_object_extent);
-    if (key == "up") {
-      if (value == "camera") c.up_from_base = false;
-      else if (value == "base") c.up_from_base = true;
-      else return fail(quoted(value) + "' is not camera or base");
-      return 1;
-    }
-    if (key == "max_tilt_deg") return dbl_in(1, 90, c.scene.max_tilt_deg);
-    if (key == "support_prior") {
-      if (!parse_bool(value, b)) return fail(quoted(value) + "' is not true or false");
-      c.scene.use_support_prior = b;
-      return 1;
-    }
-    if (key == "min_cluster_points") {
-      int n = 0;
-      int_in(10, static_cast<long long>(capacity::kMaxClusterPoints), n);
-      c.scene.min_cluster_points = static_cast<std::size_t>(n);
-      return 1;
-    }
-    if (key == "max_cluster_points") {
-      int n = 0;
-      int_in(10, static_cast<long long>(capacity::kMaxClusterPoints), n);
-      c.scene.max_cluster_points = static_cast<std::size_t>(n);
-      return 1;
-    }
-  } else if (section == "timeouts") {
-    if (key == "status_period_ms") return int_in(10, 1000, c.status_period_ms);
-    if (key == "controller_lost_ms") return int_in(50, 10000, c.controller_lost_ms);
-    if (key == "result_timeout_ms") return int_in(10, 65535, c.default_result_timeout_ms);
-  } else if (section == "models") {
-    if (key == "path") {
-      if (value.empty()) return fail("a file path");
-      c.models_path = value;
-      return 1;
-    }
-    if (key == "slots") return int_in(1, kMaxModelSlots, c.model_slots);
+    why = "a key before any [section]";
+  } else if (const ConfigKey* k = find_key(section, key)) {
+    why = k->set(*k, value, st.config);
   } else {
-    return fail("unknown section");
+    why = known_section(section) ? "unknown key" : "unknown section";
   }
-  return fail("unknown key");
+  if (!why.empty() && st.error.empty()) {  // only the first error is reported; parsing goes on
+    st.error = std::string("[").append(section).append("] ").append(key).append(": ").append(why);
+    st.error_line = lineno;
+  }
+  return 1;
 }
 
 std::string located(const std::string& name, int line, const std::string& what) {
   return name + ":" + std::to_string(line) + ": " + what;
 }
 
-Result<Config> finish(ParseState& st, int rc, const std::string& name, std::string& error) {
-  if (rc < 0) {
-    error = name + ": cannot read the file";
-    return unexpected(Errc::not_found, "cannot read the configuration file");
-  }
+/// A refusal whose whole text is `text` (the error's context; no separate detail).
+Unexpected<Error> refused(Errc code, const std::string& text) { return unexpected(code, text, ""); }
+
+Result<Config> finish(ParseState& st, int rc, const std::string& name) {
+  if (rc < 0) return refused(Errc::not_found, name + ": cannot read the file");
   if (rc > 0 && (st.error.empty() || rc < st.error_line)) {
-    error = located(name, rc, "malformed line (expected [section] or key = value)");
-    return unexpected(Errc::invalid_argument, "malformed configuration");
+    return refused(Errc::invalid_argument, located(name, rc, "malformed line (expected [section] or key = value)"));
   }
-  if (!st.error.empty()) {
-    error = located(name, st.error_line, st.error);
-    return unexpected(Errc::invalid_argument, "bad configuration value");
-  }
-  if (!validate(st.config, error).ok()) {
-    error = name + ": " + error;
-    return unexpected(Errc::invalid_argument, "inconsistent configuration");
+  if (!st.error.empty()) return refused(Errc::invalid_argument, located(name, st.error_line, st.error));
+  if (const Status s = validate(st.config); !s.ok()) {
+    return refused(Errc::invalid_argument, name + ": " + std::string(s.context().view()));
   }
   return st.config;
 }
 
 }  // namespace
 
-Result<Config> load_config(const std::string& path, std::string& error) {
+std::span<const ConfigKey> config_keys() noexcept { return kKeys; }
+
+Result<Config> load_config(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    error = path + ": cannot open the configuration file";
-    return unexpected(Errc::not_found, "cannot open the configuration file");
-  }
+  if (!in) return refused(Errc::not_found, path + ": cannot open the configuration file");
   // Only a regular file of bounded size: /dev/zero, a FIFO or a huge file must not make
   // the daemon read (and hold) without end.
   std::error_code ec;
   const auto status = std::filesystem::status(path, ec);
   if (ec || !std::filesystem::is_regular_file(status)) {
-    error = path + ": not a regular file";
-    return unexpected(Errc::invalid_argument, "the configuration is not a regular file");
+    return refused(Errc::invalid_argument, path + ": not a regular file");
   }
   const auto size = std::filesystem::file_size(path, ec);
   if (ec || size > kMaxConfigBytes) {
-    error = path + ": larger than " + std::to_string(kMaxConfigBytes) + " bytes: not a configuration file";
-    return unexpected(Errc::invalid_argument, "configuration file too large");
+    return refused(Errc::invalid_argument,
+                   path + ": larger than " + std::to_string(kMaxConfigBytes) + " bytes: not a configuration file");
   }
   std::stringstream ss;
   ss << in.rdbuf();
-  return parse_config(ss.str(), path, error);
+  return parse_config(ss.str(), path);
 }
 
-Result<Config> parse_config(const std::string& text, const std::string& name, std::string& error) {
+Result<Config> parse_config(const std::string& text, const std::string& name) {
   // A line-by-line reader for inih, so the handler knows the line it is called for (the
   // Debian build of inih passes no line numbers to handlers).
   struct Reader {
@@ -295,41 +355,32 @@ Result<Config> parse_config(const std::string& text, const std::string& name, st
         return on_key(u, s, k, v, p->line);
       },
       &st);
-  return finish(st, rc, name, error);
+  return finish(st, rc, name);
 }
 
-Status validate(const Config& c, std::string& error) {
-  if (!c.ids.validate().ok()) {
-    error = c.ids.validate().detail();
-    return Status(Errc::invalid_argument, "bad base id");
-  }
+Status validate(const Config& c) {
+  if (!c.ids.validate().ok()) return refused(Errc::invalid_argument, c.ids.validate().detail());
   if (c.depth == DepthKind::replay && c.replay_dir.empty()) {
-    error = "[depth] source = replay needs replay_dir";
-    return Status(Errc::invalid_argument, "replay without a directory");
+    return refused(Errc::invalid_argument, "[depth] source = replay needs replay_dir");
   }
   if (c.controller_lost_ms < 2 * protocol::kAlivePeriodMs) {
-    error = "[timeouts] controller_lost_ms must be at least two AC_Alive periods (200 ms)";
-    return Status(Errc::invalid_argument, "controller timeout too short");
+    return refused(Errc::invalid_argument,
+                   "[timeouts] controller_lost_ms must be at least two AC_Alive periods (200 ms)");
   }
   if (c.frame_timeout_ms < 2 * 34) {
-    error = "[depth] frame_timeout_ms must be at least two frame periods (68 ms)";
-    return Status(Errc::invalid_argument, "frame timeout too short");
+    return refused(Errc::invalid_argument, "[depth] frame_timeout_ms must be at least two frame periods (68 ms)");
   }
   if (c.scene.min_cluster_points >= c.scene.max_cluster_points) {
-    error = "[scene] min_cluster_points must be below max_cluster_points";
-    return Status(Errc::invalid_argument, "cluster limits");
+    return refused(Errc::invalid_argument, "[scene] min_cluster_points must be below max_cluster_points");
   }
   if (c.scene.min_depth >= c.scene.max_depth) {
-    error = "[scene] min_depth_m must be below max_depth_m";
-    return Status(Errc::invalid_argument, "depth limits");
+    return refused(Errc::invalid_argument, "[scene] min_depth_m must be below max_depth_m");
   }
   if (!c.intrinsics_from_device && !scene::validate(c.intrinsics, 640, 480).ok()) {
-    error = "[intrinsics] fx, fy, cx, cy are absurd for a 640x480 depth image";
-    return Status(Errc::invalid_argument, "intrinsics");
+    return refused(Errc::invalid_argument, "[intrinsics] fx, fy, cx, cy are absurd for a 640x480 depth image");
   }
   if (const Status s = scene::validate(c.scene); !s.ok()) {
-    error = std::string("[scene] ") + s.detail();
-    return s;
+    return refused(s.code(), std::string("[scene] ") + s.detail());
   }
   return {};
 }

@@ -39,10 +39,9 @@ constexpr const char* kUsage =
     "(the simulated board: sqposed-sim --help)\n";
 
 int check_config(const std::string& path) {
-  std::string err;
-  auto c = load_config(path, err);
+  auto c = load_config(path);
   if (!c) {
-    std::fprintf(stderr, "sqposed: %s\n", err.c_str());
+    std::fprintf(stderr, "sqposed: %s\n", message(c.error()).c_str());
     return 1;
   }
   std::printf("%s: ok\n%s", path.c_str(), describe(*c).c_str());
@@ -53,10 +52,9 @@ int check_config(const std::string& path) {
 
 int run_board(const std::string& path) {
   Log log;
-  std::string err;
-  auto cfg = load_config(path, err);
+  auto cfg = load_config(path);
   if (!cfg) {
-    log.write(Level::error, "%s", err.c_str());
+    log.write(Level::error, "%s", message(cfg.error()).c_str());
     return 1;
   }
   const Config& c = *cfg;
@@ -106,7 +104,7 @@ int run_board(const std::string& path) {
     }
   }
   ModelStore models(c.models_path, c.model_slots);
-  if (!models.load(err).ok()) log.write(Level::error, "%s", err.c_str());
+  if (const Status s = models.load(); !s.ok()) log.write(Level::error, "%s", s.message().c_str());
   SdNotify notify;
   const hal::Clock& clock = hal::SteadyClock::instance();
   Daemon::Io io{can, *depth, gpio.get(), clock, notify, log, models};

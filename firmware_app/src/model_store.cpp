@@ -73,13 +73,13 @@ const Model& ModelStore::slot(int k) const noexcept {
   return models_[static_cast<std::size_t>(k)];
 }
 
-Status ModelStore::load(std::string& error) {
+Status ModelStore::load() {
   models_ = {};
   std::ifstream in(path_, std::ios::binary);
   if (!in) {
     if (errno == ENOENT) return {};
-    error = path_ + ": " + std::strerror(errno);
-    return Status(Errc::io, "cannot read the model file");
+    const int e = errno;
+    return Error{Errc::io, e, "", ErrorContext(path_ + ": " + std::strerror(e))};
   }
   std::stringstream ss;
   ss << in.rdbuf();
@@ -89,8 +89,8 @@ Status ModelStore::load(std::string& error) {
   if (text.rfind(kHeader, 0) != 0 || end == std::string::npos ||
       std::sscanf(text.c_str() + end, "end %8x\n", &sum) != 1 ||
       fnv1a(text.data(), end) != sum) {
-    error = path_ + ": not a complete sqpose model file (header or checksum wrong): ignored";
-    return Status(Errc::invalid_argument, "corrupt model file");
+    return unexpected(Errc::invalid_argument,
+                      path_ + ": not a complete sqpose model file (header or checksum wrong): ignored", "");
   }
   std::array<Model, kMaxSlots + 1> m{};
   std::istringstream lines(text.substr(std::strlen(kHeader), end - std::strlen(kHeader)));
@@ -100,8 +100,7 @@ Status ModelStore::load(std::string& error) {
     Model x;
     if (std::sscanf(line.c_str(), "slot %d a %lf %lf %lf e %lf %lf", &k, &x.semi_axes[0], &x.semi_axes[1],
                     &x.semi_axes[2], &x.e1, &x.e2) != 6 || k < 1 || k > kMaxSlots || !plausible(x)) {
-      error = path_ + ": malformed line '" + line + "'";
-      return Status(Errc::invalid_argument, "malformed model file");
+      return unexpected(Errc::invalid_argument, path_ + ": malformed line '" + line + "'", "");
     }
     x.used = true;
     m[static_cast<std::size_t>(k)] = x;

@@ -91,10 +91,9 @@ int run_sim(const SimArgs& a) {
   o.table_scene = a.table_scene;
   o.quiet = !a.verbose;
   if (!a.config.empty()) {
-    std::string err;
-    auto c = load_config(a.config, err);
+    auto c = load_config(a.config);
     if (!c) {
-      std::fprintf(stderr, "sqposed-sim: %s\n", err.c_str());
+      std::fprintf(stderr, "sqposed-sim: %s\n", message(c.error()).c_str());
       return 1;
     }
     o.config = *c;

@@ -13,7 +13,8 @@ namespace {
 const char* frame_name(protocol::FrameSel f) { return f == protocol::FrameSel::robot_base ? "ROBOT_BASE" : "CAMERA"; }
 
 const char* select_name(protocol::SelectMode m) {
-  return m == protocol::SelectMode::nearest ? "nearest" : m == protocol::SelectMode::largest ? "largest" : "most confident";
+  if (m == protocol::SelectMode::nearest) return "nearest";
+  return m == protocol::SelectMode::largest ? "largest" : "most confident";
 }
 
 void print_row(const char* name, const Vec3d& got, const Vec3d& truth, double scale, const char* unit) {

@@ -329,8 +329,7 @@ SimBoard::SimBoard(const SimOptions& o) : config_(o.config), quiet_(o.quiet), ke
   }
   costs_ = o.stage_cost_ms;
   models_ = std::make_unique<ModelStore>(models, config_.model_slots);
-  std::string err;
-  if (!models_->load(err).ok()) log_.write(Level::error, "%s", err.c_str());
+  if (const Status s = models_->load(); !s.ok()) log_.write(Level::error, "%s", s.message().c_str());
   arm_ = std::make_unique<SimArm>(bus_.b(), clock_, config_.ids);
   Daemon::Io io{bus_.a(), *depth_, &gpio_, clock_, watchdog_, log_, *models_};
   io.camera = camera;

@@ -3,14 +3,29 @@
 // section, key) for every kind of bad input.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cctype>
+#include <cstdio>
+#include <fstream>
 #include <numbers>
+#include <set>
+#include <string_view>
+#include <utility>
 
 #include "sqpose/app/config.hpp"
 
 namespace sqpose::app {
 namespace {
 
-Result<Config> parse(const std::string& text, std::string& err) { return parse_config(text, "t.conf", err); }
+/// The error's message, "" for a configuration.
+std::string said(const Result<Config>& c) { return c ? std::string() : std::string(message(c.error()).view()); }
+
+/// Parses `text` as the file "t.conf"; `err` gets what the error says ("" when it parses).
+Result<Config> parse(const std::string& text, std::string& err) {
+  auto c = parse_config(text, "t.conf");
+  err = said(c);
+  return c;
+}
 
 TEST(Config, EmptyTextGivesTheDefaults) {
   std::string err;
@@ -26,8 +41,8 @@ TEST(Config, EmptyTextGivesTheDefaults) {
 
 TEST(Config, TheShippedExampleIsValidAndSaysTheDefaults) {
   std::string err;
-  auto c = load_config(std::string(SQPOSE_SOURCE_DIR) + "/firmware_app/sqposed.conf", err);
-  ASSERT_TRUE(c) << err;
+  auto c = load_config(std::string(SQPOSE_SOURCE_DIR) + "/firmware_app/sqposed.conf");
+  ASSERT_TRUE(c) << said(c);
   auto d = parse("", err);
   EXPECT_EQ(describe(*c), describe(*d));
 }
@@ -150,11 +165,78 @@ TEST(Config, BadInputNamesFileLineAndKey) {
 }
 
 TEST(Config, MissingFileIsNotFound) {
-  std::string err;
-  auto c = load_config("/nonexistent/sqposed.conf", err);
+  auto c = load_config("/nonexistent/sqposed.conf");
   ASSERT_FALSE(c);
   EXPECT_EQ(c.error().code, Errc::not_found);
-  EXPECT_NE(err.find("/nonexistent/sqposed.conf"), std::string::npos);
+  EXPECT_EQ(said(c), "/nonexistent/sqposed.conf: cannot open the configuration file");
+}
+
+TEST(Config, TheErrorIsItsContextWithTheCodeOfItsKind) {
+  std::string err;
+  auto c = parse("[camera]\nformat = rgb24\n", err);
+  ASSERT_FALSE(c);
+  EXPECT_EQ(c.error().code, Errc::invalid_argument);
+  EXPECT_EQ(c.error().context.view(), "t.conf:2: [camera] format: 'rgb24' is not yuyv or grey");
+  EXPECT_EQ(err, c.error().context.view()) << "no detail appended";
+  Config bad;
+  bad.depth = DepthKind::replay;
+  const Status s = validate(bad);
+  EXPECT_EQ(s.code(), Errc::invalid_argument);
+  EXPECT_EQ(std::string(s.message().view()), "[depth] source = replay needs replay_dir");
+  bad = Config{};
+  bad.scene.max_tilt_deg = 0;  // scene::validate's own refusal, named as the [scene] section's
+  EXPECT_EQ(std::string(validate(bad).message().view()), "[scene] max_tilt_deg must be in (0, 90]");
+  EXPECT_TRUE(validate(Config{}).ok());
+}
+
+TEST(Config, EveryKeyOfTheTableIsDocumentedInTheShippedExampleInItsSection) {
+  std::ifstream in(std::string(SQPOSE_SOURCE_DIR) + "/firmware_app/sqposed.conf");
+  ASSERT_TRUE(in);
+  std::string line, section;
+  std::set<std::pair<std::string, std::string>> documented;  // (section, key), "# key = " too
+  while (std::getline(in, line)) {
+    if (line.size() > 2 && line.front() == '[' && line.back() == ']') section = line.substr(1, line.size() - 2);
+    std::string_view l(line);
+    if (l.rfind("# ", 0) == 0) l.remove_prefix(2);
+    const std::string_view key = l.substr(0, l.find(" ="));
+    const bool is_key = key.size() < l.size() && !key.empty() &&
+                        std::all_of(key.begin(), key.end(), [](char ch) { return std::islower(ch) || ch == '_'; });
+    if (is_key) documented.emplace(section, key);
+  }
+  std::set<std::pair<std::string, std::string>> keys;
+  for (const ConfigKey& k : config_keys()) {
+    SCOPED_TRACE(std::string(k.section) + "." + std::string(k.key));
+    EXPECT_TRUE(keys.emplace(k.section, k.key).second) << "a key twice in the table";
+    EXPECT_NE(k.set, nullptr);
+    EXPECT_FALSE(k.what.empty());
+    EXPECT_EQ(documented.count({std::string(k.section), std::string(k.key)}), 1u) << "not in sqposed.conf";
+  }
+  EXPECT_EQ(keys, documented) << "sqposed.conf documents a key the parser does not know";
+  EXPECT_FALSE(keys.empty());
+}
+
+TEST(Config, TheRangeOfAnIntegerOrNumberKeyIsItsRowsBounds) {
+  for (const ConfigKey& k : config_keys()) {
+    if (k.lo == k.hi) continue;  // not a key with a range
+    if (k.key == "base_id") continue;  // also a multiple of 0x10 (BadInputNamesFileLineAndKey)
+    // "[section] key", as a file writes it and as a message names it
+    const std::string section = std::string("[").append(k.section).append("]");
+    const std::string named = std::string(section).append(" ").append(k.key).append(": ");
+    SCOPED_TRACE(named);
+    auto text = [&](double v) {
+      char b[64];
+      std::snprintf(b, sizeof b, "%.17g", v);
+      return std::string(section).append("\n").append(k.key).append(" = ").append(b).append("\n");
+    };
+    std::string err;
+    // The bounds themselves parse (cross-field checks aside), just beyond them does not.
+    (void)parse(text(k.lo), err);
+    EXPECT_EQ(err.find(named), std::string::npos) << err;
+    (void)parse(text(k.hi), err);
+    EXPECT_EQ(err.find(named), std::string::npos) << err;
+    EXPECT_FALSE(parse(text(k.hi + 1), err));
+    EXPECT_EQ(err.rfind("t.conf:2: " + named + "'", 0), 0u) << err;
+  }
 }
 
 }  // namespace

@@ -370,9 +370,8 @@ TEST(FaultConfig, AConfigFileReplacedWhileRunningChangesNothingUntilRestart) {
   {
     std::ofstream(path) << "[can]\nbase_id = 0x680\n[timeouts]\nresult_timeout_ms = 800\n";
   }
-  std::string err;
-  auto cfg = load_config(path, err);
-  ASSERT_TRUE(cfg) << err;
+  auto cfg = load_config(path);
+  ASSERT_TRUE(cfg) << message(cfg.error()).c_str();
   SimOptions o;
   o.config = *cfg;
   SimBoard b(o);
@@ -435,8 +434,8 @@ TEST_F(FaultTest, DiskFullWhenStoringAModelEndsLearnStoreFailedAndKeepsTheOldSlo
   EXPECT_TRUE(b->models().slot(2).used);
   EXPECT_EQ(b->models().slot(2).semi_axes, old.semi_axes);
   ModelStore again(b->config().models_path, b->config().model_slots);
-  std::string err;
-  ASSERT_TRUE(again.load(err).ok()) << err;
+  const Status loaded = again.load();
+  ASSERT_TRUE(loaded.ok()) << loaded.message().c_str();
   EXPECT_TRUE(again.slot(2).semi_axes.isApprox(old.semi_axes, 1e-4));
   EXPECT_EQ(b->daemon().module_state(), ModuleState::ready) << "a full disk is not a sensor fault";
   // LOCATE by class 2 still finds the box.

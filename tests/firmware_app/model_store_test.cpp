@@ -44,8 +44,7 @@ struct StoreTest : ::testing::Test {
 
 TEST_F(StoreTest, MissingFileIsAnEmptyStore) {
   ModelStore s(path, 8);
-  std::string err;
-  EXPECT_TRUE(s.load(err).ok());
+  EXPECT_TRUE(s.load().ok());
   for (int k = 0; k <= 9; ++k) EXPECT_FALSE(s.slot(k).used);
 }
 
@@ -55,8 +54,8 @@ TEST_F(StoreTest, StoredSlotsSurviveAReload) {
   ASSERT_TRUE(s.store(1, model(0.1, 0.1, 0.2)).ok());
   EXPECT_EQ(s.store(9, model(1, 1, 1)).code(), Errc::out_of_range);
   ModelStore t(path, 8);
-  std::string err;
-  ASSERT_TRUE(t.load(err).ok()) << err;
+  const Status loaded = t.load();
+  ASSERT_TRUE(loaded.ok()) << loaded.message().c_str();
   ASSERT_TRUE(t.slot(3).used);
   EXPECT_TRUE(t.slot(3).semi_axes.isApprox(Vec3d(0.03, 0.04, 0.06)));  // sorted
   EXPECT_NEAR(t.slot(3).e1, 0.3, 1e-9);
@@ -73,8 +72,8 @@ TEST_F(StoreTest, APowerCutAtAnyByteOfAWriteLosesNothing) {
   // The next write (slot 5 added) is about 120 bytes: cut it at every length.
   for (long cut = 0; cut < 200; ++cut) {
     ModelStore w(path, 8);
-    std::string err;
-    ASSERT_TRUE(w.load(err).ok()) << "after a cut at " << cut << ": " << err;
+    const Status loaded = w.load();
+    ASSERT_TRUE(loaded.ok()) << "after a cut at " << cut << ": " << loaded.message().c_str();
     w.simulate_power_cut_after(cut);
     const Status st = w.store(5, model(0.02, 0.03, 0.04));
     if (st.ok()) {  // the whole file fitted: the write completed before the "cut"
@@ -84,17 +83,17 @@ TEST_F(StoreTest, APowerCutAtAnyByteOfAWriteLosesNothing) {
     EXPECT_FALSE(w.slot(5).used) << "memory unchanged by a failed store";
     EXPECT_EQ(read(), before) << "the file is untouched by a cut at byte " << cut;
     ModelStore r(path, 8);
-    ASSERT_TRUE(r.load(err).ok()) << err;
+    const Status reloaded = r.load();
+    ASSERT_TRUE(reloaded.ok()) << reloaded.message().c_str();
     EXPECT_TRUE(r.slot(2).used);
     EXPECT_FALSE(r.slot(5).used);
   }
   // A later store over the leftover temporary file works.
   ModelStore w(path, 8);
-  std::string err;
-  ASSERT_TRUE(w.load(err).ok());
+  ASSERT_TRUE(w.load().ok());
   ASSERT_TRUE(w.store(5, model(0.02, 0.03, 0.04)).ok());
   ModelStore r(path, 8);
-  ASSERT_TRUE(r.load(err).ok());
+  ASSERT_TRUE(r.load().ok());
   EXPECT_TRUE(r.slot(2).used);
   EXPECT_TRUE(r.slot(5).used);
 }
@@ -107,10 +106,13 @@ TEST_F(StoreTest, TornOrEditedFilesAreRefused) {
                                  std::string("garbage\n"), [&] { std::string e = good; e[good.find("0.05")] = '9'; return e; }()}) {
     std::ofstream(path, std::ios::trunc) << bad;
     ModelStore r(path, 8);
-    std::string err;
-    const Status st = r.load(err);
+    const Status st = r.load();
     EXPECT_EQ(st.code(), Errc::invalid_argument) << bad;
-    EXPECT_NE(err.find(path), std::string::npos);
+    const std::string said(st.message().view());
+    EXPECT_EQ(said.rfind(path + ": ", 0), 0u) << said;
+    EXPECT_TRUE(said == path + ": not a complete sqpose model file (header or checksum wrong): ignored" ||
+                said.rfind(path + ": malformed line '", 0) == 0)
+        << said;
     EXPECT_FALSE(r.slot(2).used);
   }
 }

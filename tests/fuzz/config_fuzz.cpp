@@ -17,16 +17,15 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace sqpose;
   const std::string text(reinterpret_cast<const char*>(data), size);
-  std::string error;
-  auto c = app::parse_config(text, "fuzz.conf", error);
+  auto c = app::parse_config(text, "fuzz.conf");
   if (!c) {
+    const std::string_view error = c.error().context.view();
     FUZZ_CHECK(!error.empty());
     FUZZ_CHECK(error.rfind("fuzz.conf:", 0) == 0);
     FUZZ_CHECK(error.find('\n') == std::string::npos);
     return 0;
   }
-  std::string verror;
-  FUZZ_CHECK(app::validate(*c, verror).ok());
+  FUZZ_CHECK(app::validate(*c).ok());
   FUZZ_CHECK(c->ids.validate().ok());
   FUZZ_CHECK(!c->can_interface.empty() && c->can_interface.size() <= 15);
   FUZZ_CHECK(c->frame_timeout_ms >= 68 && c->frame_timeout_ms <= 60000);
@@ -49,8 +48,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   const std::string d = app::describe(*c);
   FUZZ_CHECK(!d.empty());
-  std::string error2;
-  auto again = app::parse_config(text, "fuzz.conf", error2);
+  auto again = app::parse_config(text, "fuzz.conf");
   FUZZ_CHECK(again.has_value() && app::describe(*again) == d);
   return 0;
 }

@@ -249,8 +249,7 @@ class Harness {
     // bit 2: the e-stop is active from the start.
     if (flags & 4) set_estop(true);
     models_ = std::make_unique<app::ModelStore>(config_.models_path, config_.model_slots);
-    std::string err;
-    (void)models_->load(err);
+    (void)models_->load();
     app::Daemon::Io io{bus_.a(), depth_, &gpio_, clock_, watchdog_, log_, *models_};
     io.stage_hook = {&Harness::on_stage, this};
     daemon_ = std::make_unique<app::Daemon>(config_, io);

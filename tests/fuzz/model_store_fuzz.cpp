@@ -69,10 +69,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   write(path, body);
 
   app::ModelStore store(path, app::ModelStore::kMaxSlots);
-  std::string error;
-  const Status s = store.load(error);
+  const Status s = store.load();
   if (!s.ok()) {
-    FUZZ_CHECK(error.rfind(path, 0) == 0);
+    FUZZ_CHECK(s.context().view().rfind(path, 0) == 0);
     for (int k = 0; k <= app::ModelStore::kMaxSlots + 1; ++k) FUZZ_CHECK(!store.slot(k).used);
     ::unlink(path.c_str());
     return 0;
@@ -109,8 +108,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   expected[k].used = true;
   expected[k].semi_axes = app::sorted_axes(m.semi_axes);
   app::ModelStore back(path, app::ModelStore::kMaxSlots);
-  std::string error2;
-  FUZZ_CHECK(back.load(error2).ok());
+  FUZZ_CHECK(back.load().ok());
   for (int j = 1; j <= app::ModelStore::kMaxSlots; ++j) {
     const app::Model& a = back.slot(j);
     const app::Model& b = expected[j];

@@ -372,8 +372,8 @@ TEST_F(SimTest, LearnStoresAModelSlotThatLocateThenSelects) {
   EXPECT_EQ(learnt.status.object_class, 2) << "class 2 confirms the slot was stored";
   // Persisted: a fresh store reads it back.
   ModelStore again(b->config().models_path, b->config().model_slots);
-  std::string err;
-  ASSERT_TRUE(again.load(err).ok()) << err;
+  const Status loaded = again.load();
+  ASSERT_TRUE(loaded.ok()) << loaded.message().c_str();
   ASSERT_TRUE(again.slot(2).used);
   EXPECT_TRUE(matches(again.slot(2), learnt.result.semi_axes, 0.01));
   // LOCATE by class 2 (nearest among matches) finds the box, not the nearer can.

@@ -8,7 +8,9 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <string>
+#include <string_view>
 
 #include "sqpose/core/protocol/arm_protocol.hpp"
 #include "sqpose/core/scene/scene.hpp"
@@ -84,14 +86,31 @@ inline constexpr int kMaxModelSlots = 15;
 inline constexpr std::uintmax_t kMaxConfigBytes = 1u << 20;
 
 /// Reads `path` over the defaults. \return the configuration, or Errc::not_found (no such
-/// file) / Errc::invalid_argument with `error` saying "FILE:LINE: [section] key: why" (or
-/// "FILE: why" for a file that is not regular or is larger than kMaxConfigBytes).
-Result<Config> load_config(const std::string& path, std::string& error);
+/// file) / Errc::invalid_argument, the error's context saying "FILE:LINE: [section] key:
+/// why" (or "FILE: why" for a file that is not regular, is larger than kMaxConfigBytes or
+/// fails validate()); message() is that text.
+Result<Config> load_config(const std::string& path);
 /// The same for a configuration given as text (`name` is used in messages).
-Result<Config> parse_config(const std::string& text, const std::string& name, std::string& error);
+Result<Config> parse_config(const std::string& text, const std::string& name);
 /// Cross-field checks (timeouts against each other, capacities against capacity.hpp, the
-/// scene options' domains). \return ok or Errc::invalid_argument with `error` set.
-Status validate(const Config& c, std::string& error);
+/// scene options' domains). \return ok or an error (Errc::invalid_argument, or the scene
+/// options' code) whose context says which setting and why, e.g. "[depth] source = replay
+/// needs replay_dir".
+Status validate(const Config& c);
+
+/// One configuration key, a row of the parser's table: its section and name, the range an
+/// integer or number key accepts (lo..hi), how its value is set, and what it is.
+struct ConfigKey {
+  std::string_view section;
+  std::string_view key;
+  double lo = 0, hi = 0;
+  /// Reads `value` into `c`. \return "" or why the value is refused (the message's text
+  /// after "FILE:LINE: [section] key: ").
+  std::string (*set)(const ConfigKey& k, std::string_view value, Config& c) = nullptr;
+  std::string_view what;
+};
+/// Every key the configuration has, in the order firmware_app/sqposed.conf documents them.
+std::span<const ConfigKey> config_keys() noexcept;
 
 /// The scene options the daemon runs with: c.scene, its up_hint the base frame's z seen
 /// from the camera (the third row of base_R_camera) when c.up_from_base.

@@ -28,8 +28,9 @@ class ModelStore {
 
   /// Reads the file. A missing file is an empty store (ok). \return Errc::invalid_argument
   /// for a malformed file (implausible values included) or a checksum mismatch (the store
-  /// stays empty; `error` says why), Errc::io for a read error.
-  Status load(std::string& error);
+  /// stays empty), Errc::io for a read error (sys_errno set); the error's context says
+  /// which file and why ("FILE: malformed line '...'"), and message() is that text.
+  Status load();
 
   int slots() const noexcept { return slots_; }
   /// Slot k (1..slots). Slot 0 and out-of-range slots read as unused.
