@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // The simulated board (`sqposed-sim`, the end-to-end tests, the latency benchmark): the
-// daemon on the mock HAL, on simulated time. Namespace sqpose::app::sim: a harness of the app.
+// daemon on the mock HAL, on simulated time (namespace sqpose::app::sim: it drives the app).
 //
 //  - SimDepthSource: a DepthSource that delivers a rendered Kinect-like scene (tools/synth)
 //    as raw 11-bit disparity frames every 33.3 ms of the ManualClock, through the HAL's
