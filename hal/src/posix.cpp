@@ -40,6 +40,12 @@ const char* to_string(PixelFormat f) noexcept {
 #include "sqpose/hal/unique_fd.hpp"
 
 void sqpose::hal::UniqueFd::reset(int fd) noexcept {
-  if (fd_ >= 0 && fd_ != fd) ::close(fd_);
+  if (fd_ >= 0 && fd_ != fd) {
+    if (closer_) {
+      (void)closer_->close(fd_);
+    } else {
+      ::close(fd_);
+    }
+  }
   fd_ = fd;
 }

@@ -35,6 +35,8 @@ TEST_F(V4l2, MissingNodeIsNotFound) {
   EXPECT_EQ(s.code(), Errc::not_found);
   EXPECT_EQ(s.error().sys_errno, ENOENT);
   EXPECT_EQ(cam->state(), SourceState::stopped);
+  EXPECT_EQ(s.context().view(), driver.node);  // the error names the node
+  EXPECT_EQ(s.message().view(), driver.node + ": no such video device node");
 }
 
 TEST_F(V4l2, NodeThatCannotCaptureIsRefused) {
@@ -143,7 +145,9 @@ TEST_F(V4l2, HeldFrameSurvivesAnUnplugUntilReleased) {
   auto f = cam->next_frame(100);
   ASSERT_TRUE(f.has_value());
   driver.unplug();
-  EXPECT_EQ(cam->next_frame(100).error().code, Errc::no_device);
+  const auto lost = cam->next_frame(100);
+  EXPECT_EQ(lost.error().code, Errc::no_device);
+  EXPECT_EQ(lost.error().context.view(), driver.node);
   EXPECT_EQ(driver.munmaps, driver.mmaps - 1);  // the held buffer stays mapped
   EXPECT_EQ(static_cast<std::uint8_t>(f->data[100]), FakeV4l2Driver::pixel(7, 100));
   EXPECT_TRUE(cam->release(*f).ok());

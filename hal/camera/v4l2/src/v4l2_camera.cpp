@@ -18,17 +18,13 @@ std::uint32_t fourcc(PixelFormat f) noexcept {
 
 bool is_unplug(int err) noexcept { return err == ENODEV || err == EIO || err == ENXIO; }
 
-int remaining_ms(const Clock& clock, MonoNs deadline) noexcept {
-  const MonoNs left = deadline - clock.now_ns();
-  if (left <= 0) return 0;
-  const MonoNs ms = (left + kNsPerMs - 1) / kNsPerMs;
-  return ms > 60'000 ? 60'000 : static_cast<int>(ms);
-}
-
 }  // namespace
 
 V4l2Camera::V4l2Camera(Options options, V4l2Syscalls& sys, const Clock& clock)
-    : options_(std::move(options)), sys_(sys), clock_(clock) {}
+    : options_(std::move(options)),
+      sys_(sys),
+      clock_(clock),
+      reopen_(options_.reopen_backoff_min_ns, options_.reopen_backoff_max_ns) {}
 
 V4l2Camera::~V4l2Camera() {
   stop();
@@ -37,10 +33,14 @@ V4l2Camera::~V4l2Camera() {
   }
 }
 
+Error V4l2Camera::node_error(Errc code, int err, const char* detail) const noexcept {
+  return Error{code, err, detail}.with_context(options_.path);
+}
+
 int V4l2Camera::xioctl(unsigned long request, void* arg) noexcept {
   int r;
   do {
-    r = sys_.ioctl(fd_, request, arg);
+    r = sys_.ioctl(fd_.get(), request, arg);
   } while (r == -EINTR);
   return r;
 }
@@ -55,29 +55,29 @@ Status V4l2Camera::open_device() {
   // Every buffer of the new stream may be held when it is torn down, and a held buffer
   // must stay mapped: without a free orphan slot for each, its mapping would be lost.
   if (free_orphan_slots() < capacity::kCameraBuffers) {
-    return Error{Errc::busy, 0, "too many frames held from before a stop or unplug; release them"};
+    return node_error(Errc::busy, 0, "too many frames held from before a stop or unplug; release them");
   }
   const int fd = sys_.open(options_.path.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0) {
     if (fd == -ENOENT || fd == -ENODEV || fd == -ENXIO) {
-      return Error{Errc::not_found, -fd, "no such video device node"};
+      return node_error(Errc::not_found, -fd, "no such video device node");
     }
-    if (fd == -EACCES || fd == -EPERM) return Error{Errc::unavailable, -fd, "no permission on video node"};
-    if (fd == -EBUSY) return Error{Errc::busy, -fd, "video node busy"};
-    return Error{Errc::io, -fd, "cannot open video node"};
+    if (fd == -EACCES || fd == -EPERM) return node_error(Errc::unavailable, -fd, "no permission on video node");
+    if (fd == -EBUSY) return node_error(Errc::busy, -fd, "video node busy");
+    return node_error(Errc::io, -fd, "cannot open video node");
   }
-  fd_ = fd;
-  auto fail = [this](Error e) {
+  fd_ = UniqueFd(fd, sys_);
+  auto fail = [this](Errc code, int err, const char* detail) {
     teardown();
-    return Status(e);
+    return Status(node_error(code, err, detail));
   };
 
   v4l2_capability cap{};
   int r = xioctl(VIDIOC_QUERYCAP, &cap);
-  if (r < 0) return fail({Errc::unavailable, -r, "not a V4L2 device (QUERYCAP)"});
+  if (r < 0) return fail(Errc::unavailable, -r, "not a V4L2 device (QUERYCAP)");
   const std::uint32_t caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
   if (!(caps & V4L2_CAP_VIDEO_CAPTURE) || !(caps & V4L2_CAP_STREAMING)) {
-    return fail({Errc::unavailable, 0, "node is not a streaming video capture device"});
+    return fail(Errc::unavailable, 0, "node is not a streaming video capture device");
   }
 
   v4l2_format fmt{};
@@ -87,17 +87,17 @@ Status V4l2Camera::open_device() {
   fmt.fmt.pix.pixelformat = fourcc(options_.requested.pixel_format);
   fmt.fmt.pix.field = V4L2_FIELD_NONE;
   r = xioctl(VIDIOC_S_FMT, &fmt);
-  if (r < 0) return fail({is_unplug(-r) ? Errc::no_device : Errc::io, -r, "S_FMT failed"});
+  if (r < 0) return fail(is_unplug(-r) ? Errc::no_device : Errc::io, -r, "S_FMT failed");
   // Drivers adjust what they cannot do: what counts is what they read back.
   if (fmt.fmt.pix.pixelformat != fourcc(options_.requested.pixel_format)) {
-    return fail({Errc::unavailable, 0, "camera does not offer the requested pixel format"});
+    return fail(Errc::unavailable, 0, "camera does not offer the requested pixel format");
   }
   const std::uint32_t bpp = bytes_per_pixel(options_.requested.pixel_format);
   // In 64 bits: a driver's 32-bit product may wrap and pass a check it fails.
   if (fmt.fmt.pix.width == 0 || fmt.fmt.pix.height == 0 ||
       fmt.fmt.pix.bytesperline < std::uint64_t{fmt.fmt.pix.width} * bpp ||
       fmt.fmt.pix.sizeimage < std::uint64_t{fmt.fmt.pix.bytesperline} * fmt.fmt.pix.height) {
-    return fail({Errc::unavailable, 0, "driver reported an inconsistent format"});
+    return fail(Errc::unavailable, 0, "driver reported an inconsistent format");
   }
   format_.width = fmt.fmt.pix.width;
   format_.height = fmt.fmt.pix.height;
@@ -110,8 +110,8 @@ Status V4l2Camera::open_device() {
   req.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
   req.memory = V4L2_MEMORY_MMAP;
   r = xioctl(VIDIOC_REQBUFS, &req);
-  if (r < 0) return fail({Errc::io, -r, "REQBUFS failed"});
-  if (req.count < 2) return fail({Errc::unavailable, 0, "driver granted fewer than 2 buffers"});
+  if (r < 0) return fail(Errc::io, -r, "REQBUFS failed");
+  if (req.count < 2) return fail(Errc::unavailable, 0, "driver granted fewer than 2 buffers");
   const std::uint32_t count = req.count < capacity::kCameraBuffers ? req.count : capacity::kCameraBuffers;
 
   for (std::uint32_t i = 0; i < count; ++i) {
@@ -120,21 +120,24 @@ Status V4l2Camera::open_device() {
     b.memory = V4L2_MEMORY_MMAP;
     b.index = i;
     r = xioctl(VIDIOC_QUERYBUF, &b);
-    if (r < 0) return fail({Errc::io, -r, "QUERYBUF failed"});
-    if (b.length < format_.size_image) return fail({Errc::unavailable, 0, "driver buffer smaller than an image"});
+    if (r < 0) return fail(Errc::io, -r, "QUERYBUF failed");
+    if (b.length < format_.size_image) return fail(Errc::unavailable, 0, "driver buffer smaller than an image");
     int err = 0;
-    void* p = sys_.mmap(b.length, fd_, b.m.offset, &err);
-    if (!p) return fail({Errc::io, err, "mmap of a video buffer failed"});
+    void* p = sys_.mmap(b.length, fd_.get(), b.m.offset, &err);
+    if (!p) return fail(Errc::io, err, "mmap of a video buffer failed");
     buffers_[i] = Buffer{p, b.length, false};
     buffer_count_ = i + 1;
   }
   for (std::uint32_t i = 0; i < buffer_count_; ++i) {
     const Status s = queue(i);
-    if (!s.ok()) return fail(s.error());
+    if (!s.ok()) {
+      teardown();
+      return s;
+    }
   }
   int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
   r = xioctl(VIDIOC_STREAMON, &type);
-  if (r < 0) return fail({is_unplug(-r) ? Errc::no_device : Errc::io, -r, "STREAMON failed"});
+  if (r < 0) return fail(is_unplug(-r) ? Errc::no_device : Errc::io, -r, "STREAMON failed");
   have_sequence_ = false;
   state_ = SourceState::streaming;
   return Status();
@@ -146,15 +149,15 @@ Status V4l2Camera::queue(std::uint32_t index) noexcept {
   b.memory = V4L2_MEMORY_MMAP;
   b.index = index;
   const int r = xioctl(VIDIOC_QBUF, &b);
-  if (r < 0) return Error{is_unplug(-r) ? Errc::no_device : Errc::io, -r, "QBUF failed"};
+  if (r < 0) return node_error(is_unplug(-r) ? Errc::no_device : Errc::io, -r, "QBUF failed");
   buffers_[index].held = false;
   return Status();
 }
 
 void V4l2Camera::teardown() noexcept {
-  if (fd_ >= 0) {
+  if (fd_.valid()) {
     int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-    (void)sys_.ioctl(fd_, VIDIOC_STREAMOFF, &type);  // fails after an unplug: fine
+    (void)sys_.ioctl(fd_.get(), VIDIOC_STREAMOFF, &type);  // fails after an unplug: fine
   }
   for (std::uint32_t i = 0; i < buffer_count_; ++i) {
     Buffer& b = buffers_[i];
@@ -174,19 +177,16 @@ void V4l2Camera::teardown() noexcept {
     b = Buffer{};
   }
   buffer_count_ = 0;
-  if (fd_ >= 0) {
-    sys_.close(fd_);
-    fd_ = -1;
-  }
+  fd_.reset();
 }
 
 Error V4l2Camera::device_lost(int err) noexcept {
   teardown();
   ++stats_.disconnects;
   state_ = SourceState::disconnected;
-  backoff_ns_ = options_.reopen_backoff_min_ns;
-  next_reopen_ns_ = clock_.now_ns() + backoff_ns_;
-  return Error{Errc::no_device, err, "camera unplugged"};
+  reopen_.reset();
+  (void)reopen_.fail(clock_.now_ns());
+  return node_error(Errc::no_device, err, "camera unplugged");
 }
 
 Status V4l2Camera::start() {
@@ -201,16 +201,14 @@ void V4l2Camera::stop() noexcept {
 
 Result<CameraFrame> V4l2Camera::next_frame(int timeout_ms) {
   const MonoNs deadline = clock_.now_ns() + MonoNs{timeout_ms < 0 ? 0 : timeout_ms} * kNsPerMs;
-  if (state_ == SourceState::stopped) return unexpected(Errc::unavailable, "camera not started");
+  if (state_ == SourceState::stopped) return unexpected(node_error(Errc::unavailable, 0, "camera not started"));
   if (state_ == SourceState::disconnected) {
-    if (clock_.now_ns() < next_reopen_ns_) return unexpected(Errc::no_device, "camera unplugged");
+    if (!reopen_.due(clock_.now_ns())) return unexpected(node_error(Errc::no_device, 0, "camera unplugged"));
     const Status s = open_device();
     if (s.code() == Errc::busy) return unexpected(s.error());  // the consumer's move, not the camera's
     if (!s.ok()) {
-      backoff_ns_ = backoff_ns_ * 2 > options_.reopen_backoff_max_ns ? options_.reopen_backoff_max_ns
-                                                                     : backoff_ns_ * 2;
-      next_reopen_ns_ = clock_.now_ns() + backoff_ns_;
-      return unexpected(Error{Errc::no_device, s.error().sys_errno, "camera unplugged; reopen failed"});
+      (void)reopen_.fail(clock_.now_ns());
+      return unexpected(node_error(Errc::no_device, s.error().sys_errno, "camera unplugged; reopen failed"));
     }
     ++stats_.reopens;
   }
@@ -219,15 +217,15 @@ Result<CameraFrame> V4l2Camera::next_frame(int timeout_ms) {
     std::uint32_t queued = 0;
     for (std::uint32_t i = 0; i < buffer_count_; ++i) queued += !buffers_[i].held;
     // vb2 reports POLLERR when nothing is queued: never poll with every buffer held.
-    if (queued == 0) return unexpected(Errc::busy, "every camera buffer is held; release frames");
+    if (queued == 0) return unexpected(node_error(Errc::busy, 0, "every camera buffer is held; release frames"));
 
     short revents = 0;
-    const int p = sys_.poll(fd_, POLLIN, remaining_ms(clock_, deadline), &revents);
+    const int p = sys_.poll(fd_.get(), POLLIN, remaining_ms(clock_, deadline), &revents);
     if (p == -EINTR) continue;
-    if (p < 0) return unexpected(Error{Errc::io, -p, "poll on video node failed"});
+    if (p < 0) return unexpected(node_error(Errc::io, -p, "poll on video node failed"));
     if (p == 0) {
       ++stats_.timeouts;
-      return unexpected(Errc::timeout, "no camera frame within the timeout");
+      return unexpected(node_error(Errc::timeout, 0, "no camera frame within the timeout"));
     }
     if (revents & (POLLERR | POLLHUP | POLLNVAL)) return unexpected(device_lost(ENODEV));
 
@@ -238,13 +236,13 @@ Result<CameraFrame> V4l2Camera::next_frame(int timeout_ms) {
     if (r == -EAGAIN) {
       if (remaining_ms(clock_, deadline) == 0) {
         ++stats_.timeouts;
-        return unexpected(Errc::timeout, "no camera frame within the timeout");
+        return unexpected(node_error(Errc::timeout, 0, "no camera frame within the timeout"));
       }
       continue;
     }
     if (r < 0) {
       if (is_unplug(-r)) return unexpected(device_lost(-r));
-      return unexpected(Error{Errc::io, -r, "DQBUF failed"});
+      return unexpected(node_error(Errc::io, -r, "DQBUF failed"));
     }
     if (b.index >= buffer_count_ || buffers_[b.index].held) {
       ++stats_.errored;  // a buffer we never queued (old vb2 bug): ignore it
@@ -312,7 +310,7 @@ Status V4l2Camera::release(const CameraFrame& frame) {
     }
   }
   if (frame.slot >= buffer_count_ || buffers_[frame.slot].data != p || !buffers_[frame.slot].held) {
-    return Status(Errc::invalid_argument, "frame is not held");
+    return node_error(Errc::invalid_argument, 0, "frame is not held");
   }
   const Status s = queue(frame.slot);
   if (!s.ok()) {

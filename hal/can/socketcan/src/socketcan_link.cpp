@@ -41,14 +41,6 @@ namespace {
 
 Error sys_error(Errc c, int err, const char* detail) noexcept { return Error{c, err, detail}; }
 
-// Milliseconds left until `deadline`, rounded up so poll() never wakes early.
-int remaining_ms(const Clock& clock, MonoNs deadline) noexcept {
-  const MonoNs left = deadline - clock.now_ns();
-  if (left <= 0) return 0;
-  const MonoNs ms = (left + kNsPerMs - 1) / kNsPerMs;
-  return ms > 60'000 ? 60'000 : static_cast<int>(ms);
-}
-
 }  // namespace
 
 Status SocketCanLink::open(std::string_view ifname) {

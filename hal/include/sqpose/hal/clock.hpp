@@ -44,4 +44,14 @@ class ManualClock final : public Clock {
   mutable MonoNs now_;
 };
 
+/// Milliseconds from `clock`'s now until `deadline`, rounded up so a poll() given it never
+/// wakes early; 0 once the deadline has passed, at most a minute (a poll timeout is an int).
+inline int remaining_ms(const Clock& clock, MonoNs deadline) noexcept {
+  constexpr MonoNs kMaxMs = 60'000;
+  const MonoNs left = deadline - clock.now_ns();
+  if (left <= 0) return 0;
+  const MonoNs ms = (left + kNsPerMs - 1) / kNsPerMs;
+  return ms > kMaxMs ? static_cast<int>(kMaxMs) : static_cast<int>(ms);
+}
+
 }  // namespace sqpose::hal

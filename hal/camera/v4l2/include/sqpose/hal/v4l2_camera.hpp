@@ -18,9 +18,11 @@
 #include <cstdint>
 #include <string>
 
+#include "sqpose/hal/backoff.hpp"
 #include "sqpose/hal/camera_source.hpp"
 #include "sqpose/hal/capacity.hpp"
 #include "sqpose/hal/clock.hpp"
+#include "sqpose/hal/unique_fd.hpp"
 #include "sqpose/hal/v4l2_syscalls.hpp"
 
 namespace sqpose::hal {
@@ -47,7 +49,7 @@ class V4l2Camera final : public CameraSource {
   SourceState state() const noexcept override { return state_; }
   std::uint32_t buffer_count() const noexcept { return buffer_count_; }
   /// The video node's descriptor while open (poll it for POLLIN: a frame is ready), else -1.
-  int fd() const noexcept { return fd_; }
+  int fd() const noexcept { return fd_.get(); }
 
  private:
   struct Buffer {
@@ -61,11 +63,13 @@ class V4l2Camera final : public CameraSource {
   Status queue(std::uint32_t index) noexcept;
   std::uint32_t free_orphan_slots() const noexcept;
   int xioctl(unsigned long request, void* arg) noexcept;
+  /// An error of this camera, naming its node in the context.
+  Error node_error(Errc code, int err, const char* detail) const noexcept;
 
   Options options_;
   V4l2Syscalls& sys_;
   const Clock& clock_;
-  int fd_ = -1;
+  UniqueFd fd_;  // closed through sys_
   ImageFormat format_{};
   std::array<Buffer, capacity::kCameraBuffers> buffers_{};
   std::uint32_t buffer_count_ = 0;
@@ -76,8 +80,7 @@ class V4l2Camera final : public CameraSource {
   std::uint32_t first_sequence_ = 0;
   std::uint32_t last_sequence_ = 0;
   std::uint32_t pending_dropped_ = 0;
-  MonoNs next_reopen_ns_ = 0;
-  MonoNs backoff_ns_ = 0;
+  Backoff reopen_;
 };
 
 }  // namespace sqpose::hal

@@ -8,14 +8,16 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "sqpose/hal/unique_fd.hpp"
+
 namespace sqpose::hal {
 
-class V4l2Syscalls {
+class V4l2Syscalls : public FdCloser {
  public:
   virtual ~V4l2Syscalls() = default;
   /// \return a descriptor, or -errno.
   virtual int open(const char* path, int flags) = 0;
-  virtual int close(int fd) = 0;
+  int close(int fd) override = 0;
   /// \return >= 0, or -errno. Retrying on EINTR is the caller's business.
   virtual int ioctl(int fd, unsigned long request, void* arg) = 0;
   /// \return the mapping, or nullptr with *err = errno.
