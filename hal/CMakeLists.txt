@@ -23,6 +23,7 @@ add_library(sqpose::hal ALIAS sqpose_hal)
 
 add_subdirectory(can/socketcan)
 add_subdirectory(can/mock)
+add_subdirectory(depth/kinect_model)
 add_subdirectory(depth/kinect)
 add_subdirectory(depth/replay)
 add_subdirectory(depth/files)

@@ -2,7 +2,7 @@
 sqpose_add_test(sqpose_hal_depth_tests
   SOURCES kinect_protocol_test.cpp kinect_reassembler_test.cpp depth_frame_ring_test.cpp
           fakenect_replay_test.cpp
-  LIBS sqpose::hal_kinect sqpose::hal_depth_replay sqpose::hal_depth_mock)
+  LIBS sqpose::hal_kinect_model sqpose::hal_depth_replay sqpose::hal_depth_mock)
 
 # Depth-file replay (PNG / PGM / PCD through tools/io); writes its own 16-bit PNGs with
 # libpng; counts allocations during preloaded playback.
