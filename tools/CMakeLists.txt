@@ -3,4 +3,5 @@
 # These may allocate; core/ may not.
 add_subdirectory(io)
 add_subdirectory(synth)
+add_subdirectory(replay)
 add_subdirectory(cli)

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // Depth image readers: the 16-bit depth PNG (libpng) and raw Kinect PGM readers of
-// tools/io, and what DepthFileReplaySource (hal/depth/files) makes of a PNG, PGM or
+// tools/io, and what replay::DepthFileReplaySource (tools/replay) makes of a PNG, PGM or
 // organised PCD file. The first input byte picks the format, the rest is the file; the
 // readers take paths, so the file is written to a scratch file (tmpfs) per input.
 // Invariants: an accepted image has width * height samples within its limits (PGM: each
@@ -20,7 +20,7 @@
 #include "fuzz_check.hpp"
 #include "scratch.hpp"
 #include "sqpose/hal/capacity.hpp"
-#include "sqpose/hal/depth_file_replay_source.hpp"
+#include "sqpose/replay/depth_file_replay_source.hpp"
 #include "sqpose/io/image_io.hpp"
 
 namespace {
@@ -63,18 +63,17 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
 
   // The replay source's view of the same file (PNG as millimetres).
-  static hal::DepthFileReplaySource source([&] {
-    hal::DepthFileReplaySource::Options o;
+  static replay::DepthFileReplaySource source([&] {
+    replay::DepthFileReplaySource::Options o;
     o.files = {path};
     return o;
   }());
   static std::vector<std::uint16_t> raw(hal::capacity::kDepthPixels);
-  std::string message;
   std::optional<hal::DepthIntrinsics> fitted;
-  auto r = source.read_file(path, raw, &message, &fitted);
+  auto r = source.read_file(path, raw, &fitted);
   ::unlink(path.c_str());
   if (!r) {
-    FUZZ_CHECK(one_line_naming(message, path));
+    FUZZ_CHECK(one_line_naming(std::string(r.error().context.view()), path));
     return 0;
   }
   FUZZ_CHECK(*r <= raw.size());

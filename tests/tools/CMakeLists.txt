@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 add_subdirectory(io)
 add_subdirectory(synth)
+add_subdirectory(replay)
 add_subdirectory(cli)
 add_subdirectory(fit)
 add_subdirectory(scene)

@@ -4,13 +4,6 @@ sqpose_add_test(sqpose_hal_depth_tests
           fakenect_replay_test.cpp
   LIBS sqpose::hal_kinect_model sqpose::hal_depth_replay sqpose::hal_depth_mock)
 
-# Depth-file replay (PNG / PGM / PCD through tools/io); writes its own 16-bit PNGs with
-# libpng; counts allocations during preloaded playback.
-find_package(PNG REQUIRED)
-sqpose_add_test(sqpose_hal_depth_files_tests
-  SOURCES depth_file_replay_test.cpp
-  LIBS sqpose::hal_depth_files sqpose::io PNG::PNG sqpose_alloc_counter)
-
 # The real libusb backend against a fake camera under umockdev: needs umockdev's preload
 # library in LD_PRELOAD. In sanitizer builds ASan's runtime must come first in that list.
 if(CMAKE_CROSSCOMPILING)
@@ -26,7 +19,7 @@ pkg_check_modules(UMOCKDEV REQUIRED IMPORTED_TARGET umockdev-1.0)
 find_library(UMOCKDEV_PRELOAD NAMES libumockdev-preload.so.0 libumockdev-preload.so REQUIRED)
 add_executable(sqpose_hal_kinect_umockdev_tests kinect_umockdev_test.cpp)
 target_link_libraries(sqpose_hal_kinect_umockdev_tests PRIVATE
-  sqpose::hal_kinect PkgConfig::UMOCKDEV GTest::gtest GTest::gtest_main)
+  sqpose::hal_kinect sqpose_test_env PkgConfig::UMOCKDEV GTest::gtest GTest::gtest_main)
 sqpose_warnings(sqpose_hal_kinect_umockdev_tests)
 set(umockdev_preload "${UMOCKDEV_PRELOAD}")
 if(SQPOSE_SANITIZE)

@@ -3,7 +3,7 @@
 // calibration that turns them into metres, timestamps, and honest loss counts. Frames are
 // views into a fixed ring of buffers owned by the source; a frame stays valid until it is
 // released. Implementations: KinectDepthSource (hal/depth/kinect, libusb),
-// FakenectReplaySource (hal/depth/replay), DepthFileReplaySource (hal/depth/files),
+// FakenectReplaySource (hal/depth/replay), replay::DepthFileReplaySource (tools/replay),
 // ScriptedDepthSource (hal/depth/mock).
 #pragma once
 

@@ -3,8 +3,8 @@
 // run an implementation instantiates it with a harness:
 //   struct Harness { bool SetUp(); DepthSource& source(); };  (SetUp false = skip)
 // FakenectReplaySource runs it in sqpose_hal_depth_tests; KinectDepthSource (libusb, on the
-// umockdev fake camera) in sqpose_hal_kinect_umockdev_tests; DepthFileReplaySource (preload
-// and per-frame) in sqpose_hal_depth_files_tests.
+// umockdev fake camera) in sqpose_hal_kinect_umockdev_tests; replay::DepthFileReplaySource
+// (preload and per-frame) in sqpose_replay_tests.
 #pragma once
 
 #include <cmath>

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-#include "sqpose/hal/depth_file_replay_source.hpp"
+#include "sqpose/replay/depth_file_replay_source.hpp"
 
 #include <sys/stat.h>
 
@@ -12,7 +12,15 @@
 #include "sqpose/io/cloud_io.hpp"
 #include "sqpose/io/image_io.hpp"
 
-namespace sqpose::hal {
+namespace sqpose::replay {
+
+using hal::DepthCalibration;
+using hal::DepthFrame;
+using hal::DepthIntrinsics;
+using hal::DepthStats;
+using hal::kRawDepthInvalid;
+using hal::MonoNs;
+using hal::SourceState;
 
 namespace {
 
@@ -29,16 +37,21 @@ Kind kind_of(const std::string& path) {
   return Kind::unknown;
 }
 
+// An error whose context is its whole message, naming the file.
+Error file_error(Errc code, const char* detail, const std::string& message, int err = 0) {
+  return Error{code, err, detail}.with_context(message);
+}
+
 // Checks a file's size against the ring's 640x480 frames.
-Status check_size(std::uint32_t w, std::uint32_t h, const std::string& path, std::string* message) {
-  if (w == capacity::kDepthWidth && h == capacity::kDepthHeight) return Status();
+Status check_size(std::uint32_t w, std::uint32_t h, const std::string& path) {
+  if (w == hal::capacity::kDepthWidth && h == hal::capacity::kDepthHeight) return Status();
   const std::string size = std::to_string(w) + "x" + std::to_string(h);
-  if (w > capacity::kDepthWidth || h > capacity::kDepthHeight) {
-    *message = path + ": " + size + " is larger than the ring's 640x480 frames";
-    return Status(Errc::capacity_exceeded, "depth file larger than the ring's 640x480 frames");
+  if (w > hal::capacity::kDepthWidth || h > hal::capacity::kDepthHeight) {
+    return file_error(Errc::capacity_exceeded, "depth file larger than the ring's 640x480 frames",
+                      path + ": " + size + " is larger than the ring's 640x480 frames");
   }
-  *message = path + ": " + size + " is smaller than 640x480 (frames are Kinect v1 size)";
-  return Status(Errc::invalid_argument, "depth file smaller than 640x480");
+  return file_error(Errc::invalid_argument, "depth file smaller than 640x480",
+                    path + ": " + size + " is smaller than 640x480 (frames are Kinect v1 size)");
 }
 
 // Least squares u = fx x/z + cx and v = fy y/z + cy over the finite points of an
@@ -68,24 +81,19 @@ std::optional<DepthIntrinsics> fit_intrinsics(const io::Cloud& c) {
 
 }  // namespace
 
-DepthFileReplaySource::DepthFileReplaySource(Options options, const Clock& clock)
+DepthFileReplaySource::DepthFileReplaySource(Options options, const hal::Clock& clock)
     : options_(std::move(options)),
       clock_(clock),
-      ring_(capacity::kDepthWidth, capacity::kDepthHeight),
-      calibration_(options_.calibration ? *options_.calibration : kinect::fallback_calibration()) {
-  inverse_.reserve(kRawDepthValues);
-  for (std::size_t raw = 0; raw < kRawDepthValues; ++raw) {
+      ring_(hal::capacity::kDepthWidth, hal::capacity::kDepthHeight),
+      calibration_(options_.calibration ? *options_.calibration : hal::kinect::fallback_calibration()) {
+  inverse_.reserve(hal::kRawDepthValues);
+  for (std::size_t raw = 0; raw < hal::kRawDepthValues; ++raw) {
     const float z = calibration_.metres[raw];
     if (raw != kRawDepthInvalid && std::isfinite(z) && z > 0) {
       inverse_.emplace_back(z, static_cast<std::uint16_t>(raw));
     }
   }
   std::sort(inverse_.begin(), inverse_.end());
-}
-
-Status DepthFileReplaySource::fail(Errc code, const char* detail, std::string message) {
-  last_error_ = std::move(message);
-  return Status(code, detail);
 }
 
 std::uint16_t DepthFileReplaySource::encode_metres(float z, std::size_t& out_of_range) const noexcept {
@@ -103,23 +111,19 @@ std::uint16_t DepthFileReplaySource::encode_metres(float z, std::size_t& out_of_
 
 Result<std::size_t> DepthFileReplaySource::read_file(const std::string& path,
                                                      std::span<std::uint16_t> out,
-                                                     std::string* message,
                                                      std::optional<DepthIntrinsics>* fitted) const {
-  SQPOSE_ASSERT(out.size() == capacity::kDepthPixels && message != nullptr);
+  SQPOSE_ASSERT(out.size() == hal::capacity::kDepthPixels);
   std::size_t out_of_range = 0;
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) {
-    *message = path + ": no such file";
-    return unexpected(Error{Errc::not_found, errno, "depth file missing"});
+    const int err = errno;
+    return unexpected(file_error(Errc::not_found, "depth file missing", path + ": no such file", err));
   }
   switch (kind_of(path)) {
     case Kind::png: {
       auto img = io::read_depth_png(path);
-      if (!img) {
-        *message = img.error();
-        return unexpected(Errc::invalid_argument, "malformed depth PNG");
-      }
-      if (Status s = check_size(img->width, img->height, path, message); !s) return unexpected(s.error());
+      if (!img) return unexpected(file_error(Errc::invalid_argument, "malformed depth PNG", img.error()));
+      if (Status s = check_size(img->width, img->height, path); !s) return unexpected(s.error());
       const float to_m = static_cast<float>(1.0 / options_.png_units_per_metre);
       for (std::size_t i = 0; i < out.size(); ++i) {
         const std::uint16_t v = img->samples[i];
@@ -129,17 +133,14 @@ Result<std::size_t> DepthFileReplaySource::read_file(const std::string& path,
     }
     case Kind::pgm: {
       auto img = io::read_depth_pgm(path);
-      if (!img) {
-        *message = img.error();
-        return unexpected(Errc::invalid_argument, "malformed depth PGM");
-      }
-      if (Status s = check_size(img->width, img->height, path, message); !s) return unexpected(s.error());
+      if (!img) return unexpected(file_error(Errc::invalid_argument, "malformed depth PGM", img.error()));
+      if (Status s = check_size(img->width, img->height, path); !s) return unexpected(s.error());
       for (std::size_t i = 0; i < out.size(); ++i) {
         const std::uint16_t v = img->samples[i];
         if (v > kRawDepthInvalid) {
-          *message = path + ": value " + std::to_string(v) + " at pixel " + std::to_string(i) +
-                     " is not raw Kinect disparity (0..2047)";
-          return unexpected(Errc::invalid_argument, "PGM holds values above 2047: not raw disparity");
+          return unexpected(file_error(Errc::invalid_argument, "PGM holds values above 2047: not raw disparity",
+                                       path + ": value " + std::to_string(v) + " at pixel " +
+                                           std::to_string(i) + " is not raw Kinect disparity (0..2047)"));
         }
         out[i] = v;
       }
@@ -147,49 +148,46 @@ Result<std::size_t> DepthFileReplaySource::read_file(const std::string& path,
     }
     case Kind::pcd: {
       auto cloud = io::read_pcd(path);
-      if (!cloud) {
-        *message = cloud.error();
-        return unexpected(Errc::invalid_argument, "malformed PCD");
-      }
+      if (!cloud) return unexpected(file_error(Errc::invalid_argument, "malformed PCD", cloud.error()));
       if (!cloud->organised()) {
-        *message = path + ": the cloud is not organised (HEIGHT 1): no pixel grid to replay";
-        return unexpected(Errc::invalid_argument, "PCD is not an organised cloud");
+        return unexpected(file_error(Errc::invalid_argument, "PCD is not an organised cloud",
+                                     path + ": the cloud is not organised (HEIGHT 1): no pixel grid to replay"));
       }
-      if (Status s = check_size(cloud->width, cloud->height, path, message); !s) return unexpected(s.error());
+      if (Status s = check_size(cloud->width, cloud->height, path); !s) return unexpected(s.error());
       for (std::size_t i = 0; i < out.size(); ++i) out[i] = encode_metres(cloud->points[i].z(), out_of_range);
       if (fitted) *fitted = fit_intrinsics(*cloud);
       return out_of_range;
     }
     case Kind::unknown: break;
   }
-  *message = path + ": unknown depth file type (expected .png, .pgm or .pcd)";
-  return unexpected(Errc::invalid_argument, "unknown depth file extension");
+  return unexpected(file_error(Errc::invalid_argument, "unknown depth file extension",
+                               path + ": unknown depth file type (expected .png, .pgm or .pcd)"));
 }
 
 Status DepthFileReplaySource::open() {
   opened_ = false;
   preloaded_.clear();
   preload_out_of_range_.clear();
-  last_error_.clear();
-  if (options_.files.empty()) return fail(Errc::invalid_argument, "no depth files to replay", "no depth files given");
+  if (options_.files.empty()) {
+    return file_error(Errc::invalid_argument, "no depth files to replay", "no depth files given");
+  }
   if (!std::isfinite(options_.fps) || options_.fps < 0 || options_.fps > 1000) {
-    return fail(Errc::invalid_argument, "fps must be 0 (as fast as asked) or in (0, 1000]",
-                "fps " + std::to_string(options_.fps) + " is not 0 or in (0, 1000]");
+    return file_error(Errc::invalid_argument, "fps must be 0 (as fast as asked) or in (0, 1000]",
+                      "fps " + std::to_string(options_.fps) + " is not 0 or in (0, 1000]");
   }
   if (!std::isfinite(options_.png_units_per_metre) || options_.png_units_per_metre <= 0) {
-    return fail(Errc::invalid_argument, "PNG units per metre must be positive", "bad png_units_per_metre");
+    return file_error(Errc::invalid_argument, "PNG units per metre must be positive", "bad png_units_per_metre");
   }
   period_ns_ = options_.fps > 0 ? std::llround(1e9 / options_.fps) : 0;
   for (const std::string& f : options_.files) {
     if (kind_of(f) == Kind::unknown) {
-      return fail(Errc::invalid_argument, "unknown depth file extension",
-                  f + ": unknown depth file type (expected .png, .pgm or .pcd)");
+      return file_error(Errc::invalid_argument, "unknown depth file extension",
+                        f + ": unknown depth file type (expected .png, .pgm or .pcd)");
     }
     struct stat st {};
     if (::stat(f.c_str(), &st) != 0) {
       const int e = errno;
-      last_error_ = f + ": no such file";
-      return Status(Error{Errc::not_found, e, "depth file missing"});
+      return file_error(Errc::not_found, "depth file missing", f + ": no such file", e);
     }
   }
 
@@ -197,23 +195,22 @@ Status DepthFileReplaySource::open() {
   const auto first_pcd = std::find_if(options_.files.begin(), options_.files.end(),
                                       [](const std::string& f) { return kind_of(f) == Kind::pcd; });
   const bool want_fit = !options_.intrinsics && first_pcd != options_.files.end();
-  std::string message;
   if (options_.loading == Loading::preload) {
     preloaded_.reserve(options_.files.size());
     for (const std::string& f : options_.files) {
-      std::vector<std::uint16_t> frame(capacity::kDepthPixels);
-      auto r = read_file(f, frame, &message, (want_fit && f == *first_pcd && !fitted) ? &fitted : nullptr);
-      if (!r) return fail(r.error().code, r.error().detail, message);
+      std::vector<std::uint16_t> frame(hal::capacity::kDepthPixels);
+      auto r = read_file(f, frame, (want_fit && f == *first_pcd && !fitted) ? &fitted : nullptr);
+      if (!r) return r.error();
       preloaded_.push_back(std::move(frame));
       preload_out_of_range_.push_back(static_cast<std::uint32_t>(*r));
     }
   } else if (want_fit) {
-    std::vector<std::uint16_t> frame(capacity::kDepthPixels);
-    auto r = read_file(*first_pcd, frame, &message, &fitted);
-    if (!r) return fail(r.error().code, r.error().detail, message);
+    std::vector<std::uint16_t> frame(hal::capacity::kDepthPixels);
+    auto r = read_file(*first_pcd, frame, &fitted);
+    if (!r) return r.error();
   }
 
-  const DepthCalibration base = options_.calibration ? *options_.calibration : kinect::fallback_calibration();
+  const DepthCalibration base = options_.calibration ? *options_.calibration : hal::kinect::fallback_calibration();
   if (options_.intrinsics) {
     calibration_.intrinsics = *options_.intrinsics;
     intrinsics_origin_ = IntrinsicsOrigin::caller;
@@ -269,7 +266,7 @@ Result<DepthFrame> DepthFileReplaySource::next_frame(int timeout_ms) {
   if (period_ns_ > 0) {
     const MonoNs due = start_ns_ + static_cast<MonoNs>(due_index_) * period_ns_;
     const MonoNs wait = due - clock_.now_ns();
-    const MonoNs budget = MonoNs{timeout_ms < 0 ? 0 : timeout_ms} * kNsPerMs;
+    const MonoNs budget = MonoNs{timeout_ms < 0 ? 0 : timeout_ms} * hal::kNsPerMs;
     if (wait > budget) {
       ring_.abandon(slot);
       clock_.sleep_ns(budget);
@@ -285,7 +282,7 @@ Result<DepthFrame> DepthFileReplaySource::next_frame(int timeout_ms) {
     std::copy(preloaded_[index].begin(), preloaded_[index].end(), px.begin());
     out_of_range = preload_out_of_range_[index];
   } else {
-    auto r = read_file(options_.files[index], px, &last_error_);
+    auto r = read_file(options_.files[index], px);
     if (!r) {
       ring_.abandon(slot);
       ++stats_.frames_dropped;
@@ -299,7 +296,7 @@ Result<DepthFrame> DepthFileReplaySource::next_frame(int timeout_ms) {
   DepthFrame meta;
   meta.sequence = sequence_;
   meta.host_ns = clock_.now_ns();
-  meta.device_ticks = 1 + sequence_ * kinect::kDepthFramePeriodTicks;
+  meta.device_ticks = 1 + sequence_ * hal::kinect::kDepthFramePeriodTicks;
   meta.dropped_before = pending_dropped_;
   pending_dropped_ = 0;
   ++sequence_;
@@ -308,4 +305,4 @@ Result<DepthFrame> DepthFileReplaySource::next_frame(int timeout_ms) {
   return ring_.try_take();
 }
 
-}  // namespace sqpose::hal
+}  // namespace sqpose::replay

@@ -3,7 +3,7 @@
 // organised PCD; malformed, missing, oversized and wrong-kind files), its pacing on a
 // ManualClock, looping, a full ring, zero allocation per frame after preloading, the
 // DepthSource contract, and the real files in ../shared/data/real (skipped when absent).
-#include "sqpose/hal/depth_file_replay_source.hpp"
+#include "sqpose/replay/depth_file_replay_source.hpp"
 
 #include <png.h>
 #include <stdlib.h>
@@ -27,7 +27,7 @@ namespace sqpose::hal {
 namespace {
 
 namespace fs = std::filesystem;
-using Src = DepthFileReplaySource;
+using Src = replay::DepthFileReplaySource;
 constexpr std::uint32_t W = capacity::kDepthWidth, H = capacity::kDepthHeight;
 
 std::uint16_t raw_at(std::size_t i, std::uint32_t k) {
@@ -116,10 +116,11 @@ TEST_F(DepthFiles, RawPgmsPlayExactlyAndInOrder) {
   o.files = pgms();
   Src src(o);
   EXPECT_EQ(src.next_frame(0).error().code, Errc::unavailable);  // not started
-  ASSERT_TRUE(src.start().ok()) << src.last_error();
+  const Status started = src.start();
+  ASSERT_TRUE(started.ok()) << started.message().c_str();
   for (std::uint32_t k = 0; k < 3; ++k) {
     auto f = src.next_frame(0);
-    ASSERT_TRUE(f.has_value()) << src.last_error();
+    ASSERT_TRUE(f.has_value()) << message(f.error()).c_str();
     EXPECT_EQ(f->sequence, k);
     EXPECT_EQ(f->dropped_before, 0u);
     EXPECT_EQ(f->width, W);
@@ -144,9 +145,10 @@ TEST_F(DepthFiles, ADamagedPgmSampleIsNoReadingAndCounted) {
   Src::Options o;
   o.files = {file("damaged.pgm")};
   Src src(o);
-  ASSERT_TRUE(src.start().ok()) << src.last_error();
+  const Status started = src.start();
+  ASSERT_TRUE(started.ok()) << started.message().c_str();
   auto f = src.next_frame(0);
-  ASSERT_TRUE(f.has_value()) << src.last_error();
+  ASSERT_TRUE(f.has_value()) << message(f.error()).c_str();
   EXPECT_EQ(f->raw[777], kRawDepthInvalid);
   EXPECT_EQ(f->raw[776], raw_at(776, 0));
   EXPECT_EQ(f->raw[778], raw_at(778, 0));
@@ -164,9 +166,10 @@ TEST_F(DepthFiles, MetricPngIsQuantisedToTheNearestRawValue) {
   Src::Options o;
   o.files = {file("mm.png")};
   Src src(o);
-  ASSERT_TRUE(src.start().ok()) << src.last_error();
+  const Status started = src.start();
+  ASSERT_TRUE(started.ok()) << started.message().c_str();
   auto f = src.next_frame(0);
-  ASSERT_TRUE(f.has_value()) << src.last_error();
+  ASSERT_TRUE(f.has_value()) << message(f.error()).c_str();
   const DepthCalibration& c = src.calibration();
   EXPECT_EQ(f->raw[0], kRawDepthInvalid);
   EXPECT_EQ(f->raw[1], kRawDepthInvalid);
@@ -186,7 +189,8 @@ TEST_F(DepthFiles, TumScaleIsFiveThousandPerMetre) {
   o.files = {file("tum.png")};
   o.png_units_per_metre = 5000;
   Src src(o);
-  ASSERT_TRUE(src.start().ok()) << src.last_error();
+  const Status started = src.start();
+  ASSERT_TRUE(started.ok()) << started.message().c_str();
   auto f = src.next_frame(0);
   ASSERT_TRUE(f.has_value());
   EXPECT_NEAR(src.calibration().to_metres(f->raw[777]), 1.0f, half_step(src.calibration(), f->raw[777]));
@@ -204,7 +208,8 @@ TEST_F(DepthFiles, OrganisedPcdGivesDepthAndIntrinsics) {
   Src::Options o;
   o.files = {file("c.pcd")};
   Src src(o);
-  ASSERT_TRUE(src.start().ok()) << src.last_error();
+  const Status started = src.start();
+  ASSERT_TRUE(started.ok()) << started.message().c_str();
   EXPECT_EQ(src.intrinsics_origin(), Src::IntrinsicsOrigin::pcd_fit);
   const DepthIntrinsics& k = src.calibration().intrinsics;
   EXPECT_NEAR(k.fx, kF, 0.05f);
@@ -325,7 +330,7 @@ TEST_F(DepthFiles, OpenRefusesBadListsAndFilesNamingThem) {
   auto code = [](Src::Options o, std::string* msg = nullptr) {
     Src s(std::move(o));
     Status st = s.open();
-    if (msg) *msg = s.last_error();
+    if (msg) *msg = std::string(st.context().view());
     return st.code();
   };
   Src::Options o;
@@ -368,6 +373,7 @@ TEST_F(DepthFiles, OpenRefusesBadListsAndFilesNamingThem) {
   o.files = {file("small.pgm")};
   EXPECT_EQ(code(o, &msg), Errc::invalid_argument);
   EXPECT_NE(msg.find("320x240"), std::string::npos) << msg;
+  EXPECT_EQ(msg, file("small.pgm") + ": 320x240 is smaller than 640x480 (frames are Kinect v1 size)");
 
   // Millimetres in a PGM (stored big-endian as the format says) are not raw disparity.
   write_pgm(dir / "mm.pgm", W, H, std::vector<std::uint16_t>(std::size_t{W} * H, 3000), false);
@@ -410,7 +416,8 @@ TEST_F(DepthFiles, PerFrameLoadingReportsABadFileAndMovesOn) {
   auto bad = src.next_frame(0);
   ASSERT_FALSE(bad.has_value());
   EXPECT_EQ(bad.error().code, Errc::invalid_argument);
-  EXPECT_NE(src.last_error().find("f1.pgm"), std::string::npos) << src.last_error();
+  const std::string bad_text(bad.error().context.view());
+  EXPECT_NE(bad_text.find("f1.pgm"), std::string::npos) << bad_text;
   fs::remove(files[2]);
   EXPECT_EQ(src.next_frame(0).error().code, Errc::not_found);
   EXPECT_EQ(src.next_frame(0).error().code, Errc::unavailable);
@@ -443,7 +450,8 @@ TEST_F(DepthFiles, PreloadedPlaybackAllocatesNothing) {
   ManualClock clock;
   o.fps = 30;
   Src src(o, clock);
-  ASSERT_TRUE(src.start().ok()) << src.last_error();
+  const Status started = src.start();
+  ASSERT_TRUE(started.ok()) << started.message().c_str();
   int frames = 0;
   test::AllocationScope scope;
   for (int i = 0; i < 40; ++i) {
@@ -506,7 +514,8 @@ TEST(DepthFilesRealData, TumDepthPng) {
   o.files = {p.string()};
   o.png_units_per_metre = 5000;
   Src src(o);
-  ASSERT_TRUE(src.start().ok()) << src.last_error();
+  const Status started = src.start();
+  ASSERT_TRUE(started.ok()) << started.message().c_str();
   auto f = src.next_frame(0);
   ASSERT_TRUE(f.has_value());
   const DepthCalibration& c = src.calibration();
@@ -530,7 +539,8 @@ TEST(DepthFilesRealData, NyuRawPgmPassesThroughExactly) {
   Src::Options o;
   o.files = {p.string()};
   Src src(o);
-  ASSERT_TRUE(src.start().ok()) << src.last_error();
+  const Status started = src.start();
+  ASSERT_TRUE(started.ok()) << started.message().c_str();
   auto f = src.next_frame(0);
   ASSERT_TRUE(f.has_value());
   std::size_t invalid = 0;
@@ -558,7 +568,8 @@ TEST(DepthFilesRealData, MosdCloudsPlayWithTheirFittedIntrinsics) {
   }
   o.loading = Src::Loading::per_frame;
   Src src(o);
-  ASSERT_TRUE(src.start().ok()) << src.last_error();
+  const Status started = src.start();
+  ASSERT_TRUE(started.ok()) << started.message().c_str();
   // SOURCES.md: fitted f = 525.0, c = (319.5, 239.5).
   EXPECT_EQ(src.intrinsics_origin(), Src::IntrinsicsOrigin::pcd_fit);
   const DepthIntrinsics& k = src.calibration().intrinsics;
@@ -570,7 +581,7 @@ TEST(DepthFilesRealData, MosdCloudsPlayWithTheirFittedIntrinsics) {
   ASSERT_TRUE(cloud.has_value());
   for (std::uint64_t i = 0; i < o.files.size(); ++i) {
     auto f = src.next_frame(0);
-    ASSERT_TRUE(f.has_value()) << src.last_error();
+    ASSERT_TRUE(f.has_value()) << message(f.error()).c_str();
     EXPECT_EQ(f->sequence, i);
     if (i == 0) {
       std::size_t finite = 0, valid = 0;

@@ -14,7 +14,7 @@
 // io::read_depth_pgm reads them as 2047). Files must be 640x480: larger ones are Errc::capacity_exceeded
 // (the ring's frames are 640x480), smaller ones Errc::invalid_argument.
 //
-// Calibration: the caller's, else the Kinect fallback (hal/depth/kinect/depth_convert.hpp).
+// Calibration: the caller's, else the Kinect fallback (hal/depth/kinect_model/depth_convert.hpp).
 // Intrinsics: the caller's, else fitted to the first PCD in the list (an organised cloud
 // says where each pixel looks: u = fx x/z + cx, v = fy y/z + cy, least squares), else the
 // calibration's. PNG and PGM files carry no intrinsics.
@@ -31,6 +31,10 @@
 // frame inside the readers; a file that turns out malformed or missing then is returned
 // as an error from next_frame() and counted as a dropped frame, and the next call moves on.
 // Either way open() checks that every listed file exists.
+//
+// Errors carry their whole message, naming the file, in the error's context (e.g.
+// "frames/d-7.pgm: 320x240 is smaller than 640x480 (frames are Kinect v1 size)").
+// Used by tests and a fuzz target; sqposed does not link it (it reads with tools/io).
 #pragma once
 
 #include <cstdint>
@@ -44,9 +48,9 @@
 #include "sqpose/hal/depth_frame_ring.hpp"
 #include "sqpose/hal/depth_source.hpp"
 
-namespace sqpose::hal {
+namespace sqpose::replay {
 
-class DepthFileReplaySource final : public DepthSource {
+class DepthFileReplaySource final : public hal::DepthSource {
  public:
   enum class Loading : std::uint8_t { preload, per_frame };
   enum class IntrinsicsOrigin : std::uint8_t { caller, pcd_fit, calibration };
@@ -56,16 +60,17 @@ class DepthFileReplaySource final : public DepthSource {
     bool loop = false;
     double png_units_per_metre = 1000;    ///< 1000 = mm; 5000 = TUM RGB-D.
     Loading loading = Loading::preload;
-    std::optional<DepthIntrinsics> intrinsics;    ///< Overrides the file's / the table's.
-    std::optional<DepthCalibration> calibration;  ///< Default: Kinect fallback table.
+    std::optional<hal::DepthIntrinsics> intrinsics;    ///< Overrides the file's / the table's.
+    std::optional<hal::DepthCalibration> calibration;  ///< Default: Kinect fallback table.
   };
 
-  explicit DepthFileReplaySource(Options options, const Clock& clock = SteadyClock::instance());
+  explicit DepthFileReplaySource(Options options,
+                                 const hal::Clock& clock = hal::SteadyClock::instance());
 
   /// Checks the list and every file's presence, fits intrinsics, preloads (Loading::preload).
   /// \return Errc::invalid_argument (empty list, unknown extension, bad fps or scale, a
   ///         malformed file when preloading), Errc::not_found (a file is missing),
-  ///         Errc::capacity_exceeded (a file larger than 640x480). last_error() names the file.
+  ///         Errc::capacity_exceeded (a file larger than 640x480); the context names the file.
   Status open();
   std::size_t file_count() const noexcept { return options_.files.size(); }
 
@@ -77,14 +82,12 @@ class DepthFileReplaySource final : public DepthSource {
   ///         per_frame only: the file's error (Errc::invalid_argument, Errc::not_found,
   ///         Errc::capacity_exceeded; counted dropped; the next call moves on);
   ///         Errc::unavailable when stopped or at the end of the list without loop.
-  Result<DepthFrame> next_frame(int timeout_ms) override;
-  void release(const DepthFrame& frame) noexcept override { ring_.release(frame.slot); }
-  const DepthCalibration& calibration() const noexcept override { return calibration_; }
-  DepthStats stats() const noexcept override;
-  SourceState state() const noexcept override { return state_; }
+  Result<hal::DepthFrame> next_frame(int timeout_ms) override;
+  void release(const hal::DepthFrame& frame) noexcept override { ring_.release(frame.slot); }
+  const hal::DepthCalibration& calibration() const noexcept override { return calibration_; }
+  hal::DepthStats stats() const noexcept override;
+  hal::SourceState state() const noexcept override { return state_; }
 
-  /// The whole message of the last error, naming the file ("" if none).
-  const std::string& last_error() const noexcept { return last_error_; }
   IntrinsicsOrigin intrinsics_origin() const noexcept { return intrinsics_origin_; }
   /// Metric depths (PNG, PCD) outside the calibration table's range and damaged PGM
   /// samples (beyond 11 bits in a little-endian frame), delivered as invalid.
@@ -92,35 +95,32 @@ class DepthFileReplaySource final : public DepthSource {
 
   /// Reads one file into `out` (640x480 raw values). Also fits intrinsics into *fitted
   /// for a PCD when fitted != nullptr and the cloud allows it. Allocates (the io readers).
-  /// \return pixels out of range, or the error; *message gets the full text.
+  /// \return pixels out of range, or the error, its context the full text naming the file.
   Result<std::size_t> read_file(const std::string& path, std::span<std::uint16_t> out,
-                                std::string* message,
-                                std::optional<DepthIntrinsics>* fitted = nullptr) const;
+                                std::optional<hal::DepthIntrinsics>* fitted = nullptr) const;
 
  private:
   std::uint16_t encode_metres(float z, std::size_t& out_of_range) const noexcept;
-  Status fail(Errc code, const char* detail, std::string message);
 
   Options options_;
-  const Clock& clock_;
-  DepthFrameRing ring_;
-  DepthCalibration calibration_;
+  const hal::Clock& clock_;
+  hal::DepthFrameRing ring_;
+  hal::DepthCalibration calibration_;
   // The valid (metres, raw) pairs of the table, sorted by metres: the inverse for encoding.
   std::vector<std::pair<float, std::uint16_t>> inverse_;
   std::vector<std::vector<std::uint16_t>> preloaded_;
   std::vector<std::uint32_t> preload_out_of_range_;
   bool opened_ = false;
   IntrinsicsOrigin intrinsics_origin_ = IntrinsicsOrigin::calibration;
-  MonoNs period_ns_ = 0;
+  hal::MonoNs period_ns_ = 0;
   std::size_t next_ = 0;       // index into files
   std::uint64_t due_index_ = 0;  // frames scheduled since start()
   std::uint64_t sequence_ = 0;
   std::uint32_t pending_dropped_ = 0;
-  MonoNs start_ns_ = 0;
-  SourceState state_ = SourceState::stopped;
+  hal::MonoNs start_ns_ = 0;
+  hal::SourceState state_ = hal::SourceState::stopped;
   std::uint64_t out_of_range_ = 0;
-  std::string last_error_;
-  DepthStats stats_{};
+  hal::DepthStats stats_{};
 };
 
-}  // namespace sqpose::hal
+}  // namespace sqpose::replay
