@@ -17,7 +17,7 @@ function(sqpose_hal_library name)
 endfunction()
 
 sqpose_hal_library(sqpose_hal
-  SOURCES src/posix.cpp src/can_error.cpp src/depth_frame_ring.cpp
+  SOURCES src/posix.cpp src/can_error.cpp src/depth_frame_ring.cpp src/playback_source.cpp
   LIBS sqpose::core)
 add_library(sqpose::hal ALIAS sqpose_hal)
 

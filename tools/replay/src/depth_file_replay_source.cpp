@@ -17,10 +17,8 @@ namespace sqpose::replay {
 using hal::DepthCalibration;
 using hal::DepthFrame;
 using hal::DepthIntrinsics;
-using hal::DepthStats;
 using hal::kRawDepthInvalid;
 using hal::MonoNs;
-using hal::SourceState;
 
 namespace {
 
@@ -82,10 +80,8 @@ std::optional<DepthIntrinsics> fit_intrinsics(const io::Cloud& c) {
 }  // namespace
 
 DepthFileReplaySource::DepthFileReplaySource(Options options, const hal::Clock& clock)
-    : options_(std::move(options)),
-      clock_(clock),
-      ring_(hal::capacity::kDepthWidth, hal::capacity::kDepthHeight),
-      calibration_(options_.calibration ? *options_.calibration : hal::kinect::fallback_calibration()) {
+    : PlaybackSource(options.calibration ? *options.calibration : hal::kinect::fallback_calibration(), clock),
+      options_(std::move(options)) {
   inverse_.reserve(hal::kRawDepthValues);
   for (std::size_t raw = 0; raw < hal::kRawDepthValues; ++raw) {
     const float z = calibration_.metres[raw];
@@ -230,49 +226,28 @@ Status DepthFileReplaySource::start() {
     Status s = open();
     if (!s.ok()) return s;
   }
-  ring_.reset();
+  begin();
   next_ = 0;
   due_index_ = 0;
-  sequence_ = 0;
-  pending_dropped_ = 0;
-  start_ns_ = clock_.now_ns();
-  state_ = SourceState::streaming;
   return Status();
 }
 
-void DepthFileReplaySource::stop() noexcept {
-  ring_.reset();
-  state_ = SourceState::stopped;
-}
-
-DepthStats DepthFileReplaySource::stats() const noexcept {
-  DepthStats s = stats_;
-  s.frames_overwritten = ring_.overwritten();
-  return s;
-}
-
 Result<DepthFrame> DepthFileReplaySource::next_frame(int timeout_ms) {
-  if (state_ == SourceState::ended) return unexpected(Errc::unavailable, "depth file list ended");
-  if (state_ != SourceState::streaming) return unexpected(Errc::unavailable, "file replay not started");
+  if (Status s = check_playing("depth file list ended", "file replay not started"); !s) {
+    return unexpected(s.error());
+  }
   if (next_ >= options_.files.size()) {
-    if (!options_.loop) {
-      state_ = SourceState::ended;
-      return unexpected(Errc::unavailable, "depth file list ended");
-    }
+    if (!options_.loop) return end("depth file list ended");
     next_ = 0;
   }
   const int slot = ring_.acquire();
-  if (slot < 0) return unexpected(Errc::busy, "every frame slot is held; release frames");
+  if (slot < 0) return unexpected(Errc::busy, kEverySlotHeld);
   if (period_ns_ > 0) {
     const MonoNs due = start_ns_ + static_cast<MonoNs>(due_index_) * period_ns_;
-    const MonoNs wait = due - clock_.now_ns();
-    const MonoNs budget = MonoNs{timeout_ms < 0 ? 0 : timeout_ms} * hal::kNsPerMs;
-    if (wait > budget) {
+    if (Status s = wait_until(due, timeout_ms, "next depth file is not due yet"); !s) {
       ring_.abandon(slot);
-      clock_.sleep_ns(budget);
-      return unexpected(Errc::timeout, "next depth file is not due yet");
+      return unexpected(s.error());
     }
-    clock_.sleep_ns(wait);
   }
   const std::size_t index = next_++;
   ++due_index_;
@@ -285,24 +260,16 @@ Result<DepthFrame> DepthFileReplaySource::next_frame(int timeout_ms) {
     auto r = read_file(options_.files[index], px);
     if (!r) {
       ring_.abandon(slot);
-      ++stats_.frames_dropped;
-      ++pending_dropped_;
-      ++sequence_;
+      drop(1);
       return unexpected(r.error());
     }
     out_of_range = *r;
   }
   out_of_range_ += out_of_range;
   DepthFrame meta;
-  meta.sequence = sequence_;
   meta.host_ns = clock_.now_ns();
-  meta.device_ticks = 1 + sequence_ * hal::kinect::kDepthFramePeriodTicks;
-  meta.dropped_before = pending_dropped_;
-  pending_dropped_ = 0;
-  ++sequence_;
-  ring_.publish(slot, meta);
-  ++stats_.frames;
-  return ring_.try_take();
+  meta.device_ticks = 1 + sequence() * hal::kinect::kDepthFramePeriodTicks;
+  return deliver(slot, meta);
 }
 
 }  // namespace sqpose::replay

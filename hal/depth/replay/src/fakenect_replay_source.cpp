@@ -34,10 +34,7 @@ bool parse_depth_name(const std::string& name, double& wall_s, std::uint32_t& ti
 }  // namespace
 
 FakenectReplaySource::FakenectReplaySource(Options options, const Clock& clock)
-    : options_(std::move(options)),
-      clock_(clock),
-      ring_(capacity::kDepthWidth, capacity::kDepthHeight),
-      calibration_(kinect::fallback_calibration()) {}
+    : PlaybackSource(kinect::fallback_calibration(), clock), options_(std::move(options)) {}
 
 Status FakenectReplaySource::open() {
   entries_.clear();
@@ -66,26 +63,11 @@ Status FakenectReplaySource::start() {
     Status s = open();
     if (!s.ok()) return s;
   }
-  ring_.reset();
+  begin();
   next_ = 0;
   have_last_ticks_ = false;
-  sequence_ = 0;
-  pending_dropped_ = 0;
-  start_ns_ = clock_.now_ns();
   start_wall_s_ = entries_.front().wall_s;
-  state_ = SourceState::streaming;
   return Status();
-}
-
-void FakenectReplaySource::stop() noexcept {
-  ring_.reset();
-  state_ = SourceState::stopped;
-}
-
-DepthStats FakenectReplaySource::stats() const noexcept {
-  DepthStats s = stats_;
-  s.frames_overwritten = ring_.overwritten();
-  return s;
 }
 
 Result<std::size_t> FakenectReplaySource::read_depth_file(const char* path,
@@ -116,14 +98,10 @@ Result<std::size_t> FakenectReplaySource::read_depth_file(const char* path,
 }
 
 Result<DepthFrame> FakenectReplaySource::next_frame(int timeout_ms) {
-  if (state_ == SourceState::ended) return unexpected(Errc::unavailable, "recording ended");
-  if (state_ != SourceState::streaming) return unexpected(Errc::unavailable, "replay not started");
+  if (Status s = check_playing("recording ended", "replay not started"); !s) return unexpected(s.error());
   for (;;) {
     if (next_ >= entries_.size()) {
-      if (!options_.loop) {
-        state_ = SourceState::ended;
-        return unexpected(Errc::unavailable, "recording ended");
-      }
+      if (!options_.loop) return end("recording ended");
       next_ = 0;
       have_last_ticks_ = false;
       start_ns_ = clock_.now_ns();
@@ -131,54 +109,35 @@ Result<DepthFrame> FakenectReplaySource::next_frame(int timeout_ms) {
     const Entry& e = entries_[next_];
     if (options_.pacing == Pacing::recorded_rate) {
       const MonoNs due = start_ns_ + std::llround((e.wall_s - start_wall_s_) * 1e9);
-      const MonoNs wait = due - clock_.now_ns();
-      const MonoNs budget = MonoNs{timeout_ms < 0 ? 0 : timeout_ms} * kNsPerMs;
-      if (wait > budget) {
-        clock_.sleep_ns(budget);
-        return unexpected(Errc::timeout, "next recorded frame is not due yet");
+      if (Status s = wait_until(due, timeout_ms, "next recorded frame is not due yet"); !s) {
+        return unexpected(s.error());
       }
-      clock_.sleep_ns(wait);
     }
     ++next_;
 
     // Device-clock gaps are frames the recorder never got.
-    if (have_last_ticks_) {
-      const std::uint32_t missing =
-          kinect::frames_missing(static_cast<std::uint32_t>(e.ticks - last_ticks_));
-      pending_dropped_ += missing;
-      sequence_ += missing;
-      stats_.frames_dropped += missing;
-    }
+    if (have_last_ticks_) drop(kinect::frames_missing(static_cast<std::uint32_t>(e.ticks - last_ticks_)));
     have_last_ticks_ = true;
     last_ticks_ = e.ticks;
 
     const int slot = ring_.acquire();
     if (slot < 0) {
-      ++stats_.frames_dropped;
-      ++pending_dropped_;
-      ++sequence_;
-      return unexpected(Errc::busy, "every frame slot is held; release frames");
+      drop(1);
+      return unexpected(Errc::busy, kEverySlotHeld);
     }
     auto read = read_depth_file(e.path.c_str(), ring_.pixels(slot), scratch_);
     if (!read) {
       ring_.abandon(slot);
-      ++stats_.frames_dropped;
-      ++pending_dropped_;
-      ++sequence_;
+      drop(1);
       // A listed file that is absent (recordings are often trimmed) is a dropped frame;
       // one that is present but malformed is reported.
       if (read.error().code == Errc::not_found) continue;
       return unexpected(read.error());
     }
     DepthFrame meta;
-    meta.sequence = sequence_++;
     meta.host_ns = clock_.now_ns();
     meta.device_ticks = e.ticks;
-    meta.dropped_before = pending_dropped_;
-    pending_dropped_ = 0;
-    ring_.publish(slot, meta);
-    ++stats_.frames;
-    return ring_.try_take();
+    return deliver(slot, meta);
   }
 }
 

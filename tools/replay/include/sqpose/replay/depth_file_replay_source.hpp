@@ -45,12 +45,11 @@
 #include <vector>
 
 #include "sqpose/hal/clock.hpp"
-#include "sqpose/hal/depth_frame_ring.hpp"
-#include "sqpose/hal/depth_source.hpp"
+#include "sqpose/hal/playback_source.hpp"
 
 namespace sqpose::replay {
 
-class DepthFileReplaySource final : public hal::DepthSource {
+class DepthFileReplaySource final : public hal::PlaybackSource {
  public:
   enum class Loading : std::uint8_t { preload, per_frame };
   enum class IntrinsicsOrigin : std::uint8_t { caller, pcd_fit, calibration };
@@ -76,17 +75,12 @@ class DepthFileReplaySource final : public hal::DepthSource {
 
   /// start() opens first if needed, then plays from the first file.
   Status start() override;
-  void stop() noexcept override;
   /// \return the next frame; Errc::timeout if the rate holds it back longer than timeout_ms;
   ///         Errc::busy if every ring slot is held (the file is not consumed);
   ///         per_frame only: the file's error (Errc::invalid_argument, Errc::not_found,
   ///         Errc::capacity_exceeded; counted dropped; the next call moves on);
   ///         Errc::unavailable when stopped or at the end of the list without loop.
   Result<hal::DepthFrame> next_frame(int timeout_ms) override;
-  void release(const hal::DepthFrame& frame) noexcept override { ring_.release(frame.slot); }
-  const hal::DepthCalibration& calibration() const noexcept override { return calibration_; }
-  hal::DepthStats stats() const noexcept override;
-  hal::SourceState state() const noexcept override { return state_; }
 
   IntrinsicsOrigin intrinsics_origin() const noexcept { return intrinsics_origin_; }
   /// Metric depths (PNG, PCD) outside the calibration table's range and damaged PGM
@@ -103,9 +97,6 @@ class DepthFileReplaySource final : public hal::DepthSource {
   std::uint16_t encode_metres(float z, std::size_t& out_of_range) const noexcept;
 
   Options options_;
-  const hal::Clock& clock_;
-  hal::DepthFrameRing ring_;
-  hal::DepthCalibration calibration_;
   // The valid (metres, raw) pairs of the table, sorted by metres: the inverse for encoding.
   std::vector<std::pair<float, std::uint16_t>> inverse_;
   std::vector<std::vector<std::uint16_t>> preloaded_;
@@ -115,12 +106,7 @@ class DepthFileReplaySource final : public hal::DepthSource {
   hal::MonoNs period_ns_ = 0;
   std::size_t next_ = 0;       // index into files
   std::uint64_t due_index_ = 0;  // frames scheduled since start()
-  std::uint64_t sequence_ = 0;
-  std::uint32_t pending_dropped_ = 0;
-  hal::MonoNs start_ns_ = 0;
-  hal::SourceState state_ = hal::SourceState::stopped;
   std::uint64_t out_of_range_ = 0;
-  hal::DepthStats stats_{};
 };
 
 }  // namespace sqpose::replay

@@ -11,12 +11,11 @@
 #include <vector>
 
 #include "sqpose/hal/clock.hpp"
-#include "sqpose/hal/depth_frame_ring.hpp"
-#include "sqpose/hal/depth_source.hpp"
+#include "sqpose/hal/playback_source.hpp"
 
 namespace sqpose::hal {
 
-class ScriptedDepthSource final : public DepthSource {
+class ScriptedDepthSource final : public PlaybackSource {
  public:
   ScriptedDepthSource(const DepthCalibration& calibration, const Clock& clock,
                       MonoNs frame_period_ns = 33'366'667, bool loop = false);
@@ -30,34 +29,22 @@ class ScriptedDepthSource final : public DepthSource {
   void replug() noexcept { plugged_ = true; }
 
   Status start() override;
-  void stop() noexcept override;
   /// \return the next frame; Errc::unavailable when stopped or after the last frame
   ///         (state() == ended) without loop; Errc::no_device while unplugged;
   ///         Errc::busy while every ring slot is held.
   Result<DepthFrame> next_frame(int timeout_ms) override;
-  void release(const DepthFrame& frame) noexcept override { ring_.release(frame.slot); }
-  const DepthCalibration& calibration() const noexcept override { return calibration_; }
-  DepthStats stats() const noexcept override;
-  SourceState state() const noexcept override { return state_; }
 
  private:
   struct Scripted {
     std::vector<std::uint16_t> raw;
     std::uint32_t lost_packets;
   };
-  DepthCalibration calibration_;
-  const Clock& clock_;
   MonoNs period_ns_;
   bool loop_;
-  DepthFrameRing ring_;
   std::vector<Scripted> frames_;
   std::size_t next_ = 0;
-  std::uint64_t sequence_ = 0;
   std::uint32_t drop_next_ = 0;
-  MonoNs start_ns_ = 0;
   bool plugged_ = true;
-  SourceState state_ = SourceState::stopped;
-  DepthStats stats_{};
 };
 
 }  // namespace sqpose::hal

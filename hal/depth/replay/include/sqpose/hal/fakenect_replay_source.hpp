@@ -17,12 +17,11 @@
 #include <vector>
 
 #include "sqpose/hal/clock.hpp"
-#include "sqpose/hal/depth_frame_ring.hpp"
-#include "sqpose/hal/depth_source.hpp"
+#include "sqpose/hal/playback_source.hpp"
 
 namespace sqpose::hal {
 
-class FakenectReplaySource final : public DepthSource {
+class FakenectReplaySource final : public PlaybackSource {
  public:
   enum class Pacing : std::uint8_t { as_fast_as_asked, recorded_rate };
   struct Options {
@@ -42,17 +41,12 @@ class FakenectReplaySource final : public DepthSource {
   std::size_t depth_entries() const noexcept { return entries_.size(); }
 
   Status start() override;
-  void stop() noexcept override;
   /// \return the next frame; Errc::timeout if pacing holds it back longer than timeout_ms;
   ///         Errc::invalid_argument for a malformed file (the next call moves on; listed
   ///         files that are absent are skipped and counted as dropped frames);
   ///         Errc::busy if every ring slot is held (release frames);
   ///         Errc::unavailable at the end of a recording without loop (state() == ended).
   Result<DepthFrame> next_frame(int timeout_ms) override;
-  void release(const DepthFrame& frame) noexcept override { ring_.release(frame.slot); }
-  const DepthCalibration& calibration() const noexcept override { return calibration_; }
-  DepthStats stats() const noexcept override;
-  SourceState state() const noexcept override { return state_; }
 
   /// Reads one fakenect depth file into `out` (640x480). Values above 2047 become 2047.
   /// \return the number of values clamped; Errc::not_found; Errc::invalid_argument for a
@@ -67,20 +61,12 @@ class FakenectReplaySource final : public DepthSource {
     std::uint32_t ticks = 0;
   };
   Options options_;
-  const Clock& clock_;
-  DepthFrameRing ring_;
-  DepthCalibration calibration_;
   std::vector<Entry> entries_;
   std::vector<std::uint8_t> scratch_;
   std::size_t next_ = 0;
-  SourceState state_ = SourceState::stopped;
-  MonoNs start_ns_ = 0;
   double start_wall_s_ = 0;
   bool have_last_ticks_ = false;
   std::uint32_t last_ticks_ = 0;
-  std::uint64_t sequence_ = 0;
-  std::uint32_t pending_dropped_ = 0;
-  DepthStats stats_{};
 };
 
 }  // namespace sqpose::hal
