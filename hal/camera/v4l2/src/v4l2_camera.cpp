@@ -57,6 +57,24 @@ Status V4l2Camera::open_device() {
   if (free_orphan_slots() < capacity::kCameraBuffers) {
     return node_error(Errc::busy, 0, "too many frames held from before a stop or unplug; release them");
   }
+  Status s = open_node();
+  if (s.ok()) s = negotiate_format();
+  if (s.ok()) s = map_buffers();
+  if (s.ok()) {
+    int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    const int r = xioctl(VIDIOC_STREAMON, &type);
+    if (r < 0) s = node_error(is_unplug(-r) ? Errc::no_device : Errc::io, -r, "STREAMON failed");
+  }
+  if (!s.ok()) {
+    teardown();  // whatever was set up (nothing if the node did not open)
+    return s;
+  }
+  have_sequence_ = false;
+  state_ = SourceState::streaming;
+  return Status();
+}
+
+Status V4l2Camera::open_node() {
   const int fd = sys_.open(options_.path.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0) {
     if (fd == -ENOENT || fd == -ENODEV || fd == -ENXIO) {
@@ -67,17 +85,16 @@ Status V4l2Camera::open_device() {
     return node_error(Errc::io, -fd, "cannot open video node");
   }
   fd_ = UniqueFd(fd, sys_);
-  auto fail = [this](Errc code, int err, const char* detail) {
-    teardown();
-    return Status(node_error(code, err, detail));
-  };
+  return Status();
+}
 
+Status V4l2Camera::negotiate_format() {
   v4l2_capability cap{};
   int r = xioctl(VIDIOC_QUERYCAP, &cap);
-  if (r < 0) return fail(Errc::unavailable, -r, "not a V4L2 device (QUERYCAP)");
+  if (r < 0) return node_error(Errc::unavailable, -r, "not a V4L2 device (QUERYCAP)");
   const std::uint32_t caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
   if (!(caps & V4L2_CAP_VIDEO_CAPTURE) || !(caps & V4L2_CAP_STREAMING)) {
-    return fail(Errc::unavailable, 0, "node is not a streaming video capture device");
+    return node_error(Errc::unavailable, 0, "node is not a streaming video capture device");
   }
 
   v4l2_format fmt{};
@@ -87,31 +104,34 @@ Status V4l2Camera::open_device() {
   fmt.fmt.pix.pixelformat = fourcc(options_.requested.pixel_format);
   fmt.fmt.pix.field = V4L2_FIELD_NONE;
   r = xioctl(VIDIOC_S_FMT, &fmt);
-  if (r < 0) return fail(is_unplug(-r) ? Errc::no_device : Errc::io, -r, "S_FMT failed");
+  if (r < 0) return node_error(is_unplug(-r) ? Errc::no_device : Errc::io, -r, "S_FMT failed");
   // Drivers adjust what they cannot do: what counts is what they read back.
   if (fmt.fmt.pix.pixelformat != fourcc(options_.requested.pixel_format)) {
-    return fail(Errc::unavailable, 0, "camera does not offer the requested pixel format");
+    return node_error(Errc::unavailable, 0, "camera does not offer the requested pixel format");
   }
   const std::uint32_t bpp = bytes_per_pixel(options_.requested.pixel_format);
   // In 64 bits: a driver's 32-bit product may wrap and pass a check it fails.
   if (fmt.fmt.pix.width == 0 || fmt.fmt.pix.height == 0 ||
       fmt.fmt.pix.bytesperline < std::uint64_t{fmt.fmt.pix.width} * bpp ||
       fmt.fmt.pix.sizeimage < std::uint64_t{fmt.fmt.pix.bytesperline} * fmt.fmt.pix.height) {
-    return fail(Errc::unavailable, 0, "driver reported an inconsistent format");
+    return node_error(Errc::unavailable, 0, "driver reported an inconsistent format");
   }
   format_.width = fmt.fmt.pix.width;
   format_.height = fmt.fmt.pix.height;
   format_.pixel_format = options_.requested.pixel_format;
   format_.bytes_per_line = fmt.fmt.pix.bytesperline;
   format_.size_image = fmt.fmt.pix.sizeimage;
+  return Status();
+}
 
+Status V4l2Camera::map_buffers() {
   v4l2_requestbuffers req{};
   req.count = capacity::kCameraBuffers;
   req.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
   req.memory = V4L2_MEMORY_MMAP;
-  r = xioctl(VIDIOC_REQBUFS, &req);
-  if (r < 0) return fail(Errc::io, -r, "REQBUFS failed");
-  if (req.count < 2) return fail(Errc::unavailable, 0, "driver granted fewer than 2 buffers");
+  int r = xioctl(VIDIOC_REQBUFS, &req);
+  if (r < 0) return node_error(Errc::io, -r, "REQBUFS failed");
+  if (req.count < 2) return node_error(Errc::unavailable, 0, "driver granted fewer than 2 buffers");
   const std::uint32_t count = req.count < capacity::kCameraBuffers ? req.count : capacity::kCameraBuffers;
 
   for (std::uint32_t i = 0; i < count; ++i) {
@@ -120,26 +140,18 @@ Status V4l2Camera::open_device() {
     b.memory = V4L2_MEMORY_MMAP;
     b.index = i;
     r = xioctl(VIDIOC_QUERYBUF, &b);
-    if (r < 0) return fail(Errc::io, -r, "QUERYBUF failed");
-    if (b.length < format_.size_image) return fail(Errc::unavailable, 0, "driver buffer smaller than an image");
+    if (r < 0) return node_error(Errc::io, -r, "QUERYBUF failed");
+    if (b.length < format_.size_image) return node_error(Errc::unavailable, 0, "driver buffer smaller than an image");
     int err = 0;
     void* p = sys_.mmap(b.length, fd_.get(), b.m.offset, &err);
-    if (!p) return fail(Errc::io, err, "mmap of a video buffer failed");
+    if (!p) return node_error(Errc::io, err, "mmap of a video buffer failed");
     buffers_[i] = Buffer{p, b.length, false};
     buffer_count_ = i + 1;
   }
   for (std::uint32_t i = 0; i < buffer_count_; ++i) {
     const Status s = queue(i);
-    if (!s.ok()) {
-      teardown();
-      return s;
-    }
+    if (!s.ok()) return s;
   }
-  int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-  r = xioctl(VIDIOC_STREAMON, &type);
-  if (r < 0) return fail(is_unplug(-r) ? Errc::no_device : Errc::io, -r, "STREAMON failed");
-  have_sequence_ = false;
-  state_ = SourceState::streaming;
   return Status();
 }
 
@@ -203,14 +215,7 @@ Result<CameraFrame> V4l2Camera::next_frame(int timeout_ms) {
   const MonoNs deadline = clock_.now_ns() + MonoNs{timeout_ms < 0 ? 0 : timeout_ms} * kNsPerMs;
   if (state_ == SourceState::stopped) return unexpected(node_error(Errc::unavailable, 0, "camera not started"));
   if (state_ == SourceState::disconnected) {
-    if (!reopen_.due(clock_.now_ns())) return unexpected(node_error(Errc::no_device, 0, "camera unplugged"));
-    const Status s = open_device();
-    if (s.code() == Errc::busy) return unexpected(s.error());  // the consumer's move, not the camera's
-    if (!s.ok()) {
-      (void)reopen_.fail(clock_.now_ns());
-      return unexpected(node_error(Errc::no_device, s.error().sys_errno, "camera unplugged; reopen failed"));
-    }
-    ++stats_.reopens;
+    if (const Status s = reopen(); !s.ok()) return unexpected(s.error());
   }
 
   for (;;) {
@@ -248,19 +253,7 @@ Result<CameraFrame> V4l2Camera::next_frame(int timeout_ms) {
       ++stats_.errored;  // a buffer we never queued (old vb2 bug): ignore it
       continue;
     }
-
-    // Sequence bookkeeping covers every dequeued buffer, good or not.
-    std::uint32_t gap = 0;
-    if (!have_sequence_) {
-      have_sequence_ = true;
-      first_sequence_ = b.sequence;  // some drivers do not restart at 0 on STREAMON
-    } else {
-      gap = b.sequence - last_sequence_ - 1;
-      if (gap > 0x7FFFFFFFu) gap = 0;  // went backwards (driver reset): not a loss
-    }
-    last_sequence_ = b.sequence;
-    stats_.dropped += gap;
-    pending_dropped_ += gap;
+    count_sequence(b);
 
     const bool errored = (b.flags & V4L2_BUF_FLAG_ERROR) != 0;
     const bool short_buffer = b.bytesused < format_.size_image;
@@ -274,30 +267,60 @@ Result<CameraFrame> V4l2Camera::next_frame(int timeout_ms) {
       }
       continue;
     }
-
-    Buffer& buf = buffers_[b.index];
-    buf.held = true;
-    CameraFrame f;
-    f.data = {static_cast<const std::byte*>(buf.data), format_.size_image};
-    f.format = format_;
-    f.sequence = b.sequence - first_sequence_;
-    f.slot = b.index;
-    f.dropped_before = pending_dropped_;
-    pending_dropped_ = 0;
-    // A monotonic stamp is used only when it is a valid time (a driver bug must not
-    // overflow the nanoseconds: tv_sec beyond ~292 years, tv_usec outside 0..999999).
-    constexpr long long kMaxSec = 9'000'000'000LL;
-    const bool valid_stamp = b.timestamp.tv_sec >= 0 && b.timestamp.tv_sec <= kMaxSec &&
-                             b.timestamp.tv_usec >= 0 && b.timestamp.tv_usec < 1'000'000;
-    if ((b.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC && valid_stamp) {
-      f.timestamp_ns = static_cast<MonoNs>(b.timestamp.tv_sec) * 1'000'000'000 +
-                       static_cast<MonoNs>(b.timestamp.tv_usec) * 1'000;
-    } else {
-      f.timestamp_ns = clock_.now_ns();  // the driver's stamp is not monotonic (or not a time): ours is
-    }
-    ++stats_.frames;
-    return f;
+    return hold(b);
   }
+}
+
+Status V4l2Camera::reopen() {
+  if (!reopen_.due(clock_.now_ns())) return node_error(Errc::no_device, 0, "camera unplugged");
+  const Status s = open_device();
+  if (s.code() == Errc::busy) return s;  // the consumer's move, not the camera's
+  if (!s.ok()) {
+    (void)reopen_.fail(clock_.now_ns());
+    return node_error(Errc::no_device, s.error().sys_errno, "camera unplugged; reopen failed");
+  }
+  ++stats_.reopens;
+  return Status();
+}
+
+void V4l2Camera::count_sequence(const v4l2_buffer& b) noexcept {
+  // Sequence bookkeeping covers every dequeued buffer, good or not.
+  std::uint32_t gap = 0;
+  if (!have_sequence_) {
+    have_sequence_ = true;
+    first_sequence_ = b.sequence;  // some drivers do not restart at 0 on STREAMON
+  } else {
+    gap = b.sequence - last_sequence_ - 1;
+    if (gap > 0x7FFFFFFFu) gap = 0;  // went backwards (driver reset): not a loss
+  }
+  last_sequence_ = b.sequence;
+  stats_.dropped += gap;
+  pending_dropped_ += gap;
+}
+
+CameraFrame V4l2Camera::hold(const v4l2_buffer& b) noexcept {
+  Buffer& buf = buffers_[b.index];
+  buf.held = true;
+  CameraFrame f;
+  f.data = {static_cast<const std::byte*>(buf.data), format_.size_image};
+  f.format = format_;
+  f.sequence = b.sequence - first_sequence_;
+  f.slot = b.index;
+  f.dropped_before = pending_dropped_;
+  pending_dropped_ = 0;
+  // A monotonic stamp is used only when it is a valid time (a driver bug must not
+  // overflow the nanoseconds: tv_sec beyond ~292 years, tv_usec outside 0..999999).
+  constexpr long long kMaxSec = 9'000'000'000LL;
+  const bool valid_stamp = b.timestamp.tv_sec >= 0 && b.timestamp.tv_sec <= kMaxSec &&
+                           b.timestamp.tv_usec >= 0 && b.timestamp.tv_usec < 1'000'000;
+  if ((b.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC && valid_stamp) {
+    f.timestamp_ns = static_cast<MonoNs>(b.timestamp.tv_sec) * 1'000'000'000 +
+                     static_cast<MonoNs>(b.timestamp.tv_usec) * 1'000;
+  } else {
+    f.timestamp_ns = clock_.now_ns();  // the driver's stamp is not monotonic (or not a time): ours is
+  }
+  ++stats_.frames;
+  return f;
 }
 
 Status V4l2Camera::release(const CameraFrame& frame) {

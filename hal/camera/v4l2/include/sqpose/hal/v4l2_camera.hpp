@@ -25,6 +25,8 @@
 #include "sqpose/hal/unique_fd.hpp"
 #include "sqpose/hal/v4l2_syscalls.hpp"
 
+struct v4l2_buffer;  // <linux/videodev2.h>, included by the implementation only
+
 namespace sqpose::hal {
 
 class V4l2Camera final : public CameraSource {
@@ -57,7 +59,17 @@ class V4l2Camera final : public CameraSource {
     std::size_t length = 0;
     bool held = false;
   };
+  /// Opens the node, negotiates the format, maps and queues the buffers, starts streaming;
+  /// on an error, whatever was set up is torn down.
   Status open_device();
+  Status open_node();
+  Status negotiate_format();
+  Status map_buffers();
+  /// Opens the camera again once the back-off allows it.
+  Status reopen();
+  void count_sequence(const v4l2_buffer& b) noexcept;
+  /// The dequeued buffer `b` as a frame the consumer holds.
+  CameraFrame hold(const v4l2_buffer& b) noexcept;
   void teardown() noexcept;
   Error device_lost(int err) noexcept;
   Status queue(std::uint32_t index) noexcept;
