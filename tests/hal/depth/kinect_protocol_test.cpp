@@ -111,6 +111,20 @@ TEST(KinectCommand, ReplyIsCheckedAgainstItsCommand) {
   EXPECT_FALSE(parse_reply(std::span(good, 4), Opcode::write_register, 7).has_value());
 }
 
+TEST(KinectCommand, AReplysTagIsReadFromAnyRbHeader) {
+  const std::uint8_t reply[] = {'R', 'B', 1, 0, 0x03, 0, 0x34, 0x12, 0xAA, 0xBB};
+  ASSERT_TRUE(reply_tag(reply).has_value());
+  EXPECT_EQ(*reply_tag(reply), 0x1234);
+  EXPECT_EQ(*reply_tag(std::span(reply, 8)), 0x1234);  // the header alone will do
+  EXPECT_FALSE(reply_tag(std::span(reply, 7)).has_value());
+  EXPECT_FALSE(reply_tag({}).has_value());  // an empty poll: not ready
+  std::uint8_t gm[sizeof reply];
+  std::memcpy(gm, reply, sizeof reply);
+  gm[0] = 'G';
+  gm[1] = 'M';
+  EXPECT_FALSE(reply_tag(gm).has_value());
+}
+
 TEST(KinectCommand, DepthStartWritesTheDocumentedSequence) {
   // Order matters to the firmware: stop, format, resolution, rate, start, mirror.
   ASSERT_EQ(std::size(kDepthStartSequence), 7u);

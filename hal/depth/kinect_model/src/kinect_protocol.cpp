@@ -115,6 +115,11 @@ Result<std::size_t> build_command(Opcode cmd, std::uint16_t tag,
   return bytes;
 }
 
+std::optional<std::uint16_t> reply_tag(std::span<const std::uint8_t> reply) noexcept {
+  if (reply.size() < kCmdHeaderBytes || reply[0] != 'R' || reply[1] != 'B') return std::nullopt;
+  return le16(&reply[6]);
+}
+
 Result<std::span<const std::uint8_t>> parse_reply(std::span<const std::uint8_t> reply,
                                                   Opcode cmd, std::uint16_t tag) noexcept {
   if (reply.size() < kCmdHeaderBytes) return unexpected(Errc::invalid_argument, "reply too short");

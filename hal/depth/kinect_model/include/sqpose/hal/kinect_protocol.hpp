@@ -108,6 +108,9 @@ Result<std::size_t> build_command(Opcode cmd, std::uint16_t tag,
                                   std::span<const std::uint16_t> payload,
                                   std::span<std::uint8_t> out) noexcept;
 
+/// The tag of an "RB" reply, or nothing if `reply` is shorter than a header or not one.
+std::optional<std::uint16_t> reply_tag(std::span<const std::uint8_t> reply) noexcept;
+
 /// Checks an "RB" reply against the command it answers.
 /// \return the payload after the 8-byte header, or Errc::invalid_argument (short reply,
 ///         bad magic, cmd/tag mismatch, length field disagreeing with the byte count).
