@@ -40,6 +40,7 @@ class IsoStream final : public FrameSink {
       : clock_(clock), ring_(ring), state_(state), reassembler_(*this) {}
   IsoStream(const IsoStream&) = delete;
   IsoStream& operator=(const IsoStream&) = delete;
+  ~IsoStream() override { stop(); }
 
   /// Whether transfers exist (from start() until stop()).
   bool running() const noexcept { return !transfers_.empty(); }
@@ -50,7 +51,8 @@ class IsoStream final : public FrameSink {
   /// Completed transfers are not resubmitted from now on (before the stop commands go out).
   void stop_resubmitting() noexcept { stopping_ = true; }
   /// Cancels the transfers, waits (bounded) until they are back and ends the event thread.
-  /// Safe when not running. Must be called before the stream, the device or the context go.
+  /// Safe when not running. The device and the context must outlive it (the destructor
+  /// stops too).
   void stop() noexcept;
 
   /// Whether the device went away since clear_lost().

@@ -6,7 +6,7 @@
 namespace sqpose::hal {
 
 namespace {
-// The Kinect's device clock: 60 MHz, 2 002 155 ticks a frame (hal/depth/kinect).
+// The Kinect's device clock: 60 MHz, 2 002 155 ticks a frame (hal/depth/kinect_model).
 constexpr std::uint64_t kTicksPerFrame = 2'002'155;
 }  // namespace
 
