@@ -17,15 +17,15 @@ function(sqpose_hal_library name)
 endfunction()
 
 sqpose_hal_library(sqpose_hal
-  SOURCES src/posix.cpp src/can_error.cpp src/depth_frame_ring.cpp
+  SOURCES src/posix.cpp src/can_error.cpp src/depth_frame_ring.cpp src/playback_source.cpp
   LIBS sqpose::core)
 add_library(sqpose::hal ALIAS sqpose_hal)
 
 add_subdirectory(can/socketcan)
 add_subdirectory(can/mock)
+add_subdirectory(depth/kinect_model)
 add_subdirectory(depth/kinect)
 add_subdirectory(depth/replay)
-add_subdirectory(depth/files)
 add_subdirectory(depth/mock)
 add_subdirectory(camera/v4l2)
 add_subdirectory(camera/mock)

@@ -1,8 +1,10 @@
 # SPDX-License-Identifier: BSD-3-Clause
-# Kinect v1 over libusb: the pure protocol pieces (headers, reassembly, 11-bit, depth
-# tables) and the device code, in one library; the device code is compiled on every build.
+# The Kinect v1 driver over libusb, on the pure protocol of depth/kinect_model: discovery
+# (finding and claiming the camera), the control channel (GM/RB commands), the iso stream
+# (transfers, event thread, reassembly into the ring) and the source that joins them.
+# Compiled on every build.
 sqpose_hal_library(sqpose_hal_kinect
-  SOURCES src/kinect_protocol.cpp src/kinect_reassembler.cpp src/depth_convert.cpp
+  SOURCES src/usb.cpp src/discovery.cpp src/control_channel.cpp src/iso_stream.cpp
           src/kinect_depth_source.cpp
-  LIBS sqpose::hal PkgConfig::LIBUSB)
+  LIBS sqpose::hal_kinect_model PkgConfig::LIBUSB)
 add_library(sqpose::hal_kinect ALIAS sqpose_hal_kinect)

@@ -18,10 +18,14 @@
 #include <cstdint>
 #include <string>
 
+#include "sqpose/hal/backoff.hpp"
 #include "sqpose/hal/camera_source.hpp"
 #include "sqpose/hal/capacity.hpp"
 #include "sqpose/hal/clock.hpp"
+#include "sqpose/hal/unique_fd.hpp"
 #include "sqpose/hal/v4l2_syscalls.hpp"
+
+struct v4l2_buffer;  // <linux/videodev2.h>, included by the implementation only
 
 namespace sqpose::hal {
 
@@ -47,7 +51,7 @@ class V4l2Camera final : public CameraSource {
   SourceState state() const noexcept override { return state_; }
   std::uint32_t buffer_count() const noexcept { return buffer_count_; }
   /// The video node's descriptor while open (poll it for POLLIN: a frame is ready), else -1.
-  int fd() const noexcept { return fd_; }
+  int fd() const noexcept { return fd_.get(); }
 
  private:
   struct Buffer {
@@ -55,17 +59,29 @@ class V4l2Camera final : public CameraSource {
     std::size_t length = 0;
     bool held = false;
   };
+  /// Opens the node, negotiates the format, maps and queues the buffers, starts streaming;
+  /// on an error, whatever was set up is torn down.
   Status open_device();
+  Status open_node();
+  Status negotiate_format();
+  Status map_buffers();
+  /// Opens the camera again once the back-off allows it.
+  Status reopen();
+  void count_sequence(const v4l2_buffer& b) noexcept;
+  /// The dequeued buffer `b` as a frame the consumer holds.
+  CameraFrame hold(const v4l2_buffer& b) noexcept;
   void teardown() noexcept;
   Error device_lost(int err) noexcept;
   Status queue(std::uint32_t index) noexcept;
   std::uint32_t free_orphan_slots() const noexcept;
   int xioctl(unsigned long request, void* arg) noexcept;
+  /// An error of this camera, naming its node in the context.
+  Error node_error(Errc code, int err, const char* detail) const noexcept;
 
   Options options_;
   V4l2Syscalls& sys_;
   const Clock& clock_;
-  int fd_ = -1;
+  UniqueFd fd_;  // closed through sys_
   ImageFormat format_{};
   std::array<Buffer, capacity::kCameraBuffers> buffers_{};
   std::uint32_t buffer_count_ = 0;
@@ -76,8 +92,7 @@ class V4l2Camera final : public CameraSource {
   std::uint32_t first_sequence_ = 0;
   std::uint32_t last_sequence_ = 0;
   std::uint32_t pending_dropped_ = 0;
-  MonoNs next_reopen_ns_ = 0;
-  MonoNs backoff_ns_ = 0;
+  Backoff reopen_;
 };
 
 }  // namespace sqpose::hal
