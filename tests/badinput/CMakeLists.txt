@@ -8,7 +8,7 @@ if(CMAKE_CROSSCOMPILING)
   return()
 endif()
 add_executable(sqpose_badinput_tests badinput_test.cpp)
-target_link_libraries(sqpose_badinput_tests PRIVATE sqpose::io GTest::gtest GTest::gtest_main)
+target_link_libraries(sqpose_badinput_tests PRIVATE sqpose::io sqpose_test_env GTest::gtest GTest::gtest_main)
 target_compile_definitions(sqpose_badinput_tests PRIVATE
   SQPOSE_CLI="$<TARGET_FILE:sqpose>"
   SQPOSED="$<TARGET_FILE:sqposed>"

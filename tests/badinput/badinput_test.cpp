@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "sqpose/io/cloud_io.hpp"
+#include "status_assert.hpp"
 
 namespace {
 
@@ -202,7 +203,7 @@ TEST_F(BadInput, FitRefusesTruncatedFilesAtEveryCutAndLeavesTheSurfaceFileAlone)
   const Child ok = fit({good.string(), "--surface-out", surface.string()});
   EXPECT_EQ(ok.exit_code, 0) << describe(ok);
   auto s = sqpose::io::read_ply(surface.string());
-  ASSERT_TRUE(s.has_value()) << s.error();
+  ASSERT_TRUE(s.has_value()) << sqpose::test::text(s.error());
   EXPECT_EQ(s->points.size(), 64u * 128u);
 }
 
@@ -268,7 +269,7 @@ TEST_F(BadInput, FitRefusesNaNFilledAndDegenerateClouds) {
   auto c = sqpose::io::read_pcd(good.string());
   ASSERT_TRUE(c.has_value());
   for (std::size_t i = 0; i < c->points.size(); i += 2) c->points[i].setConstant(std::numeric_limits<float>::quiet_NaN());
-  ASSERT_EQ(sqpose::io::write_pcd(path("half.pcd").string(), *c), "");
+  ASSERT_TRUE(sqpose::test::is_ok(sqpose::io::write_pcd(path("half.pcd").string(), *c)));
   const Child h = fit({path("half.pcd").string()});
   ASSERT_EQ(h.exit_code, 0) << describe(h);
   EXPECT_NE(h.out.find("\"points_finite\":" + std::to_string(c->points.size() / 2)), std::string::npos) << h.out;

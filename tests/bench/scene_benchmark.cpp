@@ -148,7 +148,7 @@ void load_real() {
     }
     auto c = io::read_cloud(path);
     if (!c || !c->organised()) {
-      std::fprintf(stderr, "skipping %s: %s\n", path.c_str(), c ? "not organised" : c.error().c_str());
+      std::fprintf(stderr, "skipping %s: %s\n", path.c_str(), c ? "not organised" : c.error().context.c_str());
       continue;
     }
     Frame f;

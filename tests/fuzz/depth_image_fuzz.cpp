@@ -58,7 +58,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         }
       }
     } else {
-      FUZZ_CHECK(one_line_naming(img.error(), path));
+      FUZZ_CHECK(one_line_naming(std::string(img.error().context.view()), path));
     }
   }
 

@@ -21,9 +21,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::string_view bytes(reinterpret_cast<const char*>(data), size);
   auto r = io::detail::parse_pcd("fuzz.pcd", bytes);
   if (!r) {
-    const std::string& e = r.error();
-    FUZZ_CHECK(e.rfind("fuzz.pcd: ", 0) == 0);          // names the file
-    FUZZ_CHECK(e.find('\n') == std::string::npos);      // one line
+    const std::string_view e = r.error().context.view();  // the error's one-line text
+    FUZZ_CHECK(e.starts_with("fuzz.pcd: "));                // names the file
+    FUZZ_CHECK(e.find('\n') == std::string_view::npos);   // one line
     return 0;
   }
   const io::Cloud& c = *r;
@@ -36,8 +36,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   static constexpr std::string_view kModes[] = {"ascii", "binary", "binary_compressed"};
   const std::string_view mode = kModes[size % 3];
   const std::string& path = fuzz::scratch_file("roundtrip.pcd");
-  const std::string werr = io::write_pcd(path, c, mode);
-  FUZZ_CHECK(werr.empty());
+  FUZZ_CHECK(io::write_pcd(path, c, mode).ok());
   auto back = io::read_pcd(path);
   ::unlink(path.c_str());
   FUZZ_CHECK(back.has_value());

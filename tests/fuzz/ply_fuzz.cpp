@@ -21,8 +21,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::string_view bytes(reinterpret_cast<const char*>(data), size);
   auto r = io::detail::parse_ply("fuzz.ply", bytes);
   if (!r) {
-    FUZZ_CHECK(r.error().rfind("fuzz.ply: ", 0) == 0);
-    FUZZ_CHECK(r.error().find('\n') == std::string::npos);
+    FUZZ_CHECK(r.error().context.view().starts_with("fuzz.ply: "));
+    FUZZ_CHECK(r.error().context.view().find('\n') == std::string_view::npos);
     return 0;
   }
   const io::Cloud& c = *r;
@@ -33,7 +33,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (c.points.size() > kMaxRoundTripPoints) return 0;
   const bool binary = size % 2 == 0;
   const std::string& path = fuzz::scratch_file("roundtrip.ply");
-  FUZZ_CHECK(io::write_ply(path, c.points, binary).empty());
+  FUZZ_CHECK(io::write_ply(path, c.points, binary).ok());
   auto back = io::read_ply(path);
   ::unlink(path.c_str());
   FUZZ_CHECK(back.has_value());

@@ -22,6 +22,7 @@
 #include "sqpose/hal/depth_convert.hpp"
 #include "sqpose/io/cloud_io.hpp"
 #include "sqpose/io/image_io.hpp"
+#include "status_assert.hpp"
 
 namespace sqpose::hal {
 namespace {
@@ -78,7 +79,7 @@ void write_cloud(const fs::path& p, std::uint32_t w = W, std::uint32_t h = H) {
                                : Vec3f((u - kCx) * z / kF, (v - kCy) * z / kF, z);
     }
   }
-  ASSERT_EQ(io::write_pcd(p.string(), c, "binary"), "");
+  ASSERT_TRUE(sqpose::test::is_ok(io::write_pcd(p.string(), c, "binary")));
 }
 
 // Half the calibration's depth step around raw value r (the quantisation bound).
@@ -389,7 +390,7 @@ TEST_F(DepthFiles, OpenRefusesBadListsAndFilesNamingThem) {
   // An unorganised cloud has no pixel grid.
   io::Cloud flat;
   flat.points.assign(100, Vec3f(0, 0, 1));
-  ASSERT_EQ(io::write_pcd((dir / "flat.pcd").string(), flat), "");
+  ASSERT_TRUE(sqpose::test::is_ok(io::write_pcd((dir / "flat.pcd").string(), flat)));
   o.files = {file("flat.pcd")};
   EXPECT_EQ(code(o, &msg), Errc::invalid_argument);
   EXPECT_NE(msg.find("not organised"), std::string::npos) << msg;

@@ -18,6 +18,7 @@
 
 #include "sqpose/core/fit/superquadric_fit.hpp"
 #include "sqpose/io/cloud_io.hpp"
+#include "status_assert.hpp"
 #include "sqpose/synth/sample.hpp"
 
 namespace sqpose::cli {
@@ -61,7 +62,7 @@ TEST_F(CliTest, FitPrintsOneJsonObjectWithEveryField) {
   io::Cloud c;
   c.points = sample.points;
   c.width = static_cast<std::uint32_t>(c.points.size());
-  ASSERT_EQ(io::write_pcd(path("demo.pcd"), c, "binary"), "");
+  ASSERT_TRUE(test::is_ok(io::write_pcd(path("demo.pcd"), c, "binary")));
   for (const char* method : {"multiscale", "paper", "classic"}) {
     const CliRun r = run_cli({"fit", path("demo.pcd"), "--method", method, "--surface-out", path("s.ply")});
     ASSERT_EQ(r.code, 0) << r.err;
@@ -75,14 +76,14 @@ TEST_F(CliTest, FitPrintsOneJsonObjectWithEveryField) {
     EXPECT_EQ(r.out.find("nan"), std::string::npos);
     EXPECT_NE(r.out.find("\"points_in\":" + std::to_string(sample.points.size())), std::string::npos);
     auto surface = io::read_ply(path("s.ply"));
-    ASSERT_TRUE(surface) << surface.error();
+    ASSERT_TRUE(surface) << test::text(surface.error());
     EXPECT_EQ(surface->points.size(), 64u * 128u);
   }
 }
 
 TEST_F(CliTest, DefaultMethodIsViewAndOptionsApply) {
   const auto sample = synth::demo_sample();
-  ASSERT_EQ(io::write_ply(path("demo.ply"), sample.points), "");
+  ASSERT_TRUE(test::is_ok(io::write_ply(path("demo.ply"), sample.points)));
   const CliRun a = run_cli({"fit", path("demo.ply")});
   ASSERT_EQ(a.code, 0) << a.err;
   EXPECT_NE(a.out.find("\"method\":\"view\""), std::string::npos);
@@ -90,7 +91,7 @@ TEST_F(CliTest, DefaultMethodIsViewAndOptionsApply) {
   // four of its fields by hand and missed two): its semi-axes, as the library fits them.
   {
     auto points = io::read_ply(path("demo.ply"));
-    ASSERT_TRUE(points) << points.error();
+    ASSERT_TRUE(points) << test::text(points.error());
     auto ws = std::make_unique<FitWorkspace>();
     auto lib = fit_multiscale(points->points, view_options(), *ws);
     ASSERT_TRUE(lib);
@@ -119,15 +120,15 @@ TEST_F(CliTest, DefaultMethodIsViewAndOptionsApply) {
 TEST_F(CliTest, BadInputExitsNonZeroWithOneLine) {
   std::ofstream(path("garbage.pcd")) << "this is not a point cloud\n";
   io::Cloud empty;
-  ASSERT_EQ(io::write_pcd(path("empty.pcd"), empty, "ascii"), "");
+  ASSERT_TRUE(test::is_ok(io::write_pcd(path("empty.pcd"), empty, "ascii")));
   io::Cloud nan;
   nan.points.assign(100, Vec3f(NAN, NAN, NAN));
   nan.width = 100;
-  ASSERT_EQ(io::write_pcd(path("nan.pcd"), nan, "binary"), "");
+  ASSERT_TRUE(test::is_ok(io::write_pcd(path("nan.pcd"), nan, "binary")));
   io::Cloud few;
   few.points = {Vec3f(0, 0, 1), Vec3f(0.01f, 0, 1), Vec3f(0, 0.01f, 1)};
   few.width = 3;
-  ASSERT_EQ(io::write_pcd(path("few.pcd"), few, "ascii"), "");
+  ASSERT_TRUE(test::is_ok(io::write_pcd(path("few.pcd"), few, "ascii")));
   for (const std::string& f : {path("missing.pcd"), path("garbage.pcd"), path("empty.pcd"),
                                path("nan.pcd"), path("few.pcd")}) {
     const CliRun r = run_cli({"fit", f});
@@ -139,7 +140,7 @@ TEST_F(CliTest, BadInputExitsNonZeroWithOneLine) {
 
 TEST_F(CliTest, UsageErrorsExitTwo) {
   const auto sample = synth::demo_sample();
-  ASSERT_EQ(io::write_ply(path("d.ply"), sample.points), "");
+  ASSERT_TRUE(test::is_ok(io::write_ply(path("d.ply"), sample.points)));
   for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
            {}, {"nonsense"}, {"fit"}, {"fit", path("d.ply"), "--method", "magic"},
            {"fit", path("d.ply"), "--smin", "-1"}, {"fit", path("d.ply"), "--scales", "0"},
@@ -155,7 +156,7 @@ TEST_F(CliTest, UsageErrorsExitTwo) {
 
 TEST_F(CliTest, PlaneOptionRestsTheFitOnTheTableOrRefusesAWrongPlane) {
   const auto sample = synth::demo_sample();
-  ASSERT_EQ(io::write_ply(path("d.ply"), sample.points), "");
+  ASSERT_TRUE(test::is_ok(io::write_ply(path("d.ply"), sample.points)));
   char table[160];
   std::snprintf(table, sizeof table, "%.9g,%.9g,%.9g,%.9g", sample.table.n.x(), sample.table.n.y(),
                 sample.table.n.z(), sample.table.d);
@@ -191,7 +192,7 @@ TEST_F(CliTest, SynthWritesACloudThatFits) {
   const CliRun s = run_cli({"synth", path("o.pcd"), "--seed", "5"});
   ASSERT_EQ(s.code, 0) << s.err;
   auto c = io::read_pcd(path("o.pcd"));
-  ASSERT_TRUE(c) << c.error();
+  ASSERT_TRUE(c) << test::text(c.error());
   EXPECT_NE(s.out.find("\"points\":" + std::to_string(c->points.size())), std::string::npos);
   const CliRun f = run_cli({"fit", path("o.pcd")});
   EXPECT_EQ(f.code, 0) << f.err;

@@ -12,6 +12,7 @@
 
 #include "sqpose/core/fit/superquadric_fit.hpp"
 #include "sqpose/io/cloud_io.hpp"
+#include "status_assert.hpp"
 #include "sqpose/synth/metrics.hpp"
 #include "sqpose/synth/sample.hpp"
 #include "test_env.hpp"
@@ -158,7 +159,7 @@ TEST_F(FitAccuracy, RealMilkCartonGivesABoxLikeSolidAtTheCloud) {
   const std::string path = std::string(SQPOSE_SHARED_DATA) + "/pcl_test/milk.pcd";
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "../shared/data/real not present: " << path;
   auto cloud = io::read_pcd(path);
-  ASSERT_TRUE(cloud) << cloud.error();
+  ASSERT_TRUE(cloud) << test::text(cloud.error());
   auto r = fit_multiscale(cloud->points, MultiscaleOptions{}, *ws_);
   ASSERT_TRUE(r);
   const Superquadric& sq = r->superquadric;

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <atomic>
 #include <bit>
+#include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -22,13 +23,17 @@
 #include <unistd.h>
 
 #include "sqpose/io/cloud_io.hpp"
+#include "status_assert.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 using sqpose::Vec3f;
 using sqpose::io::Cloud;
-using CloudResult = sqpose::Result<Cloud, std::string>;
+using CloudResult = sqpose::Result<Cloud>;
+using sqpose::test::is_ok;
+// The error's one-line text (sqpose::test::text; several tests name their file `text`).
+std::string error_text(const sqpose::Error& e) { return sqpose::test::text(e); }
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr float kInf = std::numeric_limits<float>::infinity();
@@ -124,8 +129,10 @@ bool same_float(float a, float b) {
   if (r.has_value()) {
     return ::testing::AssertionFailure() << "expected an error, got " << r->points.size() << " points";
   }
-  const std::string& e = r.error();
+  const std::string e = error_text(r.error());
   if (e.empty()) return ::testing::AssertionFailure() << "empty error message";
+  // Every message a test checks fits the error's context whole: none is cut.
+  if (r.error().context.truncated()) return ::testing::AssertionFailure() << "cut: " << e;
   if (e.find('\n') != std::string::npos) return ::testing::AssertionFailure() << "multi-line: " << e;
   if (e.find(keyword) == std::string::npos) {
     return ::testing::AssertionFailure() << "message lacks '" << keyword << "': " << e;
@@ -135,7 +142,9 @@ bool same_float(float a, float b) {
 
 // Replaces the line starting with `key` (up to its '\n') by `line` ("" removes it).
 std::string with_line(std::string text, std::string_view key, std::string_view line) {
-  const std::size_t at = text.starts_with(key) ? 0 : text.find("\n" + std::string(key));
+  std::string after_newline = "\n";  // appended: g++ 12 warns falsely on "\n" + std::string
+  after_newline += key;
+  const std::size_t at = text.starts_with(key) ? 0 : text.find(after_newline);
   if (at == std::string::npos) {
     ADD_FAILURE() << "no line " << key;
     return text;
@@ -184,9 +193,9 @@ TEST_P(PcdRoundTrip, UnorganisedWithNanAndLabels) {
   c.width = static_cast<std::uint32_t>(c.points.size());
   c.labels = {0, 1, 2, 9, 20, 4294967295u, 31, 7};
   const std::string p = tmp_.path("a.pcd");
-  ASSERT_EQ(sqpose::io::write_pcd(p, c, GetParam()), "");
+  ASSERT_TRUE(is_ok(sqpose::io::write_pcd(p, c, GetParam())));
   const CloudResult r = sqpose::io::read_pcd(p);
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   EXPECT_TRUE(same_cloud(*r, c));
   EXPECT_FALSE(r->organised());
 }
@@ -204,9 +213,9 @@ TEST_P(PcdRoundTrip, Organised4x3) {
     }
   }
   const std::string p = tmp_.path("org.pcd");
-  ASSERT_EQ(sqpose::io::write_pcd(p, c, GetParam()), "");
+  ASSERT_TRUE(is_ok(sqpose::io::write_pcd(p, c, GetParam())));
   const CloudResult r = sqpose::io::read_pcd(p);
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   EXPECT_TRUE(r->organised());
   EXPECT_TRUE(same_cloud(*r, c));
   EXPECT_TRUE(std::isnan(r->points[0].x()));  // (u, v) = (0, 0) is a hole
@@ -220,9 +229,9 @@ TEST_P(PcdRoundTrip, NoLabelsAndWidthZeroMeansUnorganised) {
   for (int i = 0; i < 100; ++i) c.points.emplace_back(static_cast<float>(i), 0.5f, -static_cast<float>(i));
   // width 0, height 1: the writer uses width = points.size()
   const std::string p = tmp_.path("nolabel.pcd");
-  ASSERT_EQ(sqpose::io::write_pcd(p, c, GetParam()), "");
+  ASSERT_TRUE(is_ok(sqpose::io::write_pcd(p, c, GetParam())));
   const CloudResult r = sqpose::io::read_pcd(p);
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   EXPECT_EQ(r->width, 100u);
   EXPECT_EQ(r->height, 1u);
   EXPECT_TRUE(r->labels.empty());
@@ -232,9 +241,9 @@ TEST_P(PcdRoundTrip, NoLabelsAndWidthZeroMeansUnorganised) {
 
 TEST_P(PcdRoundTrip, EmptyCloud) {
   const std::string p = tmp_.path("empty.pcd");
-  ASSERT_EQ(sqpose::io::write_pcd(p, Cloud{}, GetParam()), "");
+  ASSERT_TRUE(is_ok(sqpose::io::write_pcd(p, Cloud{}, GetParam())));
   const CloudResult r = sqpose::io::read_pcd(p);
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   EXPECT_TRUE(r->points.empty());
   EXPECT_EQ(r->width, 0u);
 }
@@ -250,7 +259,7 @@ TEST_F(IoTest, CompressedWriterUsesLzfFieldByField) {
     c.labels.push_back(static_cast<std::uint32_t>(i % 3));
   }
   const std::string p = tmp_.path("c.pcd");
-  ASSERT_EQ(sqpose::io::write_pcd(p, c, "binary_compressed"), "");
+  ASSERT_TRUE(is_ok(sqpose::io::write_pcd(p, c, "binary_compressed")));
   const std::string bytes = slurp(p);
   const std::string marker = "DATA binary_compressed\n";
   const std::size_t at = bytes.find(marker);
@@ -285,9 +294,9 @@ TEST_F(IoTest, PlyRoundTripBinaryAndAscii) {
   for (bool binary : {true, false}) {
     SCOPED_TRACE(binary ? "binary" : "ascii");
     const std::string p = tmp_.path(binary ? "b.ply" : "a.ply");
-    ASSERT_EQ(sqpose::io::write_ply(p, pts, binary), "");
+    ASSERT_TRUE(is_ok(sqpose::io::write_ply(p, pts, binary)));
     const CloudResult r = sqpose::io::read_ply(p);
-    ASSERT_TRUE(r.has_value()) << r.error();
+    ASSERT_TRUE(r.has_value()) << error_text(r.error());
     Cloud want;
     want.points = pts;
     want.width = static_cast<std::uint32_t>(pts.size());
@@ -300,29 +309,36 @@ TEST_F(IoTest, WritersRejectBadInputAndWriteAtomically) {
   Cloud c;
   c.points = {Vec3f(1, 2, 3), Vec3f(4, 5, 6)};
   const std::string p = tmp_.path("w.pcd");
-  EXPECT_NE(sqpose::io::write_pcd(p, c, "binary_lz4").find("DATA"), std::string::npos);
+  // A refused write: its one-line message names the file, then what is wrong.
+  const auto refusal = [](const sqpose::Status& s) { return s.ok() ? std::string("(written)") : error_text(s.error()); };
+  const sqpose::Status lz4 = sqpose::io::write_pcd(p, c, "binary_lz4");
+  EXPECT_EQ(lz4.code(), sqpose::Errc::invalid_argument);
+  EXPECT_EQ(refusal(lz4).rfind(p + ": unknown PCD DATA type 'binary_lz4'", 0), 0u) << refusal(lz4);
   Cloud bad_labels = c;
   bad_labels.labels = {1};
-  EXPECT_NE(sqpose::io::write_pcd(p, bad_labels).find("labels"), std::string::npos);
+  EXPECT_NE(refusal(sqpose::io::write_pcd(p, bad_labels)).find("labels"), std::string::npos);
   Cloud bad_grid = c;
   bad_grid.width = 3;
   bad_grid.height = 2;
-  EXPECT_NE(sqpose::io::write_pcd(p, bad_grid).find("WIDTH"), std::string::npos);
+  EXPECT_NE(refusal(sqpose::io::write_pcd(p, bad_grid)).find("WIDTH"), std::string::npos);
   EXPECT_FALSE(fs::exists(p)) << "a rejected write must not create the file";
 
-  EXPECT_NE(sqpose::io::write_pcd(tmp_.path("no/such/dir/x.pcd"), c), "");
-  EXPECT_NE(sqpose::io::write_ply(tmp_.path("no/such/dir/x.ply"), c.points), "");
+  const sqpose::Status no_dir = sqpose::io::write_pcd(tmp_.path("no/such/dir/x.pcd"), c);
+  EXPECT_EQ(no_dir.code(), sqpose::Errc::io);
+  EXPECT_EQ(no_dir.error().sys_errno, ENOENT);
+  EXPECT_NE(refusal(no_dir).find("cannot create a temporary file"), std::string::npos) << refusal(no_dir);
+  EXPECT_FALSE(sqpose::io::write_ply(tmp_.path("no/such/dir/x.ply"), c.points).ok());
 
   // Overwrite an existing file; afterwards only the target exists (no temp files left).
   tmp_.write("w.pcd", "old contents");
-  ASSERT_EQ(sqpose::io::write_pcd(p, c), "");
-  ASSERT_EQ(sqpose::io::write_ply(tmp_.path("w.ply"), c.points), "");
+  ASSERT_TRUE(is_ok(sqpose::io::write_pcd(p, c)));
+  ASSERT_TRUE(is_ok(sqpose::io::write_ply(tmp_.path("w.ply"), c.points)));
   std::vector<std::string> names;
   for (const auto& e : fs::directory_iterator(tmp_.dir())) names.push_back(e.path().filename().string());
   std::sort(names.begin(), names.end());
   EXPECT_EQ(names, (std::vector<std::string>{"w.pcd", "w.ply"}));
   const CloudResult r = sqpose::io::read_pcd(p);
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   EXPECT_EQ(r->points.size(), 2u);
 }
 
@@ -340,7 +356,7 @@ TEST_F(IoTest, AsciiPcdWithNanAndExtraField) {
       "NaN -nan 1e-3 1.5\r\n"
       "+3 -4.5e2 inf -2\n";
   const CloudResult r = sqpose::io::read_pcd(tmp_.write("nan.pcd", text));
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   ASSERT_EQ(r->points.size(), 4u);
   EXPECT_EQ(r->points[0], Vec3f(0.5f, -1.25f, 2.0f));
   EXPECT_TRUE(std::isnan(r->points[1].x()) && std::isnan(r->points[1].y()) && std::isnan(r->points[1].z()));
@@ -358,7 +374,7 @@ TEST_F(IoTest, AsciiPcdV06HeaderWithLabelAndCount) {
       "-1 1.5 0 0 1 2.5 3.5\n"
       "42 4 1 1 1 5 6\n";
   const CloudResult r = sqpose::io::read_pcd(tmp_.write("v06.pcd", text));
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   ASSERT_EQ(r->points.size(), 2u);
   EXPECT_EQ(r->points[0], Vec3f(1.5f, 2.5f, 3.5f));
   EXPECT_EQ(r->points[1], Vec3f(4.0f, 5.0f, 6.0f));
@@ -378,7 +394,7 @@ TEST_F(IoTest, BinaryPcdWithRgbAndDoubleCoordinates) {
     put<std::uint16_t>(f, static_cast<std::uint16_t>(65535 - i));
   }
   const CloudResult r = sqpose::io::read_pcd(tmp_.write("b.pcd", f));
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   ASSERT_EQ(r->points.size(), 3u);
   EXPECT_EQ(r->points[0], Vec3f(0.25f, 10.0f, -2.0f));
   EXPECT_FLOAT_EQ(r->points[1].x(), -1e-3f);
@@ -404,7 +420,7 @@ TEST_F(IoTest, BinaryCompressedFieldLayoutFromHandMadeFile) {
   put<std::uint32_t>(f, static_cast<std::uint32_t>(cols.size()));
   f += packed;
   const CloudResult r = sqpose::io::read_pcd(tmp_.write("c.pcd", f));
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   ASSERT_EQ(r->points.size(), static_cast<std::size_t>(n));
   for (int i = 0; i < n; ++i) {
     EXPECT_FLOAT_EQ(r->points[i].x(), 0.1f * static_cast<float>(i));
@@ -427,7 +443,7 @@ TEST_F(IoTest, PlyAsciiWithExtraPropertiesAndFaces) {
       "3 0 1 2\n"
       "4 0 1 2 0\n";
   const CloudResult r = sqpose::io::read_ply(tmp_.write("a.ply", text));
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   ASSERT_EQ(r->points.size(), 3u);
   EXPECT_EQ(r->width, 3u);
   EXPECT_EQ(r->height, 1u);
@@ -456,7 +472,7 @@ TEST_F(IoTest, PlyBinaryLittleEndianDoubles) {
   put<std::uint8_t>(f, 3);  // face: 3 indices
   for (std::uint32_t k = 0; k < 3; ++k) put<std::uint32_t>(f, k);
   const CloudResult r = sqpose::io::read_ply(tmp_.write("d.ply", f));
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   ASSERT_EQ(r->points.size(), 2u);
   EXPECT_EQ(r->points[0], Vec3f(0.125f, -7.5f, 1e6f));
   EXPECT_EQ(r->points[1].x(), static_cast<float>(1.0 / 3.0));
@@ -480,7 +496,7 @@ TEST_F(IoTest, PlyBinaryBigEndianAndElementBeforeVertex) {
   put_be<std::int32_t>(f, -1);
   put_be<float>(f, -0.25f);
   const CloudResult r = sqpose::io::read_ply(tmp_.write("be.ply", f));
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   ASSERT_EQ(r->points.size(), 2u);
   EXPECT_EQ(r->points[0], Vec3f(-3.0f, 70000.0f, 0.5f));
   EXPECT_EQ(r->points[1], Vec3f(4.0f, -1.0f, -0.25f));
@@ -493,7 +509,7 @@ TEST_F(IoTest, PlyAsciiElementBeforeVertex) {
       "3 0.1 0.2 0.3\n"
       "1 2 3\n";
   const CloudResult r = sqpose::io::read_ply(tmp_.write("m.ply", text));
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   ASSERT_EQ(r->points.size(), 1u);
   EXPECT_EQ(r->points[0], Vec3f(3.0f, 2.0f, 1.0f));
 }
@@ -502,14 +518,14 @@ TEST_F(IoTest, ReadCloudDispatchesByExtensionAndContent) {
   const std::vector<Vec3f> pts = {Vec3f(1, 2, 3)};
   Cloud c;
   c.points = pts;
-  ASSERT_EQ(sqpose::io::write_pcd(tmp_.path("UPPER.PCD"), c, "ascii"), "");
-  ASSERT_EQ(sqpose::io::write_ply(tmp_.path("Mixed.Ply"), pts), "");
-  ASSERT_EQ(sqpose::io::write_pcd(tmp_.path("pcd_no_ext"), c, "binary"), "");
-  ASSERT_EQ(sqpose::io::write_ply(tmp_.path("ply.xyz"), pts, false), "");
+  ASSERT_TRUE(is_ok(sqpose::io::write_pcd(tmp_.path("UPPER.PCD"), c, "ascii")));
+  ASSERT_TRUE(is_ok(sqpose::io::write_ply(tmp_.path("Mixed.Ply"), pts)));
+  ASSERT_TRUE(is_ok(sqpose::io::write_pcd(tmp_.path("pcd_no_ext"), c, "binary")));
+  ASSERT_TRUE(is_ok(sqpose::io::write_ply(tmp_.path("ply.xyz"), pts, false)));
   for (const char* name : {"UPPER.PCD", "Mixed.Ply", "pcd_no_ext", "ply.xyz"}) {
     SCOPED_TRACE(name);
     const CloudResult r = sqpose::io::read_cloud(tmp_.path(name));
-    ASSERT_TRUE(r.has_value()) << r.error();
+    ASSERT_TRUE(r.has_value()) << error_text(r.error());
     ASSERT_EQ(r->points.size(), 1u);
     EXPECT_EQ(r->points[0], pts[0]);
   }
@@ -628,6 +644,29 @@ TEST_F(IoTest, MissingFileAndDirectory) {
   EXPECT_TRUE(is_error(sqpose::io::read_pcd(tmp_.path("nope.pcd")), "No such file"));
   EXPECT_TRUE(is_error(sqpose::io::read_ply(tmp_.path("nope.ply")), "cannot open"));
   EXPECT_TRUE(is_error(sqpose::io::read_pcd(tmp_.dir().string()), "not a regular file"));
+  // The codes say what the caller can do: the file is absent, or it is no cloud.
+  const CloudResult absent = sqpose::io::read_pcd(tmp_.path("nope.pcd"));
+  ASSERT_FALSE(absent.has_value());
+  EXPECT_EQ(absent.error().code, sqpose::Errc::not_found);
+  EXPECT_EQ(absent.error().sys_errno, ENOENT);
+  EXPECT_EQ(error_text(absent.error()), tmp_.path("nope.pcd") + ": cannot open file: No such file or directory");
+  const CloudResult dir = sqpose::io::read_pcd(tmp_.dir().string());
+  ASSERT_FALSE(dir.has_value());
+  EXPECT_EQ(dir.error().code, sqpose::Errc::invalid_argument);
+}
+
+TEST_F(IoTest, AnErrorBeyondTheContextIsCutNotLost) {
+  // A path longer than the error's context: the message keeps its start and says it
+  // was cut; the code is kept.
+  const std::string name = std::string(200, 'n') + ".pcd";
+  const CloudResult r = sqpose::io::read_pcd(tmp_.path(name));
+  ASSERT_FALSE(r.has_value());
+  EXPECT_EQ(r.error().code, sqpose::Errc::not_found);
+  EXPECT_TRUE(r.error().context.truncated());
+  const std::string e = error_text(r.error());
+  EXPECT_EQ(e.size(), sqpose::capacity::kErrorContextChars);
+  EXPECT_EQ(e.substr(0, 40), tmp_.path(name).substr(0, 40));
+  EXPECT_EQ(e.substr(e.size() - 3), "...");
 }
 
 const std::string kGoodPly =
@@ -701,7 +740,7 @@ class RealData : public ::testing::Test {
 
 TEST_F(RealData, MilkIsUnorganisedAndFinite) {
   const CloudResult r = sqpose::io::read_pcd(path("pcl_test/milk.pcd"));
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   EXPECT_EQ(r->points.size(), 13704u);
   EXPECT_EQ(r->width, 13704u);
   EXPECT_EQ(r->height, 1u);
@@ -714,7 +753,7 @@ TEST_F(RealData, MilkIsUnorganisedAndFinite) {
 
 TEST_F(RealData, MosdTest0LabelsMatchTheDatasetDoc) {
   const CloudResult r = sqpose::io::read_cloud(path("mosd/test0.pcd"));
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   EXPECT_TRUE(r->organised());
   EXPECT_EQ(r->width, 640u);
   EXPECT_EQ(r->height, 480u);
@@ -733,7 +772,7 @@ TEST_F(RealData, MosdTest0LabelsMatchTheDatasetDoc) {
 
 TEST_F(RealData, MilkSceneIsOrganised) {
   const CloudResult r = sqpose::io::read_pcd(path("pcl_test/milk_cartoon_all_small_clorox.pcd"));
-  ASSERT_TRUE(r.has_value()) << r.error();
+  ASSERT_TRUE(r.has_value()) << error_text(r.error());
   EXPECT_TRUE(r->organised());
   EXPECT_EQ(r->width, 640u);
   EXPECT_EQ(r->height, 480u);
@@ -747,7 +786,7 @@ TEST_F(RealData, MilkSceneIsOrganised) {
 
 void check_invariants(const CloudResult& r) {
   if (!r.has_value()) {
-    ASSERT_FALSE(r.error().empty());
+    ASSERT_FALSE(r.error().context.empty());
     return;
   }
   ASSERT_EQ(static_cast<std::uint64_t>(r->width) * r->height, r->points.size());
@@ -763,7 +802,7 @@ void fuzz(const TempDir& tmp, const std::string& name, const std::string& valid,
     check_invariants(read(tmp.write(name, std::string_view(valid).substr(0, len))));
   }
   const CloudResult whole = read(tmp.write(name, valid));
-  ASSERT_TRUE(whole.has_value()) << whole.error();
+  ASSERT_TRUE(whole.has_value()) << error_text(whole.error());
   // Random byte flips: 1-4 bytes replaced by random values or single bits flipped.
   std::uniform_int_distribution<std::size_t> pos(0, valid.size() - 1);
   for (int iter = 0; iter < 400; ++iter) {
@@ -789,13 +828,13 @@ TEST_F(IoTest, FuzzTruncateAndFlip) {
   for (const char* mode : {"binary_compressed", "binary", "ascii"}) {
     SCOPED_TRACE(mode);
     const std::string p = tmp_.path(std::string("src_") + mode + ".pcd");
-    ASSERT_EQ(sqpose::io::write_pcd(p, c, mode), "");
+    ASSERT_TRUE(is_ok(sqpose::io::write_pcd(p, c, mode)));
     fuzz(tmp_, "fuzz.pcd", slurp(p), &sqpose::io::read_pcd);
   }
   for (bool binary : {true, false}) {
     SCOPED_TRACE(binary ? "ply binary" : "ply ascii");
     const std::string p = tmp_.path(binary ? "src_b.ply" : "src_a.ply");
-    ASSERT_EQ(sqpose::io::write_ply(p, c.points, binary), "");
+    ASSERT_TRUE(is_ok(sqpose::io::write_ply(p, c.points, binary)));
     fuzz(tmp_, "fuzz.ply", slurp(p), &sqpose::io::read_ply);
   }
   // A PLY with list elements before and after the vertices, through read_cloud.

@@ -26,6 +26,7 @@
 #include "sqpose/core/fit/support_plane.hpp"
 #include "sqpose/core/scene/scene.hpp"
 #include "sqpose/io/cloud_io.hpp"
+#include "status_assert.hpp"
 #include "sqpose/synth/metrics.hpp"
 #include "sqpose/synth/table_scene.hpp"
 
@@ -294,7 +295,7 @@ TEST(SceneReal, OsdObjectsAreFound) {
   for (const char* f : files) {
     const std::string path = shared("mosd/") + f + ".pcd";
     auto c = io::read_cloud(path);
-    ASSERT_TRUE(c) << c.error();
+    ASSERT_TRUE(c) << test::text(c.error());
     ASSERT_TRUE(c->organised());
     const scene::OrganisedCloud cloud{c->points, static_cast<int>(c->width), static_cast<int>(c->height)};
     scene::SceneResult res;
@@ -348,7 +349,7 @@ TEST(SceneReal, StandingObjectsKeepTheTopTheirPixelsShow) {
   std::vector<double> rested, lifted;  // |fitted top - visible top| (mm)
   for (const char* f : files) {
     auto c = io::read_cloud(shared(f) + ".pcd");
-    ASSERT_TRUE(c) << c.error();
+    ASSERT_TRUE(c) << test::text(c.error());
     const scene::OrganisedCloud cloud{c->points, static_cast<int>(c->width), static_cast<int>(c->height)};
     for (int mode = 0; mode < 2; ++mode) {
       scene::SceneOptions opt;
@@ -395,8 +396,8 @@ TEST(SceneReal, MilkCloroxSceneFindsTheCartonAndTheTwoBottles) {
     GTEST_SKIP() << "../shared/data/real/pcl_test not present: " << scene_path;
   auto c = io::read_cloud(scene_path);
   auto milk = io::read_cloud(milk_path);
-  ASSERT_TRUE(c) << c.error();
-  ASSERT_TRUE(milk) << milk.error();
+  ASSERT_TRUE(c) << test::text(c.error());
+  ASSERT_TRUE(milk) << test::text(milk.error());
   const scene::OrganisedCloud cloud{c->points, static_cast<int>(c->width), static_cast<int>(c->height)};
   scene::SceneResult res;
   ASSERT_TRUE(scene::analyse_scene(cloud, scene::SceneOptions{}, ws(), res).ok());

@@ -18,6 +18,7 @@
 #include "scene_frames.hpp"
 #include "sqpose/io/cloud_io.hpp"
 #include "sqpose/io/image_io.hpp"
+#include "status_assert.hpp"
 #include "sqpose/synth/kinect.hpp"
 #include "sqpose/synth/table_scene.hpp"
 
@@ -65,16 +66,16 @@ TEST(DepthPng, RoundTripAndRefusals) {
   const std::vector<std::uint16_t> s = {0, 1, 1000, 65535, 300, 4000};
   write_png16(t.file("d.png"), 3, 2, s);
   auto r = io::read_depth_png(t.file("d.png"));
-  ASSERT_TRUE(r) << r.error();
+  ASSERT_TRUE(r) << test::text(r.error());
   EXPECT_EQ(r->width, 3u);
   EXPECT_EQ(r->height, 2u);
   EXPECT_EQ(r->samples, s);
   // An 8-bit RGB PNG holds no depth.
   const std::vector<std::uint8_t> rgb(4 * 3 * 3, 7);
-  ASSERT_EQ(io::write_png_rgb(t.file("c.png"), 4, 3, rgb), "");
+  ASSERT_TRUE(test::is_ok(io::write_png_rgb(t.file("c.png"), 4, 3, rgb)));
   r = io::read_depth_png(t.file("c.png"));
   ASSERT_FALSE(r);
-  EXPECT_NE(r.error().find("greyscale"), std::string::npos) << r.error();
+  EXPECT_NE(test::text(r.error()).find("greyscale"), std::string::npos) << test::text(r.error());
   // Truncated at every length: an error, never a crash.
   std::ifstream in(t.file("d.png"), std::ios::binary);
   const std::string whole((std::istreambuf_iterator<char>(in)), {});
@@ -85,9 +86,9 @@ TEST(DepthPng, RoundTripAndRefusals) {
   write_bytes(t.file("junk.png"), "this is not a png at all");
   r = io::read_depth_png(t.file("junk.png"));
   ASSERT_FALSE(r);
-  EXPECT_NE(r.error().find("signature"), std::string::npos);
+  EXPECT_NE(test::text(r.error()).find("signature"), std::string::npos);
   EXPECT_FALSE(io::read_depth_png(t.file("missing.png")));
-  EXPECT_NE(io::write_png_rgb(t.file("x.png"), 4, 3, std::vector<std::uint8_t>(5)), "");
+  EXPECT_FALSE(io::write_png_rgb(t.file("x.png"), 4, 3, std::vector<std::uint8_t>(5)).ok());
 }
 
 TEST(DepthPgm, ByteOrderFromTheDataAndRefusals) {
@@ -95,13 +96,13 @@ TEST(DepthPgm, ByteOrderFromTheDataAndRefusals) {
   const std::vector<std::uint16_t> raw = {2047, 839, 1040, 900, 2047, 563};
   write_bytes(t.file("le.pgm"), pgm(3, 2, 65535, raw, true));
   auto r = io::read_depth_pgm(t.file("le.pgm"));
-  ASSERT_TRUE(r) << r.error();
+  ASSERT_TRUE(r) << test::text(r.error());
   EXPECT_TRUE(r->little_endian);
   EXPECT_EQ(r->samples, raw);
   const std::vector<std::uint16_t> mm = {5000, 1200, 0, 3000, 2500, 800};
   write_bytes(t.file("be.pgm"), pgm(3, 2, 65535, mm, false));
   r = io::read_depth_pgm(t.file("be.pgm"));
-  ASSERT_TRUE(r) << r.error();
+  ASSERT_TRUE(r) << test::text(r.error());
   EXPECT_FALSE(r->little_endian);
   EXPECT_EQ(r->samples, mm);
   struct Bad {
@@ -117,7 +118,7 @@ TEST(DepthPgm, ByteOrderFromTheDataAndRefusals) {
     write_bytes(t.file("bad.pgm"), b.bytes);
     auto e = io::read_depth_pgm(t.file("bad.pgm"));
     ASSERT_FALSE(e) << b.why;
-    EXPECT_NE(e.error().find(b.why), std::string::npos) << e.error();
+    EXPECT_NE(test::text(e.error()).find(b.why), std::string::npos) << test::text(e.error());
   }
   EXPECT_FALSE(io::read_depth_image(t.file("le.txt")));
 }
@@ -132,7 +133,7 @@ TEST(DepthPgm, ADamagedSampleNeitherFlipsTheByteOrderNorLosesTheFrame) {
   for (std::size_t i : {std::size_t{0}, std::size_t{1234}, std::size_t{3999}, std::size_t{2500}}) damaged[i] = 0xFFFF;
   write_bytes(t.file("d.pgm"), pgm(80, 50, 65535, damaged, true));
   auto r = io::read_depth_pgm(t.file("d.pgm"));
-  ASSERT_TRUE(r) << r.error();
+  ASSERT_TRUE(r) << test::text(r.error());
   EXPECT_TRUE(r->little_endian);
   EXPECT_EQ(r->damaged_samples, 4u);
   std::vector<std::uint16_t> want = raw;
@@ -143,7 +144,7 @@ TEST(DepthPgm, ADamagedSampleNeitherFlipsTheByteOrderNorLosesTheFrame) {
   damaged[7] = damaged[8] = 0xFFFF;
   write_bytes(t.file("d2.pgm"), pgm(80, 50, 65535, damaged, true));
   r = io::read_depth_pgm(t.file("d2.pgm"));
-  ASSERT_TRUE(r) << r.error();
+  ASSERT_TRUE(r) << test::text(r.error());
   EXPECT_FALSE(r->little_endian);
   EXPECT_EQ(r->damaged_samples, 0u);
   // A big-endian millimetre frame stays big-endian, whatever its values' low bytes (here
@@ -152,14 +153,14 @@ TEST(DepthPgm, ADamagedSampleNeitherFlipsTheByteOrderNorLosesTheFrame) {
   for (std::size_t i = 0; i < mm.size(); ++i) mm[i] = static_cast<std::uint16_t>((i % 4 == 0 ? 0x0900 : 0x0898) + i % 5);
   write_bytes(t.file("mm.pgm"), pgm(80, 50, 65535, mm, false));
   r = io::read_depth_pgm(t.file("mm.pgm"));
-  ASSERT_TRUE(r) << r.error();
+  ASSERT_TRUE(r) << test::text(r.error());
   EXPECT_FALSE(r->little_endian);
   EXPECT_EQ(r->samples, mm);
   // Both byte orders fit 11 bits everywhere (every byte <= 7): the specification's.
   const std::vector<std::uint16_t> both = {0x0001, 0x0203, 0x0700, 0x0000, 0x0605, 0x0104};
   write_bytes(t.file("both.pgm"), pgm(3, 2, 65535, both, false));
   r = io::read_depth_pgm(t.file("both.pgm"));
-  ASSERT_TRUE(r) << r.error();
+  ASSERT_TRUE(r) << test::text(r.error());
   EXPECT_FALSE(r->little_endian);
   EXPECT_EQ(r->samples, both);
 }
@@ -170,7 +171,7 @@ TEST(DepthReal, NyuTumAndFakenectFramesRead) {
   if (!fs::exists(shared("open3d_test_data/NYU_depth.pgm")))
     GTEST_SKIP() << "../shared/data/real not present: " << shared("open3d_test_data");
   auto nyu = io::read_depth_image(shared("open3d_test_data/NYU_depth.pgm"));
-  ASSERT_TRUE(nyu) << nyu.error();
+  ASSERT_TRUE(nyu) << test::text(nyu.error());
   EXPECT_TRUE(nyu->little_endian);
   EXPECT_EQ(nyu->width, 640u);
   EXPECT_EQ(std::count(nyu->samples.begin(), nyu->samples.end(), 2047), 22199);
@@ -180,7 +181,7 @@ TEST(DepthReal, NyuTumAndFakenectFramesRead) {
   EXPECT_EQ(lo, 839);
   EXPECT_EQ(hi, 1040);
   auto tum = io::read_depth_image(shared("open3d_test_data/TUM_depth.png"));
-  ASSERT_TRUE(tum) << tum.error();
+  ASSERT_TRUE(tum) << test::text(tum.error());
   EXPECT_EQ(tum->height, 480u);
   lo = 65535;
   hi = 0;
@@ -191,7 +192,7 @@ TEST(DepthReal, NyuTumAndFakenectFramesRead) {
   for (const auto& e : fs::directory_iterator(shared("fakenect_openiss"))) {
     if (e.path().extension() != ".pgm") continue;
     auto f = io::read_depth_pgm(e.path().string());
-    ASSERT_TRUE(f) << f.error();
+    ASSERT_TRUE(f) << test::text(f.error());
     EXPECT_TRUE(f->little_endian);
     EXPECT_GT(std::count(f->samples.begin(), f->samples.end(), 2047), 10000);
   }
@@ -216,7 +217,7 @@ TEST(SceneCli, RenderedFramesGiveTheIssuesJson) {
   c.points = synth::back_project(ts.frame, ts.camera);
   c.width = static_cast<std::uint32_t>(ts.frame.width);
   c.height = static_cast<std::uint32_t>(ts.frame.height);
-  ASSERT_EQ(io::write_pcd(t.file("frame.pcd"), c, "binary"), "");
+  ASSERT_TRUE(test::is_ok(io::write_pcd(t.file("frame.pcd"), c, "binary")));
   std::string out, err;
   ASSERT_EQ(run({"scene", t.file("frame.pcd"), "--png-out", t.file("pic.png")}, out, err), 0) << err;
   EXPECT_EQ(out.rfind("{\"plane\":{\"normal\":[", 0), 0u) << out;
@@ -235,7 +236,7 @@ TEST(SceneCli, RenderedFramesGiveTheIssuesJson) {
   EXPECT_EQ(out.find("nan"), std::string::npos);
   auto pic = io::read_depth_png(t.file("pic.png"));  // a PNG, but RGB: refused as depth
   ASSERT_FALSE(pic);
-  EXPECT_NE(pic.error().find("greyscale"), std::string::npos);
+  EXPECT_NE(test::text(pic.error()).find("greyscale"), std::string::npos);
   // ... and as a 16-bit millimetre PNG with the renderer's intrinsics.
   std::vector<std::uint16_t> mm(ts.frame.depth.size());
   for (std::size_t i = 0; i < mm.size(); ++i) mm[i] = static_cast<std::uint16_t>(ts.frame.depth[i] * 1000.0f + 0.5f);
@@ -260,7 +261,7 @@ TEST(SceneCli, APartIsCountedInItsObjectNotListed) {
   c.points = synth::back_project(f, cam);
   c.width = static_cast<std::uint32_t>(f.width);
   c.height = static_cast<std::uint32_t>(f.height);
-  ASSERT_EQ(io::write_pcd(t.file("part.pcd"), c, "binary"), "");
+  ASSERT_TRUE(test::is_ok(io::write_pcd(t.file("part.pcd"), c, "binary")));
   std::string out, err;
   ASSERT_EQ(run({"scene", t.file("part.pcd")}, out, err), 0) << err;
   std::size_t listed = 0;
@@ -343,7 +344,7 @@ TEST(SceneCli, BadInputGivesAReasonOrAnError) {
   io::Cloud c;
   c.points.assign(100, Vec3f(0, 0, 1));
   c.width = 100;
-  ASSERT_EQ(io::write_pcd(t.file("flat.pcd"), c, "ascii"), "");
+  ASSERT_TRUE(test::is_ok(io::write_pcd(t.file("flat.pcd"), c, "ascii")));
   EXPECT_EQ(run({"scene", t.file("flat.pcd")}, out, err), 1);
   EXPECT_NE(err.find("organised"), std::string::npos) << err;
   // Absurd intrinsics with an organised cloud: the same usage error as with an image.
@@ -351,7 +352,7 @@ TEST(SceneCli, BadInputGivesAReasonOrAnError) {
   grid.points.assign(64 * 48, Vec3f(0, 0, 1));
   grid.width = 64;
   grid.height = 48;
-  ASSERT_EQ(io::write_pcd(t.file("grid.pcd"), grid, "ascii"), "");
+  ASSERT_TRUE(test::is_ok(io::write_pcd(t.file("grid.pcd"), grid, "ascii")));
   EXPECT_EQ(run({"scene", t.file("grid.pcd"), "--intrinsics", "0,525,32,24"}, out, err), 2);
   EXPECT_NE(err.find("--intrinsics: absurd intrinsics"), std::string::npos) << err;
   // ... and with a raw Kinect PGM.

@@ -197,7 +197,7 @@ int cmd_fit(const Args& a, std::ostream& out, std::ostream& err) {
   const std::string path(a.positional[0]);
   auto cloud = io::read_cloud(path);
   if (!cloud) {
-    err << "sqpose fit: " << cloud.error() << "\n";
+    err << "sqpose fit: " << message(cloud.error()).view() << "\n";
     return 1;
   }
   auto ws = std::make_unique<FitWorkspace>();
@@ -218,8 +218,8 @@ int cmd_fit(const Args& a, std::ostream& out, std::ostream& err) {
   if (!s.surface_out.empty()) {
     std::vector<Vec3f> surface(64 * 128);
     r->superquadric.sample_surface(surface, 64, 128);
-    if (const std::string e = io::write_ply(s.surface_out, surface); !e.empty()) {
-      err << "sqpose fit: " << e << "\n";
+    if (const Status w = io::write_ply(s.surface_out, surface); !w) {
+      err << "sqpose fit: " << w.message().view() << "\n";
       return 1;
     }
   }
@@ -273,9 +273,9 @@ int cmd_synth(const Args& a, std::ostream& out, std::ostream& err) {
   io::Cloud c;
   c.points = sample.points;
   c.width = static_cast<std::uint32_t>(c.points.size());
-  const std::string e = ply ? io::write_ply(path, sample.points) : io::write_pcd(path, c, "binary");
-  if (!e.empty()) {
-    err << "sqpose synth: " << e << "\n";
+  const Status w = ply ? io::write_ply(path, sample.points) : io::write_pcd(path, c, "binary");
+  if (!w) {
+    err << "sqpose synth: " << w.message().view() << "\n";
     return 1;
   }
   out << "{\"file\":\"" << path << "\",\"points\":" << sample.points.size()

@@ -148,129 +148,146 @@ std::vector<std::uint8_t> draw(const scene::OrganisedCloud& cloud, const scene::
   return img;
 }
 
-}  // namespace
-
-int cmd_scene(const std::vector<std::string_view>& positional,
-              const std::vector<std::pair<std::string_view, std::string_view>>& flags,
-              std::ostream& out, std::ostream& err) {
-  if (positional.size() != 1) {
-    err << "sqpose scene: expected exactly one FILE (.pcd organised cloud, .png 16-bit depth, .pgm raw Kinect)\n";
-    return 2;
-  }
+/// What the command line asks of `sqpose scene` besides the file.
+struct SceneFlags {
   scene::Intrinsics k;
   bool have_k = false;
-  double depth_scale = 0.0;  // counts per metre; 0 = decide from the data
+  double depth_scale = 0.0;  ///< counts per metre; 0 = decide from the data
   std::string png_out;
+};
+
+/// Reads the flags; false (the usage error printed) on a bad one.
+bool parse_scene_flags(const std::vector<std::pair<std::string_view, std::string_view>>& flags,
+                       SceneFlags& f, std::ostream& err) {
   for (const auto& [flag, value] : flags) {
     if (flag == "--intrinsics") {
-      if (!parse_intrinsics(value, k)) {
+      if (!parse_intrinsics(value, f.k)) {
         err << "sqpose scene: --intrinsics needs fx,fy,cx,cy (four numbers)\n";
-        return 2;
+        return false;
       }
-      have_k = true;
+      f.have_k = true;
     } else if (flag == "--depth-scale") {
-      if (!parse_number(value, depth_scale) || depth_scale <= 0) {
+      if (!parse_number(value, f.depth_scale) || f.depth_scale <= 0) {
         err << "sqpose scene: --depth-scale must be a positive number (counts per metre)\n";
-        return 2;
+        return false;
       }
     } else if (flag == "--png-out") {
-      png_out = std::string(value);
+      f.png_out = std::string(value);
     } else {
       err << "sqpose scene: unknown option " << flag << "\n";
+      return false;
+    }
+  }
+  return true;
+}
+
+/// The file the frame was read from (the organised cloud points into one of them).
+struct FrameFile {
+  io::Cloud cloud;
+  io::DepthImageFile image;
+};
+
+/// Counts per metre of a linear depth image: millimetres unless the median reading
+/// would lie beyond 6 m, then TUM's x5000.
+double linear_depth_scale(const io::DepthImageFile& image) {
+  std::vector<std::uint16_t> nz;
+  for (std::uint16_t s : image.samples)
+    if (s) nz.push_back(s);
+  double depth_scale = 1000.0;
+  if (!nz.empty()) {
+    std::nth_element(nz.begin(), nz.begin() + static_cast<std::ptrdiff_t>(nz.size() / 2), nz.end());
+    if (nz[nz.size() / 2] > 6000) depth_scale = 5000.0;
+  }
+  return depth_scale;
+}
+
+/// A 16-bit depth PNG or raw Kinect PGM as points (in ws), with the intrinsics the flags
+/// give or the camera's; 0, or the exit code with the message printed.
+int load_depth_image(const std::string& path, SceneFlags& f, const scene::SceneOptions& opt,
+                     scene::SceneWorkspace& ws, FrameFile& file, scene::OrganisedCloud& cloud,
+                     std::ostream& err) {
+  auto r = io::read_depth_image(path);
+  if (!r) {
+    err << "sqpose scene: " << message(r.error()).view() << "\n";
+    return 1;
+  }
+  file.image = std::move(*r);
+  const io::DepthImageFile& image = file.image;
+  // Intrinsics the caller gave are a usage error when absurd (exit 2), whatever the file.
+  if (f.have_k) {
+    if (Status s = scene::validate(f.k, static_cast<int>(image.width), static_cast<int>(image.height)); !s) {
+      err << "sqpose scene: --intrinsics: " << s.detail() << "\n";
       return 2;
     }
   }
-  const std::string path(positional[0]);
-  auto ws = std::make_unique<scene::SceneWorkspace>();
-  scene::SceneOptions opt;
-  scene::OrganisedCloud cloud;
-  io::Cloud file_cloud;
-  io::DepthImageFile image;
-
-  if (ends_with_ci(path, ".png") || ends_with_ci(path, ".pgm")) {
-    auto r = io::read_depth_image(path);
-    if (!r) {
-      err << "sqpose scene: " << r.error() << "\n";
-      return 1;
-    }
-    image = std::move(*r);
-    // Intrinsics the caller gave are a usage error when absurd (exit 2), whatever the file.
-    if (have_k) {
-      if (Status s = scene::validate(k, static_cast<int>(image.width), static_cast<int>(image.height)); !s) {
-        err << "sqpose scene: --intrinsics: " << s.detail() << "\n";
-        return 2;
-      }
-    }
-    if (image.damaged_samples > 0)
-      err << "sqpose scene: " << path << ": " << image.damaged_samples
-          << (image.damaged_samples == 1 ? " sample" : " samples") << " beyond the Kinect's 11 bits, read as no reading\n";
-    scene::DepthImage di{image.samples, static_cast<int>(image.width), static_cast<int>(image.height)};
-    const bool pgm = ends_with_ci(path, ".pgm");
-    const double sx = image.width / 640.0, sy = image.height / 480.0;
-    if (pgm && *std::max_element(image.samples.begin(), image.samples.end()) <= 2047) {
-      // Raw Kinect v1 disparity (libfreenect / NYU); the NYU depth camera's intrinsics.
-      di.encoding = scene::DepthEncoding::kinect_disparity;
-      if (!have_k) k = {582.624 * sx, 582.691 * sy, 313.045 * sx, 238.444 * sy};
-    } else {
-      if (depth_scale == 0.0) {
-        // Millimetres unless the median reading would lie beyond 6 m: then TUM's x5000.
-        std::vector<std::uint16_t> nz;
-        for (std::uint16_t s : image.samples)
-          if (s) nz.push_back(s);
-        depth_scale = 1000.0;
-        if (!nz.empty()) {
-          std::nth_element(nz.begin(), nz.begin() + static_cast<std::ptrdiff_t>(nz.size() / 2), nz.end());
-          if (nz[nz.size() / 2] > 6000) depth_scale = 5000.0;
-        }
-      }
-      di.metres_per_count = 1.0 / depth_scale;
-      if (!have_k) k = {525.0 * sx, 525.0 * sy, 319.5 * sx, 239.5 * sy};
-    }
-    auto c = scene::depth_to_points(di, k, opt, *ws);
-    if (!c) {
-      err << "sqpose scene: " << path << ": " << to_string(c.error().code) << ": " << c.error().detail << "\n";
-      return 1;
-    }
-    cloud = *c;
+  if (image.damaged_samples > 0)
+    err << "sqpose scene: " << path << ": " << image.damaged_samples
+        << (image.damaged_samples == 1 ? " sample" : " samples") << " beyond the Kinect's 11 bits, read as no reading\n";
+  scene::DepthImage di{image.samples, static_cast<int>(image.width), static_cast<int>(image.height)};
+  const bool pgm = ends_with_ci(path, ".pgm");
+  const double sx = image.width / 640.0, sy = image.height / 480.0;
+  if (pgm && *std::max_element(image.samples.begin(), image.samples.end()) <= 2047) {
+    // Raw Kinect v1 disparity (libfreenect / NYU); the NYU depth camera's intrinsics.
+    di.encoding = scene::DepthEncoding::kinect_disparity;
+    if (!f.have_k) f.k = {582.624 * sx, 582.691 * sy, 313.045 * sx, 238.444 * sy};
   } else {
-    auto r = io::read_cloud(path);
-    if (!r) {
-      err << "sqpose scene: " << r.error() << "\n";
-      return 1;
-    }
-    file_cloud = std::move(*r);
-    if (!file_cloud.organised()) {
-      err << "sqpose scene: " << path << ": not an organised cloud (HEIGHT 1): a scene needs the image grid\n";
-      return 1;
-    }
-    cloud = {file_cloud.points, static_cast<int>(file_cloud.width), static_cast<int>(file_cloud.height)};
-    if (have_k) {
-      if (Status s = scene::validate(k, cloud.width, cloud.height); !s) {
-        err << "sqpose scene: --intrinsics: " << s.detail() << "\n";
-        return 2;
-      }
-    } else if (auto est = scene::estimate_intrinsics(cloud)) {
-      k = *est;  // only for the picture: the pipeline works on the points
-    }
+    if (f.depth_scale == 0.0) f.depth_scale = linear_depth_scale(image);
+    di.metres_per_count = 1.0 / f.depth_scale;
+    if (!f.have_k) f.k = {525.0 * sx, 525.0 * sy, 319.5 * sx, 239.5 * sy};
   }
+  auto c = scene::depth_to_points(di, f.k, opt, ws);
+  if (!c) {
+    err << "sqpose scene: " << path << ": " << to_string(c.error().code) << ": " << c.error().detail << "\n";
+    return 1;
+  }
+  cloud = *c;
+  return 0;
+}
 
-  // The stages one by one (as analyse_scene runs them), timing each object's fit.
-  const auto t0 = Clock::now();
-  scene::SceneResult res;
+/// An organised PCD (or PLY) as the frame, with the intrinsics the flags give or, for the
+/// picture only, estimated from the points; 0, or the exit code with the message printed.
+int load_cloud_file(const std::string& path, SceneFlags& f, FrameFile& file, scene::OrganisedCloud& cloud,
+                    std::ostream& err) {
+  auto r = io::read_cloud(path);
+  if (!r) {
+    err << "sqpose scene: " << message(r.error()).view() << "\n";
+    return 1;
+  }
+  file.cloud = std::move(*r);
+  if (!file.cloud.organised()) {
+    err << "sqpose scene: " << path << ": not an organised cloud (HEIGHT 1): a scene needs the image grid\n";
+    return 1;
+  }
+  cloud = {file.cloud.points, static_cast<int>(file.cloud.width), static_cast<int>(file.cloud.height)};
+  if (f.have_k) {
+    if (Status s = scene::validate(f.k, cloud.width, cloud.height); !s) {
+      err << "sqpose scene: --intrinsics: " << s.detail() << "\n";
+      return 2;
+    }
+  } else if (auto est = scene::estimate_intrinsics(cloud)) {
+    f.k = *est;  // only for the picture: the pipeline works on the points
+  }
+  return 0;
+}
+
+/// The stages one by one (as analyse_scene runs them), timing each object's fit into
+/// fit_ms; 0, or 1 with the message printed.
+int run_stages(const std::string& path, const scene::OrganisedCloud& cloud, const scene::SceneOptions& opt,
+               scene::SceneWorkspace& ws, scene::SceneResult& res, std::vector<double>& fit_ms,
+               std::ostream& err) {
   res.reset();
-  std::vector<double> fit_ms;
-  auto plane = scene::find_support_plane(cloud, opt, *ws);
-  for (std::size_t i = 0; i < cloud.points.size(); ++i) res.valid_points += ws->label[i] != scene::kLabelInvalid;
+  auto plane = scene::find_support_plane(cloud, opt, ws);
+  for (std::size_t i = 0; i < cloud.points.size(); ++i) res.valid_points += ws.label[i] != scene::kLabelInvalid;
   if (plane) {
     res.has_plane = true;
     res.plane = *plane;
-    if (Status s = scene::segment_objects(cloud, *plane, opt, *ws, res); !s) {
+    if (Status s = scene::segment_objects(cloud, *plane, opt, ws, res); !s) {
       err << "sqpose scene: " << path << ": " << to_string(s.code()) << ": " << s.detail() << "\n";
       return 1;
     }
     for (std::size_t j = 0; j < res.objects.size(); ++j) {
       const auto tf = Clock::now();
-      scene::fit_scene_object(cloud, *plane, opt, *ws, res, j);
+      scene::fit_scene_object(cloud, *plane, opt, ws, res, j);
       fit_ms.push_back(ms_since(tf));
     }
   } else if (plane.error().code != Errc::not_found) {
@@ -278,8 +295,11 @@ int cmd_scene(const std::vector<std::string_view>& positional,
     return 1;
   }
   scene::conclude(res);
-  const double total_ms = ms_since(t0);
+  return 0;
+}
 
+/// The command's JSON: the plane, each fitted object, why nothing was found, the time.
+std::string scene_json(const scene::SceneResult& res, const std::vector<double>& fit_ms, double total_ms) {
   std::string js = "{\"plane\":";
   if (res.has_plane) {
     js += "{\"normal\":[" + num(res.plane.n.x()) + "," + num(res.plane.n.y()) + "," + num(res.plane.n.z()) +
@@ -311,13 +331,41 @@ int cmd_scene(const std::vector<std::string_view>& positional,
     js += ",\"reason\":\"" + reason + "\"";
   }
   js += ",\"time_ms\":" + num(total_ms) + "}";
+  return js;
+}
 
-  if (!png_out.empty()) {
-    const std::vector<std::uint8_t> img = draw(cloud, *ws, res, k);
-    if (std::string e = io::write_png_rgb(png_out, static_cast<std::uint32_t>(cloud.width),
-                                          static_cast<std::uint32_t>(cloud.height), img);
-        !e.empty()) {
-      err << "sqpose scene: " << e << "\n";
+}  // namespace
+
+int cmd_scene(const std::vector<std::string_view>& positional,
+              const std::vector<std::pair<std::string_view, std::string_view>>& flags,
+              std::ostream& out, std::ostream& err) {
+  if (positional.size() != 1) {
+    err << "sqpose scene: expected exactly one FILE (.pcd organised cloud, .png 16-bit depth, .pgm raw Kinect)\n";
+    return 2;
+  }
+  SceneFlags f;
+  if (!parse_scene_flags(flags, f, err)) return 2;
+  const std::string path(positional[0]);
+  auto ws = std::make_unique<scene::SceneWorkspace>();
+  scene::SceneOptions opt;
+  scene::OrganisedCloud cloud;
+  FrameFile file;
+  const bool image = ends_with_ci(path, ".png") || ends_with_ci(path, ".pgm");
+  if (int rc = image ? load_depth_image(path, f, opt, *ws, file, cloud, err) : load_cloud_file(path, f, file, cloud, err))
+    return rc;
+
+  const auto t0 = Clock::now();
+  scene::SceneResult res;
+  std::vector<double> fit_ms;
+  if (int rc = run_stages(path, cloud, opt, *ws, res, fit_ms, err)) return rc;
+  const std::string js = scene_json(res, fit_ms, ms_since(t0));
+
+  if (!f.png_out.empty()) {
+    const std::vector<std::uint8_t> img = draw(cloud, *ws, res, f.k);
+    if (Status s = io::write_png_rgb(f.png_out, static_cast<std::uint32_t>(cloud.width),
+                                     static_cast<std::uint32_t>(cloud.height), img);
+        !s) {
+      err << "sqpose scene: " << s.message().view() << "\n";
       return 1;
     }
   }

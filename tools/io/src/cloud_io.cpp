@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // read_cloud: picks the PCD or PLY reader by extension or, failing that, by the first
-// bytes of the file. The file is read once; errors are one line and name the file.
+// bytes of the file. The file is read once; an error's text is one line naming the file.
 #include <algorithm>
 #include <cctype>
 #include <exception>
@@ -11,13 +11,13 @@
 
 namespace sqpose::io {
 
-Result<Cloud, std::string> read_cloud(const std::string& path) {
+Result<Cloud> read_cloud(const std::string& path) {
   try {
     std::string ext = std::filesystem::path(path).extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(),
                    [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
     std::string bytes;
-    if (std::string e = detail::read_file(path, bytes); !e.empty()) return detail::fail(path, e);
+    if (Status s = detail::read_file(path, bytes); !s) return detail::fail(path, s.error());
     if (ext == ".pcd") return detail::parse_pcd(path, bytes);
     if (ext == ".ply") return detail::parse_ply(path, bytes);
 
@@ -33,7 +33,7 @@ Result<Cloud, std::string> read_cloud(const std::string& path) {
                         "unknown point-cloud format: the name does not end in .pcd or .ply and "
                         "the file starts with neither 'ply' nor a PCD header");
   } catch (const std::exception& e) {
-    return detail::fail(path, std::string("cannot read point cloud: ") + e.what());
+    return detail::fail(path, std::string("cannot read point cloud: ") + e.what(), Errc::io);
   }
 }
 

@@ -19,6 +19,7 @@ namespace sqpose::io {
 namespace {
 
 using detail::fail;
+using detail::invalid;
 
 struct PngErrorState {
   char message[200];
@@ -149,12 +150,69 @@ bool header_uint(std::string_view s, std::size_t& pos, std::uint64_t& out) {
   return pos > start && detail::parse_u64(s.substr(start, pos - start), out);
 }
 
+// The PGM header: "P5", width, height, maxval, one whitespace byte; `pos` ends at the
+// first sample byte.
+struct PgmHeader {
+  std::uint64_t width = 0, height = 0, maxval = 0;
+  std::size_t pos = 0;
+};
+
+Status parse_pgm_header(std::string_view s, PgmHeader& h) {
+  if (s.size() < 2 || s[0] != 'P' || s[1] != '5') return invalid("not a binary PGM (the file must start with P5)");
+  h.pos = 2;
+  if (!header_uint(s, h.pos, h.width) || !header_uint(s, h.pos, h.height) || !header_uint(s, h.pos, h.maxval))
+    return invalid("PGM header needs width, height and maxval");
+  if (h.pos >= s.size() || !std::isspace(static_cast<unsigned char>(s[h.pos])))
+    return invalid("PGM header must end with one whitespace byte");
+  ++h.pos;
+  if (h.width == 0 || h.height == 0 || h.width * h.height > kMaxImagePixels)
+    return detail::too_large("PGM image size out of range");
+  if (h.maxval < 256 || h.maxval > 65535)
+    return invalid("PGM maxval " + std::to_string(h.maxval) + " is not a 16-bit depth image (needs 256..65535)");
+  const std::uint64_t need = h.width * h.height * 2;
+  if (s.size() - h.pos < need)
+    return invalid("PGM data truncated: " + std::to_string(s.size() - h.pos) + " bytes for " + std::to_string(need));
+  return {};
+}
+
+// The byte order: little-endian (libfreenect) when all but at most one sample in a
+// thousand read that way fit the Kinect's 11 bits and more do so than read big-endian
+// (a genuine big-endian frame fits 11 bits read little-endian only where its low byte
+// is <= 7, about 3 % of the samples).
+bool pgm_little_endian(const unsigned char* p, std::size_t n) {
+  std::size_t le_fit = 0, be_fit = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const unsigned le = p[2 * i] | (p[2 * i + 1] << 8u), be = (p[2 * i] << 8u) | p[2 * i + 1];
+    le_fit += le <= 2047;
+    be_fit += be <= 2047;
+  }
+  return le_fit > be_fit && n - le_fit <= n / 1000;
+}
+
+// The samples in img's byte order. In a little-endian frame the few that do not fit 11
+// bits are damaged samples: they become 2047, no reading, and are counted, so one bad
+// sample neither flips the frame's byte order nor loses it.
+Status decode_pgm_samples(const unsigned char* p, DepthImageFile& img) {
+  for (std::size_t i = 0; i < img.samples.size(); ++i) {
+    unsigned v = img.little_endian ? (p[2 * i] | (p[2 * i + 1] << 8u)) : ((p[2 * i] << 8u) | p[2 * i + 1]);
+    if (img.little_endian && v > 2047) {
+      v = 2047;
+      ++img.damaged_samples;
+    }
+    if (v > img.maxval)
+      return invalid("PGM sample " + std::to_string(v) + " above maxval " + std::to_string(img.maxval) +
+                     " at pixel " + std::to_string(i));
+    img.samples[i] = static_cast<std::uint16_t>(v);
+  }
+  return {};
+}
+
 }  // namespace
 
-Result<DepthImageFile, std::string> read_depth_png(const std::string& path) {
+Result<DepthImageFile> read_depth_png(const std::string& path) {
   try {
     std::string bytes;
-    if (std::string e = detail::read_file(path, bytes); !e.empty()) return fail(path, e);
+    if (Status s = detail::read_file(path, bytes); !s) return fail(path, s.error());
     if (bytes.size() < 8 || png_sig_cmp(reinterpret_cast<png_const_bytep>(bytes.data()), 0, 8) != 0)
       return fail(path, "not a PNG file (bad signature)");
     MemoryReader reader{reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size(), 0};
@@ -168,69 +226,32 @@ Result<DepthImageFile, std::string> read_depth_png(const std::string& path) {
     img.maxval = 65535;
     return img;
   } catch (const std::exception& e) {
-    return fail(path, std::string("cannot read PNG: ") + e.what());
+    return fail(path, std::string("cannot read PNG: ") + e.what(), Errc::io);
   }
 }
 
-Result<DepthImageFile, std::string> read_depth_pgm(const std::string& path) {
+Result<DepthImageFile> read_depth_pgm(const std::string& path) {
   try {
     std::string bytes;
-    if (std::string e = detail::read_file(path, bytes); !e.empty()) return fail(path, e);
+    if (Status s = detail::read_file(path, bytes); !s) return fail(path, s.error());
     const std::string_view s(bytes);
-    if (s.size() < 2 || s[0] != 'P' || s[1] != '5')
-      return fail(path, "not a binary PGM (the file must start with P5)");
-    std::size_t pos = 2;
-    std::uint64_t w = 0, h = 0, maxval = 0;
-    if (!header_uint(s, pos, w) || !header_uint(s, pos, h) || !header_uint(s, pos, maxval))
-      return fail(path, "PGM header needs width, height and maxval");
-    if (pos >= s.size() || !std::isspace(static_cast<unsigned char>(s[pos])))
-      return fail(path, "PGM header must end with one whitespace byte");
-    ++pos;
-    if (w == 0 || h == 0 || w * h > kMaxImagePixels) return fail(path, "PGM image size out of range");
-    if (maxval < 256 || maxval > 65535)
-      return fail(path, "PGM maxval " + std::to_string(maxval) + " is not a 16-bit depth image (needs 256..65535)");
-    const std::uint64_t need = w * h * 2;
-    if (s.size() - pos < need)
-      return fail(path, "PGM data truncated: " + std::to_string(s.size() - pos) + " bytes for " +
-                            std::to_string(need));
+    PgmHeader h;
+    if (Status st = parse_pgm_header(s, h); !st) return fail(path, st.error());
     DepthImageFile img;
-    img.width = static_cast<std::uint32_t>(w);
-    img.height = static_cast<std::uint32_t>(h);
-    img.maxval = static_cast<std::uint32_t>(maxval);
-    img.samples.resize(static_cast<std::size_t>(w * h));
-    const auto* p = reinterpret_cast<const unsigned char*>(s.data() + pos);
-    // The byte order: little-endian (libfreenect) when all but at most one sample in a
-    // thousand read that way fit the Kinect's 11 bits and more do so than read big-endian
-    // (a genuine big-endian frame fits 11 bits read little-endian only where its low byte
-    // is <= 7, about 3 % of the samples). The few that do not fit are damaged samples: they
-    // become 2047, no reading, and are counted, so one bad sample neither flips the frame's
-    // byte order nor loses it.
-    const std::size_t n = img.samples.size();
-    std::size_t le_fit = 0, be_fit = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      const unsigned le = p[2 * i] | (p[2 * i + 1] << 8u), be = (p[2 * i] << 8u) | p[2 * i + 1];
-      le_fit += le <= 2047;
-      be_fit += be <= 2047;
-    }
-    img.little_endian = le_fit > be_fit && n - le_fit <= n / 1000;
-    for (std::size_t i = 0; i < n; ++i) {
-      unsigned v = img.little_endian ? (p[2 * i] | (p[2 * i + 1] << 8u)) : ((p[2 * i] << 8u) | p[2 * i + 1]);
-      if (img.little_endian && v > 2047) {
-        v = 2047;
-        ++img.damaged_samples;
-      }
-      if (v > maxval)
-        return fail(path, "PGM sample " + std::to_string(v) + " above maxval " + std::to_string(maxval) +
-                              " at pixel " + std::to_string(i));
-      img.samples[i] = static_cast<std::uint16_t>(v);
-    }
+    img.width = static_cast<std::uint32_t>(h.width);
+    img.height = static_cast<std::uint32_t>(h.height);
+    img.maxval = static_cast<std::uint32_t>(h.maxval);
+    img.samples.resize(static_cast<std::size_t>(h.width * h.height));
+    const auto* p = reinterpret_cast<const unsigned char*>(s.data() + h.pos);
+    img.little_endian = pgm_little_endian(p, img.samples.size());
+    if (Status st = decode_pgm_samples(p, img); !st) return fail(path, st.error());
     return img;
   } catch (const std::exception& e) {
-    return fail(path, std::string("cannot read PGM: ") + e.what());
+    return fail(path, std::string("cannot read PGM: ") + e.what(), Errc::io);
   }
 }
 
-Result<DepthImageFile, std::string> read_depth_image(const std::string& path) {
+Result<DepthImageFile> read_depth_image(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(),
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
@@ -239,21 +260,21 @@ Result<DepthImageFile, std::string> read_depth_image(const std::string& path) {
   return fail(path, "not a depth image (.png or .pgm)");
 }
 
-std::string write_png_rgb(const std::string& path, std::uint32_t width, std::uint32_t height,
-                          std::span<const std::uint8_t> rgb) {
+Status write_png_rgb(const std::string& path, std::uint32_t width, std::uint32_t height,
+                     std::span<const std::uint8_t> rgb) {
   try {
     if (width == 0 || height == 0 || static_cast<std::uint64_t>(width) * height > kMaxImagePixels)
-      return path + ": image size out of range";
+      return fail(path, "image size out of range");
     if (rgb.size() != static_cast<std::size_t>(width) * height * 3)
-      return path + ": pixel buffer is not width * height * 3 bytes";
+      return fail(path, "pixel buffer is not width * height * 3 bytes");
     std::string out;
     std::vector<png_bytep> rows(height);
     PngErrorState st{};
-    if (!encode_png(out, width, height, rgb.data(), rows, st)) return path + ": PNG: " + st.message;
-    if (std::string e = detail::write_file_atomic(path, out); !e.empty()) return path + ": " + e;
+    if (!encode_png(out, width, height, rgb.data(), rows, st)) return fail(path, std::string("PNG: ") + st.message);
+    if (Status s = detail::write_file_atomic(path, out); !s) return fail(path, s.error());
     return {};
   } catch (const std::exception& e) {
-    return path + ": cannot write PNG: " + e.what();
+    return fail(path, std::string("cannot write PNG: ") + e.what(), Errc::io);
   }
 }
 

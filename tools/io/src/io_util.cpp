@@ -29,24 +29,31 @@ struct FdGuard {
   }
 };
 
-std::string open_regular(const std::string& path, FdGuard& guard, std::uint64_t& size) {
+Status open_regular(const std::string& path, FdGuard& guard, std::uint64_t& size) {
   guard.fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (guard.fd < 0) return "cannot open file: " + errno_text(errno);
+  if (guard.fd < 0) {
+    const int err = errno;
+    return error_text(err == ENOENT ? Errc::not_found : Errc::io, "cannot open file: " + errno_text(err), err);
+  }
   struct stat st {};
-  if (::fstat(guard.fd, &st) != 0) return "cannot stat file: " + errno_text(errno);
-  if (!S_ISREG(st.st_mode)) return "not a regular file";
+  if (::fstat(guard.fd, &st) != 0) {
+    const int err = errno;
+    return error_text(Errc::io, "cannot stat file: " + errno_text(err), err);
+  }
+  if (!S_ISREG(st.st_mode)) return invalid("not a regular file");
   size = static_cast<std::uint64_t>(st.st_size);
   return {};
 }
 
 // Reads up to out.size() bytes; shrinks `out` to what was read.
-std::string read_fd(int fd, std::string& out) {
+Status read_fd(int fd, std::string& out) {
   std::size_t got = 0;
   while (got < out.size()) {
     const ssize_t r = ::read(fd, out.data() + got, out.size() - got);
     if (r < 0) {
       if (errno == EINTR) continue;
-      return "read error: " + errno_text(errno);
+      const int err = errno;
+      return error_text(Errc::io, "read error: " + errno_text(err), err);
     }
     if (r == 0) break;  // the file shrank while we read it
     got += static_cast<std::size_t>(r);
@@ -59,31 +66,37 @@ bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' |
 
 }  // namespace
 
-std::string read_file(const std::string& path, std::string& out) {
+Status read_file(const std::string& path, std::string& out) {
   FdGuard guard;
   std::uint64_t size = 0;
-  if (std::string e = open_regular(path, guard, size); !e.empty()) return e;
+  SQPOSE_TRY(open_regular(path, guard, size));
   if (size > kMaxFileBytes) {
-    return "file too large (" + std::to_string(size) + " bytes, limit " +
-           std::to_string(kMaxFileBytes) + ")";
+    return too_large("file too large (" + std::to_string(size) + " bytes, limit " +
+                     std::to_string(kMaxFileBytes) + ")");
   }
   out.assign(static_cast<std::size_t>(size), '\0');
   return read_fd(guard.fd, out);
 }
 
-std::string write_file_atomic(const std::string& path, std::string_view bytes) {
+Status write_file_atomic(const std::string& path, std::string_view bytes) {
   namespace fs = std::filesystem;
   const fs::path target(path);
-  if (!target.has_filename()) return "not a file path";
+  if (!target.has_filename()) return invalid("not a file path");
   const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
-  std::string tmpl = (dir / ("." + target.filename().string() + ".tmp.XXXXXX")).string();
+  std::string name = ".";  // appended, not "." + ...: g++ 12 warns falsely (-Wrestrict) on that
+  name += target.filename().string();
+  name += ".tmp.XXXXXX";
+  std::string tmpl = (dir / name).string();
 
   const int fd = ::mkstemp(tmpl.data());
-  if (fd < 0) return "cannot create a temporary file in '" + dir.string() + "': " + errno_text(errno);
+  if (fd < 0) {
+    const int err = errno;
+    return error_text(Errc::io, "cannot create a temporary file in '" + dir.string() + "': " + errno_text(err), err);
+  }
   auto abandon = [&](const std::string& what, int err) {
     ::close(fd);
     ::unlink(tmpl.c_str());
-    return what + ": " + errno_text(err);
+    return Status(error_text(Errc::io, what + ": " + errno_text(err), err));
   };
   std::size_t done = 0;
   while (done < bytes.size()) {
@@ -99,12 +112,12 @@ std::string write_file_atomic(const std::string& path, std::string_view bytes) {
   if (::close(fd) != 0) {
     const int err = errno;
     ::unlink(tmpl.c_str());
-    return "close failed: " + errno_text(err);
+    return error_text(Errc::io, "close failed: " + errno_text(err), err);
   }
   if (::rename(tmpl.c_str(), path.c_str()) != 0) {
     const int err = errno;
     ::unlink(tmpl.c_str());
-    return "cannot rename the temporary file into place: " + errno_text(err);
+    return error_text(Errc::io, "cannot rename the temporary file into place: " + errno_text(err), err);
   }
   return {};
 }

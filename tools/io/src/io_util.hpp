@@ -2,6 +2,8 @@
 // Internal helpers shared by the PCD and PLY code: whole-file reading with size limits,
 // atomic writing, a line cursor, whitespace splitting and strict number parsing. Every
 // function here works on bounded views and reports failure by value, never by throwing.
+// An error's text lives in its context (Error::context, detail ""): first what is wrong,
+// then fail() puts the file's path in front ("<path>: <what is wrong>").
 #pragma once
 
 #include <bit>
@@ -24,16 +26,39 @@ inline constexpr std::uint64_t kMaxFileBytes = std::uint64_t{4} << 30;
 /// Decoded binary payloads (e.g. a binary_compressed block) larger than this are refused.
 inline constexpr std::uint64_t kMaxPayloadBytes = std::uint64_t{1} << 30;
 
-/// Reads a whole regular file into `out`. Returns "" or an error message (no path prefix).
-std::string read_file(const std::string& path, std::string& out);
+/// Reads a whole regular file into `out`. On failure the error's text says what went
+/// wrong, without the path (Errc::not_found, io, invalid_argument or capacity_exceeded).
+Status read_file(const std::string& path, std::string& out);
 
-/// Writes `bytes` to a temporary file beside `path`, then renames it onto `path`.
-/// Returns "" or an error message (no path prefix). The temp file never survives.
-std::string write_file_atomic(const std::string& path, std::string_view bytes);
+/// Writes `bytes` to a temporary file beside `path`, then renames it onto `path`. On
+/// failure (Errc::io, with the errno) the error's text has no path; the temp file never
+/// survives.
+Status write_file_atomic(const std::string& path, std::string_view bytes);
 
-/// The error result "<path>: <message>".
-inline Unexpected<std::string> fail(const std::string& path, const std::string& message) {
-  return Unexpected<std::string>{path + ": " + message};
+/// An error whose whole text is `what` (in the context, with no detail).
+inline Error error_text(Errc code, std::string_view what, int sys_errno = 0) {
+  return Error{code, sys_errno, "", ErrorContext(what)};
+}
+/// A malformed file or argument: Errc::invalid_argument with the text `what`.
+inline Status invalid(std::string_view what) { return error_text(Errc::invalid_argument, what); }
+/// A file larger than a reader's limit: Errc::capacity_exceeded with the text `what`.
+inline Status too_large(std::string_view what) { return error_text(Errc::capacity_exceeded, what); }
+
+/// The error `e` about the file `path`: its text becomes "<path>: <e's text>" (a text
+/// beyond the context's capacity is cut and ends in "..."); code and errno are kept.
+inline Error about_file(const std::string& path, const Error& e) {
+  Error out = e;
+  out.context = ErrorContext(path);
+  out.context.append(": ").append(e.context.view());
+  return out;
+}
+inline Unexpected<Error> fail(const std::string& path, const Error& e) {
+  return unexpected(about_file(path, e));
+}
+/// The error "<path>: <what>" (Errc::invalid_argument unless `code` says otherwise).
+inline Unexpected<Error> fail(const std::string& path, std::string_view what,
+                              Errc code = Errc::invalid_argument) {
+  return fail(path, error_text(code, what));
 }
 
 /// A token for an error message: quoted, at most 40 characters, non-printables as '?'.
@@ -88,7 +113,7 @@ void append_raw(std::string& out, const T& v) {
 void append_number(std::string& out, float v);
 
 /// Parsers of already-loaded file content (used by read_cloud to read a file once).
-Result<Cloud, std::string> parse_pcd(const std::string& path, std::string_view bytes);
-Result<Cloud, std::string> parse_ply(const std::string& path, std::string_view bytes);
+Result<Cloud> parse_pcd(const std::string& path, std::string_view bytes);
+Result<Cloud> parse_ply(const std::string& path, std::string_view bytes);
 
 }  // namespace sqpose::io::detail

@@ -14,7 +14,9 @@ namespace sqpose::io {
 namespace {
 
 using detail::fail;
+using detail::invalid;
 using detail::quote;
+using detail::too_large;
 
 enum class PlyType : std::uint8_t { i8, u8, i16, u16, i32, u32, f32, f64 };
 enum class PlyFormat { ascii, binary_le, binary_be };
@@ -73,10 +75,10 @@ struct PlyHeader {
   std::size_t data_line = 0;    // line number of end_header
 };
 
-std::string parse_header(std::string_view file, PlyHeader& h) {
+Status parse_header(std::string_view file, PlyHeader& h) {
   detail::LineCursor lines(file);
   std::string_view line;
-  if (!lines.next(line) || line != "ply") return "not a PLY file (missing 'ply' magic line)";
+  if (!lines.next(line) || line != "ply") return invalid("not a PLY file (missing 'ply' magic line)");
   std::vector<std::string_view> tok;
   bool have_format = false, have_end = false;
   while (!have_end && lines.next(line)) {
@@ -88,11 +90,11 @@ std::string parse_header(std::string_view file, PlyHeader& h) {
     if (key == "end_header") {
       have_end = true;
     } else if (key == "format") {
-      if (have_format) return "duplicate format line" + where;
+      if (have_format) return invalid("duplicate format line" + where);
       have_format = true;
       const std::string_view f = tok.size() > 1 ? tok[1] : std::string_view{};
       if (tok.size() != 3 || (tok[2] != "1.0" && tok[2] != "1")) {
-        return "unsupported PLY format line " + quote(line) + " (need version 1.0)";
+        return invalid("unsupported PLY format line " + quote(line) + " (need version 1.0)");
       }
       if (f == "ascii") {
         h.format = PlyFormat::ascii;
@@ -101,61 +103,61 @@ std::string parse_header(std::string_view file, PlyHeader& h) {
       } else if (f == "binary_big_endian") {
         h.format = PlyFormat::binary_be;
       } else {
-        return "unknown PLY format " + quote(f) + where;
+        return invalid("unknown PLY format " + quote(f) + where);
       }
     } else if (key == "element") {
       std::int64_t count = 0;
       if (tok.size() != 3 || !detail::parse_i64(tok[2], count)) {
-        return "bad element line " + quote(line) + where;
+        return invalid("bad element line " + quote(line) + where);
       }
-      if (count < 0) return "element " + quote(tok[1]) + " has a negative count " + quote(tok[2]);
+      if (count < 0) return invalid("element " + quote(tok[1]) + " has a negative count " + quote(tok[2]));
       h.elements.push_back(PlyElement{std::string(tok[1]), static_cast<std::uint64_t>(count), {}});
     } else if (key == "property") {
-      if (h.elements.empty()) return "property before any element" + where;
+      if (h.elements.empty()) return invalid("property before any element" + where);
       PlyProperty p;
       std::size_t name_at = 2;
       if (tok.size() >= 2 && tok[1] == "list") {
-        if (tok.size() != 5) return "bad list property line " + quote(line) + where;
+        if (tok.size() != 5) return invalid("bad list property line " + quote(line) + where);
         p.is_list = true;
-        if (!ply_type(tok[2], p.count_type)) return "unknown PLY property type " + quote(tok[2]) + where;
+        if (!ply_type(tok[2], p.count_type)) return invalid("unknown PLY property type " + quote(tok[2]) + where);
         if (p.count_type == PlyType::f32 || p.count_type == PlyType::f64) {
-          return "list count type must be an integer type, got " + quote(tok[2]) + where;
+          return invalid("list count type must be an integer type, got " + quote(tok[2]) + where);
         }
-        if (!ply_type(tok[3], p.type)) return "unknown PLY property type " + quote(tok[3]) + where;
+        if (!ply_type(tok[3], p.type)) return invalid("unknown PLY property type " + quote(tok[3]) + where);
         name_at = 4;
       } else {
-        if (tok.size() != 3) return "bad property line " + quote(line) + where;
-        if (!ply_type(tok[1], p.type)) return "unknown PLY property type " + quote(tok[1]) + where;
+        if (tok.size() != 3) return invalid("bad property line " + quote(line) + where);
+        if (!ply_type(tok[1], p.type)) return invalid("unknown PLY property type " + quote(tok[1]) + where);
       }
       p.name = std::string(tok[name_at]);
       h.elements.back().props.push_back(std::move(p));
     } else {
-      return "unknown PLY header line " + quote(line) + where;
+      return invalid("unknown PLY header line " + quote(line) + where);
     }
   }
-  if (!have_end) return "missing end_header (header not terminated)";
-  if (!have_format) return "missing format line";
+  if (!have_end) return invalid("missing end_header (header not terminated)");
+  if (!have_format) return invalid("missing format line");
   h.data_offset = lines.pos();
   h.data_line = lines.line_number();
 
   const auto vertex = std::find_if(h.elements.begin(), h.elements.end(),
                                    [](const PlyElement& e) { return e.name == "vertex"; });
-  if (vertex == h.elements.end()) return "no element vertex";
+  if (vertex == h.elements.end()) return invalid("no element vertex");
   h.vertex = static_cast<std::size_t>(vertex - h.elements.begin());
   if (vertex->count > kMaxPoints) {
-    return "vertex count " + std::to_string(vertex->count) + " exceeds the limit of " +
-           std::to_string(kMaxPoints) + " points";
+    return too_large("vertex count " + std::to_string(vertex->count) + " exceeds the limit of " +
+                     std::to_string(kMaxPoints) + " points");
   }
   for (int axis = 0; axis < 3; ++axis) {
     const char* const name = axis == 0 ? "x" : axis == 1 ? "y" : "z";
     int found = 0;
     for (PlyProperty& p : vertex->props) {
       if (p.name != name) continue;
-      if (p.is_list) return std::string("vertex property ") + name + " must not be a list";
+      if (p.is_list) return invalid(std::string("vertex property ") + name + " must not be a list");
       if (found++ == 0) p.axis = axis;
     }
-    if (found == 0) return std::string("vertex element has no property ") + name;
-    if (found > 1) return std::string("vertex property ") + name + " appears twice";
+    if (found == 0) return invalid(std::string("vertex element has no property ") + name);
+    if (found > 1) return invalid(std::string("vertex property ") + name + " appears twice");
   }
   return {};
 }
@@ -188,14 +190,14 @@ std::uint64_t min_instance_size(const PlyElement& e) {
 
 // Reads the binary instances of element `e` starting at `pos`; stores the positions if
 // `out` is given (the vertex element).
-std::string read_binary_element(std::string_view data, std::size_t& pos, const PlyElement& e,
-                                bool big_endian, std::vector<Vec3f>* out) {
+Status read_binary_element(std::string_view data, std::size_t& pos, const PlyElement& e,
+                           bool big_endian, std::vector<Vec3f>* out) {
   const std::uint64_t min_size = min_instance_size(e);
   if (min_size == 0) return {};  // no properties: instances occupy no bytes
   if (e.count > (data.size() - pos) / min_size) {
-    return "truncated binary data: element " + quote(e.name) + " needs at least " +
-           std::to_string(e.count) + " x " + std::to_string(min_size) + " bytes, " +
-           std::to_string(data.size() - pos) + " remain";
+    return invalid("truncated binary data: element " + quote(e.name) + " needs at least " +
+                   std::to_string(e.count) + " x " + std::to_string(min_size) + " bytes, " +
+                   std::to_string(data.size() - pos) + " remain");
   }
   if (out != nullptr) out->resize(static_cast<std::size_t>(e.count));
   for (std::uint64_t i = 0; i < e.count; ++i) {
@@ -203,7 +205,7 @@ std::string read_binary_element(std::string_view data, std::size_t& pos, const P
     for (const PlyProperty& p : e.props) {
       const std::size_t head = type_size(p.is_list ? p.count_type : p.type);
       if (data.size() - pos < head) {
-        return "truncated binary data in element " + quote(e.name) + " instance " + std::to_string(i);
+        return invalid("truncated binary data in element " + quote(e.name) + " instance " + std::to_string(i));
       }
       const double v = decode_scalar(data.data() + pos, p.is_list ? p.count_type : p.type, big_endian);
       pos += head;
@@ -211,10 +213,10 @@ std::string read_binary_element(std::string_view data, std::size_t& pos, const P
         if (p.axis >= 0) xyz[p.axis] = detail::narrow_to_float(v);
         continue;
       }
-      if (v < 0) return "negative list length in element " + quote(e.name) + " instance " + std::to_string(i);
+      if (v < 0) return invalid("negative list length in element " + quote(e.name) + " instance " + std::to_string(i));
       const std::uint64_t skip = static_cast<std::uint64_t>(v) * type_size(p.type);
       if (data.size() - pos < skip) {
-        return "truncated binary data in element " + quote(e.name) + " instance " + std::to_string(i);
+        return invalid("truncated binary data in element " + quote(e.name) + " instance " + std::to_string(i));
       }
       pos += static_cast<std::size_t>(skip);
     }
@@ -225,13 +227,13 @@ std::string read_binary_element(std::string_view data, std::size_t& pos, const P
 
 // Reads the ascii instances (one per non-empty line) of element `e`; stores the positions
 // if `out` is given. Lines of elements that are skipped are not validated.
-std::string read_ascii_element(detail::LineCursor& lines, std::size_t remaining_bytes,
-                               const PlyElement& e, std::vector<Vec3f>* out) {
+Status read_ascii_element(detail::LineCursor& lines, std::size_t remaining_bytes,
+                          const PlyElement& e, std::vector<Vec3f>* out) {
   // Each instance needs at least one character and one separator per property (the
   // last line may lack its newline).
   if (!e.props.empty() && e.count > (remaining_bytes + 1) / (2 * e.props.size())) {
-    return "truncated ascii data: element " + quote(e.name) + " has " + std::to_string(e.count) +
-           " instances but only " + std::to_string(remaining_bytes) + " bytes remain";
+    return invalid("truncated ascii data: element " + quote(e.name) + " has " + std::to_string(e.count) +
+                   " instances but only " + std::to_string(remaining_bytes) + " bytes remain");
   }
   if (e.props.empty()) return {};
   if (out != nullptr) out->resize(static_cast<std::size_t>(e.count));
@@ -240,8 +242,8 @@ std::string read_ascii_element(detail::LineCursor& lines, std::size_t remaining_
   for (std::uint64_t i = 0; i < e.count; ++i) {
     do {
       if (!lines.next(line)) {
-        return "truncated ascii data: element " + quote(e.name) + " has " + std::to_string(i) +
-               " of " + std::to_string(e.count) + " lines";
+        return invalid("truncated ascii data: element " + quote(e.name) + " has " + std::to_string(i) +
+                       " of " + std::to_string(e.count) + " lines");
       }
       detail::split_ws(line, tok);
     } while (tok.empty());
@@ -251,20 +253,20 @@ std::string read_ascii_element(detail::LineCursor& lines, std::size_t remaining_
     std::size_t t = 0;
     for (const PlyProperty& p : e.props) {
       if (t >= tok.size()) {
-        return where() + "too few values for element " + quote(e.name) + " (found " +
-               std::to_string(tok.size()) + ")";
+        return invalid(where() + "too few values for element " + quote(e.name) + " (found " +
+                       std::to_string(tok.size()) + ")");
       }
       const std::string_view value = tok[t++];
       if (p.is_list) {
         std::int64_t n = 0;
-        if (!detail::parse_i64(value, n)) return where() + "list length " + quote(value) + " is not an integer";
-        if (n < 0) return where() + "negative list length " + quote(value);
+        if (!detail::parse_i64(value, n)) return invalid(where() + "list length " + quote(value) + " is not an integer");
+        if (n < 0) return invalid(where() + "negative list length " + quote(value));
         if (static_cast<std::uint64_t>(n) > tok.size() - t) {
-          return where() + "list " + quote(p.name) + " has fewer than " + std::to_string(n) + " values";
+          return invalid(where() + "list " + quote(p.name) + " has fewer than " + std::to_string(n) + " values");
         }
         for (std::int64_t k = 0; k < n; ++k) {
           double d = 0;
-          if (!detail::parse_double(tok[t++], d)) return where() + quote(tok[t - 1]) + " is not a number";
+          if (!detail::parse_double(tok[t++], d)) return invalid(where() + quote(tok[t - 1]) + " is not a number");
         }
         continue;
       }
@@ -277,19 +279,19 @@ std::string read_ascii_element(detail::LineCursor& lines, std::size_t remaining_
         ok = detail::parse_double(value, d);
         f = detail::narrow_to_float(d);
       }
-      if (!ok) return where() + quote(value) + " is not a number (property " + quote(p.name) + ")";
+      if (!ok) return invalid(where() + quote(value) + " is not a number (property " + quote(p.name) + ")");
       if (p.axis >= 0) xyz[p.axis] = f;
     }
     if (t != tok.size()) {
-      return where() + "too many values for element " + quote(e.name) + " (expected " +
-             std::to_string(t) + ", found " + std::to_string(tok.size()) + ")";
+      return invalid(where() + "too many values for element " + quote(e.name) + " (expected " +
+                     std::to_string(t) + ", found " + std::to_string(tok.size()) + ")");
     }
     (*out)[i] = Vec3f(xyz[0], xyz[1], xyz[2]);
   }
   return {};
 }
 
-std::string build_ply(std::span<const Vec3f> points, bool binary, std::string& out) {
+void build_ply(std::span<const Vec3f> points, bool binary, std::string& out) {
   out = "ply\nformat ";
   out += binary ? "binary_little_endian" : "ascii";
   out += " 1.0\ncomment written by sqpose\nelement vertex " + std::to_string(points.size()) +
@@ -301,7 +303,7 @@ std::string build_ply(std::span<const Vec3f> points, bool binary, std::string& o
       detail::append_raw(out, p.y());
       detail::append_raw(out, p.z());
     }
-    return {};
+    return;
   }
   for (const Vec3f& p : points) {
     detail::append_number(out, p.x());
@@ -311,35 +313,34 @@ std::string build_ply(std::span<const Vec3f> points, bool binary, std::string& o
     detail::append_number(out, p.z());
     out += '\n';
   }
-  return {};
 }
 
 }  // namespace
 
 namespace detail {
 
-Result<Cloud, std::string> parse_ply(const std::string& path, std::string_view bytes) {
+Result<Cloud> parse_ply(const std::string& path, std::string_view bytes) {
   if (bytes.empty()) return fail(path, "empty file");
   PlyHeader h;
-  if (std::string e = parse_header(bytes, h); !e.empty()) return fail(path, e);
+  if (Status s = parse_header(bytes, h); !s) return fail(path, s.error());
 
   Cloud c;
-  std::string err;
+  Status s;
   if (h.format == PlyFormat::ascii) {
     detail::LineCursor lines(bytes.substr(h.data_offset), h.data_line + 1);
-    for (std::size_t i = 0; i <= h.vertex && err.empty(); ++i) {
+    for (std::size_t i = 0; i <= h.vertex && s; ++i) {
       const std::size_t remaining = bytes.size() - h.data_offset - lines.pos();
-      err = read_ascii_element(lines, remaining, h.elements[i], i == h.vertex ? &c.points : nullptr);
+      s = read_ascii_element(lines, remaining, h.elements[i], i == h.vertex ? &c.points : nullptr);
     }
   } else {
     std::size_t pos = h.data_offset;
     const bool big_endian = h.format == PlyFormat::binary_be;
-    for (std::size_t i = 0; i <= h.vertex && err.empty(); ++i) {
-      err = read_binary_element(bytes, pos, h.elements[i], big_endian,
-                                i == h.vertex ? &c.points : nullptr);
+    for (std::size_t i = 0; i <= h.vertex && s; ++i) {
+      s = read_binary_element(bytes, pos, h.elements[i], big_endian,
+                              i == h.vertex ? &c.points : nullptr);
     }
   }
-  if (!err.empty()) return fail(path, err);
+  if (!s) return fail(path, s.error());
   c.width = static_cast<std::uint32_t>(c.points.size());
   c.height = 1;
   return c;
@@ -347,24 +348,24 @@ Result<Cloud, std::string> parse_ply(const std::string& path, std::string_view b
 
 }  // namespace detail
 
-Result<Cloud, std::string> read_ply(const std::string& path) {
+Result<Cloud> read_ply(const std::string& path) {
   try {
     std::string bytes;
-    if (std::string e = detail::read_file(path, bytes); !e.empty()) return fail(path, e);
+    if (Status s = detail::read_file(path, bytes); !s) return fail(path, s.error());
     return detail::parse_ply(path, bytes);
   } catch (const std::exception& e) {
-    return fail(path, std::string("cannot read PLY: ") + e.what());
+    return fail(path, std::string("cannot read PLY: ") + e.what(), Errc::io);
   }
 }
 
-std::string write_ply(const std::string& path, std::span<const Vec3f> points, bool binary) {
+Status write_ply(const std::string& path, std::span<const Vec3f> points, bool binary) {
   try {
     std::string bytes;
-    std::string e = build_ply(points, binary, bytes);
-    if (e.empty()) e = detail::write_file_atomic(path, bytes);
-    return e.empty() ? e : path + ": " + e;
+    build_ply(points, binary, bytes);
+    if (Status s = detail::write_file_atomic(path, bytes); !s) return fail(path, s.error());
+    return {};
   } catch (const std::exception& e) {
-    return path + ": cannot write PLY: " + e.what();
+    return fail(path, std::string("cannot write PLY: ") + e.what(), Errc::io);
   }
 }
 

@@ -222,22 +222,14 @@ double support_distance(const Superquadric& sq, const Vec3d& u) {
   return best;
 }
 
-DepthFrame render(const Scene& scene, const KinectModel& cam, std::uint64_t seed) {
+namespace {
+
+// 1. Visibility from the camera: the distance along each pixel's unit ray to the nearest
+// surface (kInf where none) and that surface's label. Returns each object's image box.
+std::vector<PixelBox> cast_visibility(const Scene& scene, const std::vector<Solid>& solids,
+                                      const KinectModel& cam, DepthFrame& f,
+                                      std::vector<double>& dist) {
   const int w = cam.width, h = cam.height;
-  const std::size_t n = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
-  DepthFrame f;
-  f.width = w;
-  f.height = h;
-  f.depth.assign(n, 0.0f);
-  f.label.assign(n, label_invalid);
-  f.flags.assign(n, 0);
-
-  std::vector<Solid> solids;
-  solids.reserve(scene.objects.size());
-  for (const Superquadric& sq : scene.objects) solids.emplace_back(sq);
-
-  // 1. Visibility from the camera: distance along the unit ray to the nearest surface.
-  std::vector<double> dist(n, kInf);
   const Plane& table = scene.table;
   for (int v = 0; v < h; ++v) {
     for (int u = 0; u < w; ++u) {
@@ -268,15 +260,51 @@ DepthFrame render(const Scene& scene, const KinectModel& cam, std::uint64_t seed
       }
     }
   }
+  return boxes;
+}
 
-  // 2. Projector shadow and grazing dropout, on the noise-free depth; `dist` becomes the
-  // clean depth (0 = invalid).
-  const std::uint64_t key_drop = derive_seed(seed, 1), key_fly = derive_seed(seed, 2),
-                      key_noise = derive_seed(seed, 3);
+// Whether the projector lights the point p of pixel (u, v), on the surface with outward
+// normal `normal` of solid `self` (solids.size() for the table).
+bool lit_by_projector(const std::vector<Solid>& solids, const std::vector<PixelBox>& boxes,
+                      const KinectModel& cam, const Vec3d& p, const Vec3d& normal,
+                      std::size_t self, int u, int v) {
   const Vec3d projector(cam.baseline, 0.0, 0.0);
+  const Vec3d to = projector - p;
+  const double len = to.norm();
+  // A convex solid shades itself exactly where it faces away from the projector.
+  bool lit = normal.dot(to) > 0.0;
+  for (std::size_t k = 0; lit && k < solids.size(); ++k) {
+    if (k == self && solids[k].convex) continue;
+    // The segment to the projector images onto row v, from u towards the
+    // projector's side, so only objects whose box reaches there can shade.
+    if (v < boxes[k].v0 || v > boxes[k].v1) continue;
+    if (cam.baseline >= 0.0 ? u > boxes[k].u1 : u < boxes[k].u0) continue;
+    const double start = k == self ? 1e-5 : 0.0;
+    lit = !solids[k].first_hit(p, to / len, start, len).has_value();
+  }
+  return lit;
+}
+
+// Whether pixel i, seen along `ray` on a surface with normal `normal`, drops out for
+// grazing incidence (its own random draw).
+bool grazing_dropout(const KinectModel& cam, const Vec3d& ray, const Vec3d& normal,
+                     std::uint64_t key_drop, std::size_t i) {
   const double cos_start = std::cos(cam.grazing_start_deg * std::numbers::pi / 180.0);
-  for (int v = 0; v < h; ++v) {
-    for (int u = 0; u < w; ++u) {
+  const double c = std::abs(normal.dot(ray)) / ray.norm();
+  if (c >= cos_start) return false;
+  const double angle = std::acos(std::min(1.0, c)) * 180.0 / std::numbers::pi;
+  const double prob = (angle - cam.grazing_start_deg) /
+                      (cam.grazing_full_deg - cam.grazing_start_deg);
+  return hashed_uniform(key_drop, i) < prob;
+}
+
+// 2. Projector shadow and grazing dropout, on the noise-free depth: `dist` (distances
+// along the unit rays) becomes the clean depth (0 = invalid).
+void shade_and_drop(const Scene& scene, const std::vector<Solid>& solids,
+                    const std::vector<PixelBox>& boxes, const KinectModel& cam,
+                    std::uint64_t key_drop, DepthFrame& f, std::vector<double>& dist) {
+  for (int v = 0; v < cam.height; ++v) {
+    for (int u = 0; u < cam.width; ++u) {
       const std::size_t i = f.index(u, v);
       const double s = dist[i];
       dist[i] = 0.0;
@@ -294,38 +322,15 @@ DepthFrame render(const Scene& scene, const KinectModel& cam, std::uint64_t seed
       const Vec3d p = depth * ray;
       const bool on_table = f.label[i] == label_table;
       const std::size_t self = on_table ? solids.size() : f.label[i] - 2u;
-      const Vec3d normal = on_table ? table.n : solids[self].normal(p);
+      const Vec3d normal = on_table ? scene.table.n : solids[self].normal(p);
       bool dropped = false;
-      if (cam.shadow) {
-        const Vec3d to = projector - p;
-        const double len = to.norm();
-        // A convex solid shades itself exactly where it faces away from the projector.
-        bool lit = normal.dot(to) > 0.0;
-        for (std::size_t k = 0; lit && k < solids.size(); ++k) {
-          if (k == self && solids[k].convex) continue;
-          // The segment to the projector images onto row v, from u towards the
-          // projector's side, so only objects whose box reaches there can shade.
-          if (v < boxes[k].v0 || v > boxes[k].v1) continue;
-          if (cam.baseline >= 0.0 ? u > boxes[k].u1 : u < boxes[k].u0) continue;
-          const double start = k == self ? 1e-5 : 0.0;
-          lit = !solids[k].first_hit(p, to / len, start, len).has_value();
-        }
-        if (!lit) {
-          f.flags[i] |= pixel_flag::shadow;
-          dropped = true;
-        }
+      if (cam.shadow && !lit_by_projector(solids, boxes, cam, p, normal, self, u, v)) {
+        f.flags[i] |= pixel_flag::shadow;
+        dropped = true;
       }
-      if (!dropped && cam.grazing_dropout) {
-        const double c = std::abs(normal.dot(ray)) / ray.norm();
-        if (c < cos_start) {
-          const double angle = std::acos(std::min(1.0, c)) * 180.0 / std::numbers::pi;
-          const double prob = (angle - cam.grazing_start_deg) /
-                              (cam.grazing_full_deg - cam.grazing_start_deg);
-          if (hashed_uniform(key_drop, i) < prob) {
-            f.flags[i] |= pixel_flag::grazing;
-            dropped = true;
-          }
-        }
+      if (!dropped && cam.grazing_dropout && grazing_dropout(cam, ray, normal, key_drop, i)) {
+        f.flags[i] |= pixel_flag::grazing;
+        dropped = true;
       }
       if (dropped) {
         f.label[i] = label_invalid;
@@ -334,9 +339,13 @@ DepthFrame render(const Scene& scene, const KinectModel& cam, std::uint64_t seed
       dist[i] = depth;
     }
   }
-  const std::vector<double>& z = dist;
+}
 
-  // 3. Flying pixels: an edge pixel takes a depth between its own and its neighbour's.
+// 3. Flying pixels: an edge pixel takes a depth between its own and its neighbour's; the
+// others take their clean depth z.
+void fly_edges(const std::vector<double>& z, const KinectModel& cam, std::uint64_t key_fly,
+               DepthFrame& f) {
+  const int w = cam.width, h = cam.height;
   for (int v = 0; v < h; ++v) {
     for (int u = 0; u < w; ++u) {
       const std::size_t i = f.index(u, v);
@@ -361,8 +370,11 @@ DepthFrame render(const Scene& scene, const KinectModel& cam, std::uint64_t seed
       }
     }
   }
+}
 
-  // 4. Axial noise, then disparity quantisation, then the working range.
+// 4. Axial noise, then disparity quantisation, then the working range.
+void add_noise(const KinectModel& cam, std::uint64_t key_noise, DepthFrame& f) {
+  const std::size_t n = f.depth.size();
   const double fb = cam.fx * std::abs(cam.baseline);
   const double fb_steps = cam.disparity_step > 0.0 ? fb / cam.disparity_step : 0.0;
   auto finish = [&](std::size_t i, double gauss) {
@@ -389,6 +401,28 @@ DepthFrame render(const Scene& scene, const KinectModel& cam, std::uint64_t seed
     if (v0) finish(i0, g0);
     if (v1) finish(i1, g1);
   }
+}
+
+}  // namespace
+
+DepthFrame render(const Scene& scene, const KinectModel& cam, std::uint64_t seed) {
+  const std::size_t n = static_cast<std::size_t>(cam.width) * static_cast<std::size_t>(cam.height);
+  DepthFrame f;
+  f.width = cam.width;
+  f.height = cam.height;
+  f.depth.assign(n, 0.0f);
+  f.label.assign(n, label_invalid);
+  f.flags.assign(n, 0);
+
+  std::vector<Solid> solids;
+  solids.reserve(scene.objects.size());
+  for (const Superquadric& sq : scene.objects) solids.emplace_back(sq);
+
+  std::vector<double> dist(n, kInf);
+  const std::vector<PixelBox> boxes = cast_visibility(scene, solids, cam, f, dist);
+  shade_and_drop(scene, solids, boxes, cam, derive_seed(seed, 1), f, dist);
+  fly_edges(dist, cam, derive_seed(seed, 2), f);
+  add_noise(cam, derive_seed(seed, 3), f);
   return f;
 }
 

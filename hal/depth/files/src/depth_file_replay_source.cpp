@@ -116,7 +116,7 @@ Result<std::size_t> DepthFileReplaySource::read_file(const std::string& path,
     case Kind::png: {
       auto img = io::read_depth_png(path);
       if (!img) {
-        *message = img.error();
+        *message = std::string(img.error().context.view());
         return unexpected(Errc::invalid_argument, "malformed depth PNG");
       }
       if (Status s = check_size(img->width, img->height, path, message); !s) return unexpected(s.error());
@@ -130,7 +130,7 @@ Result<std::size_t> DepthFileReplaySource::read_file(const std::string& path,
     case Kind::pgm: {
       auto img = io::read_depth_pgm(path);
       if (!img) {
-        *message = img.error();
+        *message = std::string(img.error().context.view());
         return unexpected(Errc::invalid_argument, "malformed depth PGM");
       }
       if (Status s = check_size(img->width, img->height, path, message); !s) return unexpected(s.error());
@@ -148,7 +148,7 @@ Result<std::size_t> DepthFileReplaySource::read_file(const std::string& path,
     case Kind::pcd: {
       auto cloud = io::read_pcd(path);
       if (!cloud) {
-        *message = cloud.error();
+        *message = std::string(cloud.error().context.view());
         return unexpected(Errc::invalid_argument, "malformed PCD");
       }
       if (!cloud->organised()) {

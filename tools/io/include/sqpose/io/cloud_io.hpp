@@ -1,7 +1,12 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // Point-cloud file readers and writers (PCD v0.6/v0.7, PLY 1.0) for the host tools.
-// Readers never throw, never read out of bounds and return a one-line error for any
-// malformed file; writers replace the target atomically (temp file + rename).
+// Readers never throw, never read out of bounds and return an error for any malformed
+// file; writers replace the target atomically (temp file + rename). An error's text is
+// one line naming the file, "<path>: <what is wrong>", held in its context
+// (Error::context, detail ""; message() gives it); a text beyond the context's
+// capacity::kErrorContextChars is cut and ends in "...". The codes: Errc::not_found (no
+// such file), io (a read or write failed; sys_errno set), capacity_exceeded (beyond a
+// reader's limit), invalid_argument (malformed content or a bad argument).
 #pragma once
 
 #include <cstdint>
@@ -37,26 +42,22 @@ struct Cloud {
 
 /// Reads a PCD file (DATA ascii, binary or binary_compressed). Needs fields x, y, z
 /// (TYPE F, SIZE 4 or 8); reads an integer field "label" into Cloud::labels; skips the rest.
-Result<Cloud, std::string> read_pcd(const std::string& path);
+Result<Cloud> read_pcd(const std::string& path);
 
 /// Reads the vertex positions of a PLY file (ascii, binary_little_endian or
 /// binary_big_endian 1.0). x, y, z may have any PLY scalar type; other properties and
 /// elements are skipped. The result is unorganised (width = points, height = 1).
-Result<Cloud, std::string> read_ply(const std::string& path);
+Result<Cloud> read_ply(const std::string& path);
 
 /// Reads a PCD or PLY file, chosen by extension (.pcd / .ply, any case) or, for any other
 /// name, by the first bytes ("ply" or "# .PCD" / "VERSION").
-Result<Cloud, std::string> read_cloud(const std::string& path);
+Result<Cloud> read_cloud(const std::string& path);
 
 /// Writes the points as a PLY file with float x, y, z (binary little-endian or ascii).
-/// Returns an empty string on success, else a one-line error message.
-std::string write_ply(const std::string& path, std::span<const Vec3f> points,
-                      bool binary = true);
+Status write_ply(const std::string& path, std::span<const Vec3f> points, bool binary = true);
 
 /// Writes a PCD v0.7 file with fields x y z (F4) and, if cloud.labels is non-empty, label
 /// (U4). `data` is "ascii", "binary" or "binary_compressed" (LZF, field by field).
-/// Returns an empty string on success, else a one-line error message.
-std::string write_pcd(const std::string& path, const Cloud& cloud,
-                      std::string_view data = "binary");
+Status write_pcd(const std::string& path, const Cloud& cloud, std::string_view data = "binary");
 
 }  // namespace sqpose::io

@@ -3,8 +3,8 @@
 // (depth in mm, or TUM RGB-D's x5000) and 16-bit binary PGM as libfreenect/fakenect and
 // the NYU toolbox write it (raw Kinect v1 disparity, little-endian despite the format's
 // big-endian rule), via Debian's libpng. Readers never throw and never read out of
-// bounds; any malformed file gives a one-line error naming it. The writer replaces its
-// target atomically.
+// bounds; any malformed file gives an error whose text (its context, as in cloud_io.hpp)
+// is one line naming it. The writer replaces its target atomically.
 #pragma once
 
 #include <cstddef>
@@ -33,7 +33,7 @@ struct DepthImageFile {
 
 /// Reads a 16-bit greyscale PNG (colour type 0, bit depth 16). Other PNGs (8-bit, colour,
 /// alpha, palette) are refused: they do not hold depth.
-Result<DepthImageFile, std::string> read_depth_png(const std::string& path);
+Result<DepthImageFile> read_depth_png(const std::string& path);
 
 /// Reads a binary PGM (P5) with maxval 256..65535 (two bytes per sample). The byte order
 /// is taken from the data: little-endian when all but at most one sample in a thousand
@@ -42,14 +42,13 @@ Result<DepthImageFile, std::string> read_depth_png(const std::string& path);
 /// specification says. In a little-endian frame the samples beyond 11 bits are damaged:
 /// they read as 2047 (no reading) and are counted in damaged_samples. Samples above
 /// maxval are an error.
-Result<DepthImageFile, std::string> read_depth_pgm(const std::string& path);
+Result<DepthImageFile> read_depth_pgm(const std::string& path);
 
 /// Reads a depth image chosen by extension (.png, .pgm, any case).
-Result<DepthImageFile, std::string> read_depth_image(const std::string& path);
+Result<DepthImageFile> read_depth_image(const std::string& path);
 
-/// Writes an 8-bit RGB PNG (rgb holds width * height * 3 bytes). Returns "" on success,
-/// else a one-line error message.
-std::string write_png_rgb(const std::string& path, std::uint32_t width, std::uint32_t height,
-                          std::span<const std::uint8_t> rgb);
+/// Writes an 8-bit RGB PNG (rgb holds width * height * 3 bytes).
+Status write_png_rgb(const std::string& path, std::uint32_t width, std::uint32_t height,
+                     std::span<const std::uint8_t> rgb);
 
 }  // namespace sqpose::io
