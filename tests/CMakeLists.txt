@@ -2,8 +2,12 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# The real captures live beside the project, read in place, never copied in.
-get_filename_component(SQPOSE_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data/real" ABSOLUTE)
+# The real captures (SOURCES.md there) are read in place, never copied in; the tests that
+# use them skip with a message when the folder is absent. Passed to the tests as
+# SQPOSE_SHARED_DATA.
+set(SQPOSE_REAL_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data/real" CACHE PATH
+    "Folder of the real depth captures the tests read (they skip when it is absent)")
+get_filename_component(SQPOSE_SHARED_DATA "${SQPOSE_REAL_DATA_DIR}" ABSOLUTE)
 
 # The headers every test parses (gtest and Eigen: about 4 s a file in the ASan build), compiled
 # once into a precompiled header that every test reuses. The test targets' flags and
@@ -43,9 +47,9 @@ add_subdirectory(core)
 add_subdirectory(hal)
 add_subdirectory(board)
 add_subdirectory(tools)
-add_subdirectory(protocol)
 add_subdirectory(firmware_app)
 add_subdirectory(system)
+add_subdirectory(accuracy)
 add_subdirectory(fuzz)
 add_subdirectory(badinput)
 if(SQPOSE_BUILD_BENCHMARKS)

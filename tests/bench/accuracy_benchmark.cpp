@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// The accuracy benchmark of issue 8: every fit on the same synthetic Kinect-like objects
+// The accuracy benchmark: every fit on the same synthetic Kinect-like objects
 // (the standard set: varied shape, size, distance and pose, flying pixels, shadows,
 // quantisation, imperfect segmentation), once as rendered ("clean") and once with 5 %
 // uniform outliers in the cloud's enlarged box, each without and with the table as a
@@ -13,7 +13,7 @@
 //   _DENSITY_FILTER, _SMIN, _SCALES and _EVAL_WEIGHTS (0/1) override those options, for
 //   experiments)
 //
-// Tests assert accuracy (tests/tools/fit); this prints it, with time, side by side.
+// Tests assert accuracy (tests/accuracy); this prints it, with time, side by side.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>

@@ -4,7 +4,7 @@
 // parts: the wait for the first depth frame captured after the ack (simulated: the request
 // lands at a random phase of the 29.97 Hz frame clock), plus the analysis of that frame
 // measured here in wall time, stage by stage (convert, plane, segment, fit, select, send).
-// The budget (issue 5) is one frame period + 10 ms; the run prints both and their ratio.
+// The budget is one frame period + 10 ms; the run prints both and their ratio.
 //
 //   build/release/tests/bench/sqpose_daemon_benchmark [--benchmark_min_time=2s]
 #include <benchmark/benchmark.h>

@@ -168,7 +168,7 @@ class TableReporter : public benchmark::ConsoleReporter {
   };
   std::map<std::string, Row> rows;
   /// With --benchmark_repetitions the table keeps each benchmark's fastest repetition
-  /// (on a shared host the minimum is the least disturbed estimate).
+  /// (on a loaded machine the minimum is the least disturbed estimate).
   void ReportRuns(const std::vector<Run>& runs) override {
     for (const auto& r : runs) {
       if (r.run_type == Run::RT_Aggregate) continue;

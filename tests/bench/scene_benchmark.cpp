@@ -2,9 +2,10 @@
 // A full 640x480 frame -> every object fitted, and each stage alone: depth -> points,
 // support plane, clusters, fits. Two frame sets, each timed stage by stage:
 //   synthetic  table scenes (2-6 objects) from the renderer, as 16-bit millimetre depth;
-//   real       with ../shared present: the 9 OSD scenes and the PCL milk/Clorox scene
-//              (organised PCDs, so no depth conversion: their stage 1 is not timed).
-// Prints the per-stage table of each set and the whole frame against the 10 ms
+//   real       with the real captures present (SQPOSE_REAL_DATA_DIR): the 9 OSD scenes
+//              and the PCL milk/Clorox scene (organised PCDs, so no depth conversion:
+//              their stage 1 is not timed).
+// Prints the per-stage table of each set and the whole frame against the 10 ms
 // target and the Kinect frame period (33 ms); with --frames also each real frame alone.
 //
 //   build/<dir>/tests/bench/sqpose_scene_benchmark [--scenes N] [--set synthetic|real] [--frames]
@@ -14,7 +15,7 @@
 // --once runs every frame of both sets once through each stage and prints no timing: for
 // `valgrind --tool=callgrind` (instruction counts by stage: callgrind_annotate --inclusive=yes,
 // the functions find_support_plane, segment_objects, fit_objects), which are steady on a
-// shared host where wall clock is not.
+// loaded machine where wall clock is not.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -113,8 +114,8 @@ void BM_Scene(benchmark::State& state) {
 
 class TableReporter : public benchmark::ConsoleReporter {
  public:
-  /// Wall and CPU ms by name; with repetitions the fastest one (shared host: the CPU time
-  /// leaves out the time other processes held the core).
+  /// Wall and CPU ms by name; with repetitions the fastest one (on a loaded machine the CPU
+  /// time leaves out the time other processes held the core).
   std::map<std::string, std::pair<double, double>> ms;
   void ReportRuns(const std::vector<Run>& runs) override {
     for (const auto& r : runs) {

@@ -49,3 +49,4 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$" AND CMAKE_CXX_COMPILER_ID S
 endif()
 
 add_subdirectory(scene)
+add_subdirectory(protocol)

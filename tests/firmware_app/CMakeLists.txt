@@ -4,9 +4,8 @@
 sqpose_add_test(sqpose_app_tests
   SOURCES config_test.cpp model_store_test.cpp watchdog_test.cpp can_tool_test.cpp
   LIBS sqpose::app_sim sqpose_can_tool)
-sqpose_add_test(sqpose_app_sim_tests SOURCES daemon_sim_test.cpp LIBS sqpose::app_sim)
-# The ramp frame shared with the scene tests (tests/core/scene/scene_frames.hpp).
-target_include_directories(sqpose_app_sim_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/core/scene)
+# The ramp frame shared with the scene tests (tests/support/scene_frames.hpp).
+sqpose_add_test(sqpose_app_sim_tests SOURCES daemon_sim_test.cpp LIBS sqpose::app_sim sqpose_test_scene_frames)
 sqpose_add_test(sqpose_app_camera_tests SOURCES daemon_camera_test.cpp LIBS sqpose::app_sim)
 sqpose_add_test(sqpose_app_fault_tests SOURCES daemon_fault_test.cpp LIBS sqpose::app_sim)
 sqpose_add_test(sqpose_app_alloc_tests SOURCES daemon_alloc_test.cpp LIBS sqpose::app_sim sqpose_alloc_counter)

@@ -2,5 +2,3 @@
 add_subdirectory(io)
 add_subdirectory(synth)
 add_subdirectory(cli)
-add_subdirectory(fit)
-add_subdirectory(scene)

@@ -18,8 +18,8 @@
 
 #include "sqpose/core/fit/superquadric_fit.hpp"
 #include "sqpose/io/cloud_io.hpp"
-#include "status_assert.hpp"
 #include "sqpose/synth/sample.hpp"
+#include "status_assert.hpp"
 
 namespace sqpose::cli {
 namespace {

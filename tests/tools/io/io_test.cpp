@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // Tests of sqpose::io: exact write/read round trips for every PCD DATA type and PLY,
 // hand-written fixtures, one-line errors for every class of malformed file, the real
-// captures in ../shared/data/real (read in place), and a truncation / bit-flip fuzz loop.
+// captures (SQPOSE_REAL_DATA_DIR, read in place), and a truncation / bit-flip fuzz loop.
 #include <gtest/gtest.h>
 #include <lzf.h>
 
@@ -728,7 +728,7 @@ class RealData : public ::testing::Test {
  protected:
   void SetUp() override {
     if (!fs::is_directory(SQPOSE_SHARED_DATA)) {
-      GTEST_SKIP() << "../shared/data/real not present: " << SQPOSE_SHARED_DATA;
+      GTEST_SKIP() << "the real captures are absent (SQPOSE_REAL_DATA_DIR): " << SQPOSE_SHARED_DATA;
     }
   }
   static std::string path(const char* rel) { return std::string(SQPOSE_SHARED_DATA) + "/" + rel; }

@@ -82,8 +82,8 @@ bool deadline_expired(const void* ctx) {
 }
 
 struct FitSettings {
-  /// The project's best method today (view_options()): the multi-scale fit of the sized
-  /// radial residual with the visual hull of the cloud's one view (the cloud in its
+  /// The default and most accurate method (view_options()): the multi-scale fit of the
+  /// sized radial residual with the visual hull of the cloud's one view (the cloud in its
   /// camera's frame; the hull is off by itself otherwise).
   std::string method = "view";
   MultiscaleOptions multiscale{};

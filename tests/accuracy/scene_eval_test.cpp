@@ -3,7 +3,7 @@
 //  - synthetic table scenes (2-6 superquadrics, touching and occluding, full Kinect-like
 //    frames): segmentation score and per-object fit accuracy of the scene pipeline against
 //    the object-only fit of the same frame's true object pixels;
-//  - the OSD scenes in ../shared (per-point labels): objects found, over/under-segmentation;
+//  - the real OSD scenes (per-point labels): objects found, over/under-segmentation;
 //  - the PCL milk/Clorox scene: the carton (milk.pcd is its exact segmentation) is found.
 // and, for the frame's hull, the same clusters through the view fit, whose hull knows
 // nothing of the neighbours in front.
@@ -26,9 +26,9 @@
 #include "sqpose/core/fit/support_plane.hpp"
 #include "sqpose/core/scene/scene.hpp"
 #include "sqpose/io/cloud_io.hpp"
-#include "status_assert.hpp"
 #include "sqpose/synth/metrics.hpp"
 #include "sqpose/synth/table_scene.hpp"
+#include "status_assert.hpp"
 
 namespace sqpose {
 namespace {
@@ -219,7 +219,7 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   // IoU 0.967, and the occlusion-blind view fit 0.94 mm (p75 14.0); the scene's own fit on
   // the true pixels with the truth's occluders, rested and lifted the same way, 0.37 mm
   // (p75 0.79, p90 2.5), IoU 0.982 — what perfect segmentation would give (asserted below
-  // at the median, p75 and IoU; the scene fit's p90 and axis are not there, issue 3).
+  // at the median, p75 and IoU; the scene fit's p90 and axis are not there yet).
   // Printed, not asserted: the first 12 scenes' objects rendered alone, 0.37 mm (the
   // scene fit there: 0.29 mm).
   auto p75 = [](const std::vector<eval::ObjectError>& e) { return centroid_quantile_mm(e, 0.75); };
@@ -290,7 +290,7 @@ std::string shared(const char* rel) { return std::string(SQPOSE_SHARED_DATA) + "
 TEST(SceneReal, OsdObjectsAreFound) {
   const char* files[] = {"learn0", "test0", "test16", "test20", "test31", "test36", "test40", "learn33", "test50"};
   if (!std::filesystem::exists(shared("mosd/test0.pcd")))
-    GTEST_SKIP() << "../shared/data/real/mosd not present: " << shared("mosd");
+    GTEST_SKIP() << "the real captures are absent (SQPOSE_REAL_DATA_DIR): " << shared("mosd");
   std::size_t objects = 0, found = 0, over = 0, under = 0, spurious = 0;
   for (const char* f : files) {
     const std::string path = shared("mosd/") + f + ".pcd";
@@ -345,7 +345,7 @@ TEST(SceneReal, StandingObjectsKeepTheTopTheirPixelsShow) {
                          "mosd/test50",  "pcl_test/milk_cartoon_all_small_clorox"};
   if (!std::filesystem::exists(shared("mosd/test0.pcd")) ||
       !std::filesystem::exists(shared("pcl_test/milk_cartoon_all_small_clorox.pcd")))
-    GTEST_SKIP() << "../shared/data/real not present: " << shared("");
+    GTEST_SKIP() << "the real captures are absent (SQPOSE_REAL_DATA_DIR): " << shared("");
   std::vector<double> rested, lifted;  // |fitted top - visible top| (mm)
   for (const char* f : files) {
     auto c = io::read_cloud(shared(f) + ".pcd");
@@ -393,7 +393,7 @@ TEST(SceneReal, MilkCloroxSceneFindsTheCartonAndTheTwoBottles) {
   const std::string scene_path = shared("pcl_test/milk_cartoon_all_small_clorox.pcd");
   const std::string milk_path = shared("pcl_test/milk.pcd");
   if (!std::filesystem::exists(scene_path) || !std::filesystem::exists(milk_path))
-    GTEST_SKIP() << "../shared/data/real/pcl_test not present: " << scene_path;
+    GTEST_SKIP() << "the real captures are absent (SQPOSE_REAL_DATA_DIR): " << scene_path;
   auto c = io::read_cloud(scene_path);
   auto milk = io::read_cloud(milk_path);
   ASSERT_TRUE(c) << test::text(c.error());

@@ -18,9 +18,9 @@
 #include "scene_frames.hpp"
 #include "sqpose/io/cloud_io.hpp"
 #include "sqpose/io/image_io.hpp"
-#include "status_assert.hpp"
 #include "sqpose/synth/kinect.hpp"
 #include "sqpose/synth/table_scene.hpp"
+#include "status_assert.hpp"
 
 namespace sqpose {
 namespace {
@@ -169,7 +169,7 @@ std::string shared(const char* rel) { return std::string(SQPOSE_SHARED_DATA) + "
 
 TEST(DepthReal, NyuTumAndFakenectFramesRead) {
   if (!fs::exists(shared("open3d_test_data/NYU_depth.pgm")))
-    GTEST_SKIP() << "../shared/data/real not present: " << shared("open3d_test_data");
+    GTEST_SKIP() << "the real captures are absent (SQPOSE_REAL_DATA_DIR): " << shared("open3d_test_data");
   auto nyu = io::read_depth_image(shared("open3d_test_data/NYU_depth.pgm"));
   ASSERT_TRUE(nyu) << test::text(nyu.error());
   EXPECT_TRUE(nyu->little_endian);
@@ -278,7 +278,7 @@ TEST(SceneCli, APartIsCountedInItsObjectNotListed) {
 
 TEST(SceneCli, OneDamagedSampleInARealKinectFrameChangesNothingButItself) {
   const std::string nyu = shared("open3d_test_data/NYU_depth.pgm");
-  if (!fs::exists(nyu)) GTEST_SKIP() << "../shared/data/real not present: " << nyu;
+  if (!fs::exists(nyu)) GTEST_SKIP() << "the real captures are absent (SQPOSE_REAL_DATA_DIR): " << nyu;
   TempDir t;
   std::ifstream in(nyu, std::ios::binary);
   std::string bytes((std::istreambuf_iterator<char>(in)), {});
@@ -368,7 +368,7 @@ TEST(SceneCli, BadInputGivesAReasonOrAnError) {
 
 TEST(SceneCli, RealFramesOfEveryFormat) {
   if (!fs::exists(shared("open3d_test_data/TUM_depth.png")))
-    GTEST_SKIP() << "../shared/data/real not present: " << shared("open3d_test_data");
+    GTEST_SKIP() << "the real captures are absent (SQPOSE_REAL_DATA_DIR): " << shared("open3d_test_data");
   std::string out, err;
   for (const char* f : {"open3d_test_data/TUM_depth.png", "open3d_test_data/NYU_depth.pgm",
                         "fakenect_openiss/d-1483969349.177955-1349758830.pgm", "mosd/test0.pcd"}) {

@@ -12,9 +12,9 @@
 
 #include "sqpose/core/fit/superquadric_fit.hpp"
 #include "sqpose/io/cloud_io.hpp"
-#include "status_assert.hpp"
 #include "sqpose/synth/metrics.hpp"
 #include "sqpose/synth/sample.hpp"
+#include "status_assert.hpp"
 #include "test_env.hpp"
 
 namespace sqpose {
@@ -97,7 +97,7 @@ TEST_F(FitAccuracy, StandardSetIsRecoveredDespiteFlyingPixelsAndBleeding) {
   EXPECT_LT(m.summary.median_axis_deg, 1.0);
   EXPECT_GT(m.summary.median_iou, 0.85);
   EXPECT_GE(m.summary.frac_iou_ge_05, 0.6);
-  // The bar: at least as accurate as the full-cloud fit (within 10 %).
+  // The bar: at least as accurate as the full-cloud fit (within 10 %).
   EXPECT_LE(m.summary.median_centroid_mm, 1.1 * c.summary.median_centroid_mm);
   EXPECT_GE(m.summary.median_iou, 0.9 * c.summary.median_iou);
   EXPECT_LT(m.mean_used_fraction, 0.15);
@@ -157,7 +157,7 @@ TEST_F(FitAccuracy, VisualHullKeepsTheHiddenSideFromBallooning) {
 
 TEST_F(FitAccuracy, RealMilkCartonGivesABoxLikeSolidAtTheCloud) {
   const std::string path = std::string(SQPOSE_SHARED_DATA) + "/pcl_test/milk.pcd";
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "../shared/data/real not present: " << path;
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "the real captures are absent (SQPOSE_REAL_DATA_DIR): " << path;
   auto cloud = io::read_pcd(path);
   ASSERT_TRUE(cloud) << test::text(cloud.error());
   auto r = fit_multiscale(cloud->points, MultiscaleOptions{}, *ws_);
