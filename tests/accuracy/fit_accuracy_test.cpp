@@ -69,7 +69,6 @@ TEST_F(FitAccuracy, CleanRendersAreRecoveredFromFewPoints) {
   const Scores m = score(set, multiscale());
   RecordProperty("median_centroid_mm", std::to_string(m.summary.median_centroid_mm));
   RecordProperty("median_iou", std::to_string(m.summary.median_iou));
-  // Measured: 0.8 mm, IoU 0.97.
   EXPECT_LT(m.summary.median_centroid_mm, 5.0);
   EXPECT_LT(m.summary.median_axis_deg, 1.0);
   EXPECT_GT(m.summary.median_iou, 0.85);
@@ -92,7 +91,6 @@ TEST_F(FitAccuracy, StandardSetIsRecoveredDespiteFlyingPixelsAndBleeding) {
   RecordProperty("multiscale_frac", std::to_string(m.summary.frac_iou_ge_05));
   RecordProperty("classic_centroid_mm", std::to_string(c.summary.median_centroid_mm));
   RecordProperty("classic_iou", std::to_string(c.summary.median_iou));
-  // Measured: 1.4 mm, 0.08 deg, IoU 0.96, 92 % with IoU >= 0.5; classic 88 mm, 0.27.
   EXPECT_LT(m.summary.median_centroid_mm, 5.0);
   EXPECT_LT(m.summary.median_axis_deg, 1.0);
   EXPECT_GT(m.summary.median_iou, 0.85);
@@ -125,7 +123,6 @@ TEST_F(FitAccuracy, SupportPlanePriorRestsObjectsOnTheTableAndImprovesTheFit) {
   RecordProperty("prior_centroid_mm", std::to_string(m.median_centroid_mm));
   RecordProperty("prior_iou", std::to_string(m.median_iou));
   RecordProperty("prior_frac", std::to_string(m.frac_iou_ge_05));
-  // Measured: 0.7 mm, 0.06 deg, IoU 0.98, 96 % with IoU >= 0.5 (without: 1.4 mm, 0.96, 92 %).
   EXPECT_GE(lowest_gap, -1e-9);  // never below the table
   EXPECT_LT(worst_gap, 2e-3);    // resting on it
   EXPECT_LT(m.median_centroid_mm, f.median_centroid_mm);
@@ -145,8 +142,6 @@ TEST_F(FitAccuracy, VisualHullKeepsTheHiddenSideFromBallooning) {
   RecordProperty("view_centroid_mm", std::to_string(v.summary.median_centroid_mm));
   RecordProperty("view_frac", std::to_string(v.summary.frac_iou_ge_05));
   RecordProperty("view_outliers_centroid_mm", std::to_string(vo.summary.median_centroid_mm));
-  // Measured: clean 1.0 mm, 0.09 deg, IoU 0.97, 100 % with IoU >= 0.5 (multiscale: 1.2 mm,
-  // 0.97, 88 %); 5 % outliers 3.7 mm, IoU 0.85, 75 % (multiscale: 24 mm, 0.59, 58 %).
   EXPECT_LT(v.summary.median_centroid_mm, 1.5);
   EXPECT_GT(v.summary.median_iou, 0.95);
   EXPECT_GE(v.summary.frac_iou_ge_05, 0.95);
@@ -157,7 +152,8 @@ TEST_F(FitAccuracy, VisualHullKeepsTheHiddenSideFromBallooning) {
 
 TEST_F(FitAccuracy, RealMilkCartonGivesABoxLikeSolidAtTheCloud) {
   const std::string path = std::string(SQPOSE_SHARED_DATA) + "/pcl_test/milk.pcd";
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "the real captures are absent (SQPOSE_REAL_DATA_DIR): " << path;
+  if (!std::filesystem::exists(path))
+    GTEST_SKIP() << "the real captures are absent (SQPOSE_REAL_DATA_DIR): " << path;
   auto cloud = io::read_pcd(path);
   ASSERT_TRUE(cloud) << test::text(cloud.error());
   auto r = fit_multiscale(cloud->points, MultiscaleOptions{}, *ws_);
@@ -170,8 +166,7 @@ TEST_F(FitAccuracy, RealMilkCartonGivesABoxLikeSolidAtTheCloud) {
   }
   EXPECT_LT(sq.e1, 0.6);  // box-like: square profiles
   EXPECT_LT(sq.e2, 0.6);
-  // A half-gallon carton is about 95 x 95 x 250 mm with its gable (measured fit:
-  // 113 x 121 x 270 mm).
+  // A half-gallon carton is about 95 x 95 x 250 mm with its gable.
   Vec3d size = 2.0 * sq.a;
   std::sort(size.data(), size.data() + 3);
   EXPECT_GT(size[0], 0.060);

@@ -7,8 +7,9 @@
 //  - the PCL milk/Clorox scene: the carton (milk.pcd is its exact segmentation) is found.
 // and, for the frame's hull, the same clusters through the view fit, whose hull knows
 // nothing of the neighbours in front.
-// The numbers are printed and recorded (RecordProperty); the thresholds are what the
-// pipeline reaches today with a margin, not targets (docs/scene.md has both).
+// The numbers are printed and recorded (RecordProperty); the thresholds are regression
+// guards with a margin over what the pipeline reaches, not targets (docs/scene.md has the
+// figures).
 #include <gtest/gtest.h>
 
 #include "test_env.hpp"
@@ -63,23 +64,183 @@ void print_summary(const char* what, const std::vector<eval::ObjectError>& e) {
               centroid_quantile_mm(e, 0.75), centroid_quantile_mm(e, 0.9), s.median_axis_deg, s.median_iou);
 }
 
-// 48 scenes (the first 12 are the set docs/scene.md reported first): the fit's outcome
-// is sensitive to small changes of its input (the same points in another order move
-// single objects by centimetres), so medians over a dozen scenes move by a tenth of a
-// millimetre from noise alone. Under an emulator (the cross builds' tests, ~70 times
-// slower) only the first 12 scenes run, with the same assertions (they hold there too,
-// docs/deploy.md); the host suite runs all 48. SQPOSE_EVAL_SCENES=N (N >= 12) runs N
-// scenes instead, to measure a change on more objects than the suite's. The assertions
-// then apply to those N, and their bounds are the 48 scenes': on 192 the "under" count
-// (3) and the p75 against the perfectly segmented fit (1.59 against 1.48 mm) fail
-// (docs/scene.md), so a run of more scenes is a measurement, not the suite's test.
+/// What the evaluation of the synthetic scenes gathers: the segmentation counts and, per
+/// fitted object, the scene fit's error and its references' (the object-only fit of its
+/// true pixels, the scene's cluster through the occlusion-blind view fit, the scene's own
+/// fit of the true pixels, the object rendered alone).
+struct SyntheticTally {
+  std::size_t objects = 0, found = 0, over = 0, under = 0, spurious = 0;
+  std::vector<eval::ObjectError> scene_err, alone_err, blind_err, same_err, isolated_err;
+};
+
+/// One rendered scene with its truth: the object index (or -1) and the scene's label of
+/// every pixel, and the points.
+struct TruthFrame {
+  const synth::TableScene& ts;
+  std::vector<int> truth;
+  std::vector<std::int32_t> labels;
+  std::vector<Vec3f> pts;
+  int w = 0, h = 0;
+};
+
+TruthFrame truth_frame(const synth::TableScene& ts) {
+  TruthFrame t{ts, {}, {}, synth::back_project(ts.frame, ts.camera), ts.frame.width, ts.frame.height};
+  const std::size_t n = ts.frame.depth.size();
+  t.truth.resize(n);
+  for (std::size_t i = 0; i < n; ++i)
+    t.truth[i] = ts.frame.label[i] >= synth::object_label(0) ? ts.frame.label[i] - synth::object_label(0) : -1;
+  // The true labels in the scene's terms, for the occluder rule of the perfect
+  // segmentation's fit.
+  t.labels.resize(n);
+  for (std::size_t i = 0; i < n; ++i)
+    t.labels[i] = !(t.pts[i].z() > 0.0f)                        ? scene::kLabelInvalid
+                  : ts.frame.label[i] == synth::label_table ? scene::kLabelPlane
+                  : t.truth[i] >= 0                         ? t.truth[i]
+                                                            : scene::kLabelBackground;
+  return t;
+}
+
+/// The scene's own fit on object k's true pixels `alone`, its hull told the truth: what a
+/// perfect segmentation would give (occluded directions by the scene's rule, from the true
+/// labels), rested on the plane and lifted onto it as the scene does.
+Result<FitResult> perfectly_segmented_fit(const TruthFrame& t, int k, const std::vector<Vec3f>& alone,
+                                          const scene::SceneOptions& opt, const scene::SceneResult& res,
+                                          FitWorkspace& fit_ws) {
+  std::vector<float> ou(capacity::kMaxOccludedDirections), ov(capacity::kMaxOccludedDirections);
+  const int w = t.w, h = t.h;
+  scene::PixelBox box{w, h, -1, -1};
+  float zmax = -INFINITY;
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * w + u;
+      if (t.truth[i] != k || !(t.pts[i].z() > 0.0f)) continue;
+      box.u0 = std::min(box.u0, u), box.u1 = std::max(box.u1, u);
+      box.v0 = std::min(box.v0, v), box.v1 = std::max(box.v1, v);
+      zmax = std::max(zmax, t.pts[i].z());
+    }
+  MultiscaleOptions same = opt.fit;
+  same.silhouette = alone.size() >= opt.frame_hull_min_points;
+  if (!same.silhouette) same.keep_starts = 1;
+  same.occluded = scene::occluded_directions({t.pts, w, h}, t.labels, k, box, zmax, ou, ov);
+  auto r = fit_multiscale(alone, same, fit_ws);
+  if (!r) return r;
+  double base = INFINITY;
+  for (const Vec3f& q : alone) base = std::min(base, double(res.plane.n.dot(q.cast<double>()) + res.plane.d));
+  scene::place_on_plane(r->superquadric, res.plane, base / res.plane.n.norm(), opt);
+  return r;
+}
+
+/// The view fit of object `gt` rendered alone on the table (no neighbour to hide it):
+/// what occlusion and segmentation cost together. False when the fit fails.
+bool fit_rendered_alone(const synth::TableScene& ts, const Superquadric& gt, int s, FitWorkspace& fit_ws,
+                        eval::ObjectError& err) {
+  synth::Scene one = ts.scene;
+  one.objects = {gt};
+  const synth::DepthFrame f1 = synth::render(one, ts.camera, 77 + static_cast<std::uint64_t>(s));
+  const std::vector<Vec3f> p1 = synth::back_project(f1, ts.camera);
+  std::vector<Vec3f> iso;
+  for (std::size_t i = 0; i < p1.size(); ++i)
+    if (f1.label[i] == synth::object_label(0)) iso.push_back(p1[i]);
+  auto q = fit_multiscale(iso, view_options(), fit_ws);
+  if (q) err = eval::evaluate(q->superquadric, gt);
+  return q.has_value();
+}
+
+/// Scene s (seed 1000 + s): its plane and segmentation checked and counted, each found
+/// and fitted object's errors tallied (and written to `dump`, if open); with
+/// `render_alone`, also each object rendered alone.
+void evaluate_scene(int s, bool render_alone, std::FILE* dump, FitWorkspace& fit_ws, SyntheticTally& tally) {
+  const synth::TableScene ts = synth::make_table_scene(1000 + static_cast<std::uint64_t>(s));
+  scene::SceneOptions opt;
+  // SQPOSE_EVAL_SUPPORT_PRIOR=1: with the support-plane prior (off by default, as in the
+  // daemon: firmware_app config.hpp).
+  if (const char* prior = std::getenv("SQPOSE_EVAL_SUPPORT_PRIOR")) opt.use_support_prior = std::atoi(prior) != 0;
+  auto cloud = scene::depth_to_points(ts.frame.depth, ts.frame.width, ts.frame.height,
+                                      intrinsics_of(ts.camera), opt, ws());
+  ASSERT_TRUE(cloud);
+  scene::SceneResult res;
+  ASSERT_TRUE(scene::analyse_scene(*cloud, opt, ws(), res).ok());
+  ASSERT_TRUE(res.has_plane) << "scene " << s;
+  // The plane found is the table.
+  EXPECT_GT(res.plane.n.dot(ts.scene.table.n), std::cos(2.0 * 3.14159 / 180)) << "scene " << s;
+  EXPECT_NEAR(res.plane.d, ts.scene.table.d, 0.01) << "scene " << s;
+
+  const std::size_t n = ts.frame.depth.size();
+  const TruthFrame t = truth_frame(ts);
+  const int no = static_cast<int>(ts.scene.objects.size());
+  const synth::SegmentationScore sc = synth::score_segmentation(
+      t.truth, no, cluster_labels(n), static_cast<int>(res.objects.size()), opt.min_cluster_points);
+  tally.objects += sc.objects;
+  tally.found += sc.found;
+  tally.over += sc.over_segmented;
+  tally.under += sc.under_segmented;
+  tally.spurious += sc.spurious;
+  for (int k = 0; k < no; ++k) {
+    const int c = sc.match[static_cast<std::size_t>(k)];
+    if (c < 0) continue;
+    const scene::SceneObject& obj = res.objects[static_cast<std::size_t>(c)];
+    if (!obj.fitted) continue;
+    // The object-only fit: the true pixels of the same object in the same frame.
+    std::vector<Vec3f> alone;
+    for (std::size_t i = 0; i < n; ++i)
+      if (t.truth[i] == k) alone.push_back(t.pts[i]);
+    // The multi-scale fit with one start (the scene's fit before the frame's hull): the
+    // view fit's hull on these pixels would take the neighbours in front for free space.
+    auto r = fit_multiscale(alone, MultiscaleOptions{}, fit_ws);
+    if (!r) continue;
+    // The scene's cluster through the view fit, blind to occlusion.
+    auto b = fit_multiscale(PointSpan(ws().cluster_points + obj.first, obj.points), view_options(), fit_ws);
+    if (!b) continue;
+    auto same = perfectly_segmented_fit(t, k, alone, opt, res, fit_ws);
+    if (!same) continue;
+    const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];
+    tally.scene_err.push_back(eval::evaluate(obj.fit.superquadric, gt));
+    tally.alone_err.push_back(eval::evaluate(r->superquadric, gt));
+    tally.blind_err.push_back(eval::evaluate(b->superquadric, gt));
+    tally.same_err.push_back(eval::evaluate(same->superquadric, gt));
+    if (dump)
+      std::fprintf(dump, "%d %d %.6f %.4f %.5f %.6f\n", s, k, 1e3 * tally.scene_err.back().centroid_m,
+                   tally.scene_err.back().axis_deg, tally.scene_err.back().iou, 1e3 * tally.same_err.back().centroid_m);
+    eval::ObjectError isolated;
+    if (render_alone && fit_rendered_alone(ts, gt, s, fit_ws, isolated)) tally.isolated_err.push_back(isolated);
+  }
+}
+
+/// The tally's table: segmentation counts, then each fit's errors over all scenes and over
+/// the first `first_objects` (the first scenes' objects).
+void print_tally(const SyntheticTally& t, int scenes, int first_scenes, std::size_t first_objects) {
+  std::printf("synthetic: %zu objects in %d scenes, found %zu (%.1f %%), over %zu, under %zu, spurious %zu\n",
+              t.objects, scenes, t.found, 100.0 * double(t.found) / double(t.objects), t.over, t.under, t.spurious);
+  std::printf(" all %d scenes (%zu fitted objects):\n", scenes, t.scene_err.size());
+  print_summary("scene fit:", t.scene_err);
+  print_summary("alone fit:", t.alone_err);
+  print_summary("blind hull:", t.blind_err);
+  print_summary("same fit, true pixels:", t.same_err);
+  std::printf(" the first %d scenes (%zu fitted objects):\n", first_scenes, first_objects);
+  const auto first = [&](const std::vector<eval::ObjectError>& e) {
+    return std::vector<eval::ObjectError>(e.begin(), e.begin() + static_cast<long>(first_objects));
+  };
+  print_summary("scene fit:", first(t.scene_err));
+  print_summary("alone fit:", first(t.alone_err));
+  print_summary("same fit, true pixels:", first(t.same_err));
+  if (!t.isolated_err.empty()) print_summary("rendered alone (view):", t.isolated_err);
+}
+
+// 48 scenes: the fit's outcome is sensitive to small changes of its input (the same
+// points in another order move single objects by centimetres), so medians over a dozen
+// scenes move by a tenth of a millimetre from noise alone. Under an emulator (the cross
+// builds' tests, ~70 times slower) only the first 12 scenes run, with the same assertions
+// (they hold there too, docs/deploy.md); the host suite runs all 48. SQPOSE_EVAL_SCENES=N
+// (N >= 12) runs N scenes instead, to measure a change on more objects than the suite's.
+// The assertions then apply to those N but their bounds are the 48 scenes' (on 192 some
+// fail, docs/scene.md), so a run of more scenes is a measurement, not the suite's test.
 TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   constexpr int kFirst = 12;
   const char* env_scenes = std::getenv("SQPOSE_EVAL_SCENES");
   const int kScenes = test::emulated() ? kFirst : env_scenes ? std::max(kFirst, std::atoi(env_scenes)) : 48;
   if (test::emulated()) std::printf("emulated (SQPOSE_EMULATED): the first %d scenes only\n", kScenes);
-  std::size_t objects = 0, found = 0, over = 0, under = 0, spurious = 0, first_objects = 0;
-  std::vector<eval::ObjectError> scene_err, alone_err, blind_err, same_err, isolated_err;
+  SyntheticTally t;
+  std::size_t first_objects = 0;
   auto fit_ws = std::make_unique<FitWorkspace>();
   // SQPOSE_EVAL_DUMP=FILE writes each scene fit's errors (scene, object, centroid mm,
   // axis deg, IoU) and the same fit's on the true pixels (centroid mm), for paired
@@ -88,163 +249,43 @@ TEST(SceneSynthetic, ObjectsAreFoundAndFittedAsWellAsAlone) {
   std::FILE* dump = dump_path ? std::fopen(dump_path, "w") : nullptr;
   if (dump_path && !dump) ADD_FAILURE() << "SQPOSE_EVAL_DUMP: cannot write " << dump_path;
   for (int s = 0; s < kScenes; ++s) {
-    const synth::TableScene ts = synth::make_table_scene(1000 + static_cast<std::uint64_t>(s));
-    scene::SceneOptions opt;
-    // SQPOSE_EVAL_SUPPORT_PRIOR=1: with the support-plane prior (off by default, in the
-    // daemon too since it was measured so: firmware_app config.hpp).
-    if (const char* prior = std::getenv("SQPOSE_EVAL_SUPPORT_PRIOR")) opt.use_support_prior = std::atoi(prior) != 0;
-    auto cloud = scene::depth_to_points(ts.frame.depth, ts.frame.width, ts.frame.height,
-                                        intrinsics_of(ts.camera), opt, ws());
-    ASSERT_TRUE(cloud);
-    scene::SceneResult res;
-    ASSERT_TRUE(scene::analyse_scene(*cloud, opt, ws(), res).ok());
-    ASSERT_TRUE(res.has_plane) << "scene " << s;
-    // The plane found is the table.
-    EXPECT_GT(res.plane.n.dot(ts.scene.table.n), std::cos(2.0 * 3.14159 / 180)) << "scene " << s;
-    EXPECT_NEAR(res.plane.d, ts.scene.table.d, 0.01) << "scene " << s;
-
-    const std::size_t n = ts.frame.depth.size();
-    std::vector<int> truth(n);
-    for (std::size_t i = 0; i < n; ++i)
-      truth[i] = ts.frame.label[i] >= synth::object_label(0) ? ts.frame.label[i] - synth::object_label(0) : -1;
-    const int no = static_cast<int>(ts.scene.objects.size());
-    const synth::SegmentationScore sc = synth::score_segmentation(
-        truth, no, cluster_labels(n), static_cast<int>(res.objects.size()), opt.min_cluster_points);
-    objects += sc.objects;
-    found += sc.found;
-    over += sc.over_segmented;
-    under += sc.under_segmented;
-    spurious += sc.spurious;
-    const std::vector<Vec3f> pts = synth::back_project(ts.frame, ts.camera);
-    // The true labels in the scene's terms, for the occluder rule of the perfect
-    // segmentation's fit below.
-    const int w = ts.frame.width, h = ts.frame.height;
-    std::vector<std::int32_t> labels(n);
-    for (std::size_t i = 0; i < n; ++i)
-      labels[i] = !(pts[i].z() > 0.0f)                        ? scene::kLabelInvalid
-                  : ts.frame.label[i] == synth::label_table ? scene::kLabelPlane
-                  : truth[i] >= 0                           ? truth[i]
-                                                            : scene::kLabelBackground;
-    std::vector<float> ou(capacity::kMaxOccludedDirections), ov(capacity::kMaxOccludedDirections);
-    for (int k = 0; k < no; ++k) {
-      const int c = sc.match[static_cast<std::size_t>(k)];
-      if (c < 0) continue;
-      const scene::SceneObject& obj = res.objects[static_cast<std::size_t>(c)];
-      if (!obj.fitted) continue;
-      // The object-only fit: the true pixels of the same object in the same frame.
-      std::vector<Vec3f> alone;
-      for (std::size_t i = 0; i < n; ++i)
-        if (truth[i] == k) alone.push_back(pts[i]);
-      // The multi-scale fit with one start (the scene's fit before the frame's hull): the
-      // view fit's hull on these pixels would take the neighbours in front for free space.
-      auto r = fit_multiscale(alone, MultiscaleOptions{}, *fit_ws);
-      if (!r) continue;
-      // The scene's cluster through the view fit, blind to occlusion.
-      auto b = fit_multiscale(PointSpan(ws().cluster_points + obj.first, obj.points), view_options(), *fit_ws);
-      if (!b) continue;
-      // The scene's own fit on the true pixels, its hull told the truth: what a perfect
-      // segmentation would give (occluded directions by the scene's rule, from the true
-      // labels).
-      scene::PixelBox box{w, h, -1, -1};
-      float zmax = -INFINITY;
-      for (int v = 0; v < h; ++v)
-        for (int u = 0; u < w; ++u) {
-          const std::size_t i = static_cast<std::size_t>(v) * w + u;
-          if (truth[i] != k || !(pts[i].z() > 0.0f)) continue;
-          box.u0 = std::min(box.u0, u), box.u1 = std::max(box.u1, u);
-          box.v0 = std::min(box.v0, v), box.v1 = std::max(box.v1, v);
-          zmax = std::max(zmax, pts[i].z());
-        }
-      MultiscaleOptions same = opt.fit;
-      same.silhouette = alone.size() >= opt.frame_hull_min_points;
-      if (!same.silhouette) same.keep_starts = 1;
-      same.occluded = scene::occluded_directions({pts, w, h}, labels, k, box, zmax, ou, ov);
-      auto t = fit_multiscale(alone, same, *fit_ws);
-      if (!t) continue;
-      // Rested on the plane and lifted onto it as the scene does.
-      double base = INFINITY;
-      for (const Vec3f& q : alone) base = std::min(base, double(res.plane.n.dot(q.cast<double>()) + res.plane.d));
-      scene::place_on_plane(t->superquadric, res.plane, base / res.plane.n.norm(), opt);
-      const Superquadric& gt = ts.scene.objects[static_cast<std::size_t>(k)];
-      scene_err.push_back(eval::evaluate(obj.fit.superquadric, gt));
-      alone_err.push_back(eval::evaluate(r->superquadric, gt));
-      blind_err.push_back(eval::evaluate(b->superquadric, gt));
-      same_err.push_back(eval::evaluate(t->superquadric, gt));
-      if (dump)
-        std::fprintf(dump, "%d %d %.6f %.4f %.5f %.6f\n", s, k, 1e3 * scene_err.back().centroid_m,
-                     scene_err.back().axis_deg, scene_err.back().iou, 1e3 * same_err.back().centroid_m);
-      if (s < kFirst && !test::emulated()) {
-        // The object rendered alone on the table (no neighbour to hide it), the view fit:
-        // what occlusion and segmentation cost together. Printed only, so not under qemu,
-        // where the render costs a second an object.
-        synth::Scene one = ts.scene;
-        one.objects = {gt};
-        const synth::DepthFrame f1 = synth::render(one, ts.camera, 77 + static_cast<std::uint64_t>(s));
-        const std::vector<Vec3f> p1 = synth::back_project(f1, ts.camera);
-        std::vector<Vec3f> iso;
-        for (std::size_t i = 0; i < p1.size(); ++i)
-          if (f1.label[i] == synth::object_label(0)) iso.push_back(p1[i]);
-        auto q = fit_multiscale(iso, view_options(), *fit_ws);
-        if (q) isolated_err.push_back(eval::evaluate(q->superquadric, gt));
-      }
-    }
-    if (s + 1 == kFirst) first_objects = scene_err.size();
+    // The first scenes' objects are also rendered alone; printed only, so not under qemu,
+    // where the render costs a second an object.
+    evaluate_scene(s, s < kFirst && !test::emulated(), dump, *fit_ws, t);
+    if (HasFatalFailure()) break;
+    if (s + 1 == kFirst) first_objects = t.scene_err.size();
   }
   if (dump) std::fclose(dump);
-  const eval::Summary sc = eval::summarise(scene_err), al = eval::summarise(alone_err);
-  std::printf("synthetic: %zu objects in %d scenes, found %zu (%.1f %%), over %zu, under %zu, spurious %zu\n",
-              objects, kScenes, found, 100.0 * double(found) / double(objects), over, under, spurious);
-  std::printf(" all %d scenes (%zu fitted objects):\n", kScenes, scene_err.size());
-  print_summary("scene fit:", scene_err);
-  print_summary("alone fit:", alone_err);
-  print_summary("blind hull:", blind_err);
-  print_summary("same fit, true pixels:", same_err);
-  std::printf(" the first %d scenes (%zu fitted objects):\n", kFirst, first_objects);
-  print_summary("scene fit:", {scene_err.begin(), scene_err.begin() + static_cast<long>(first_objects)});
-  print_summary("alone fit:", {alone_err.begin(), alone_err.begin() + static_cast<long>(first_objects)});
-  print_summary("same fit, true pixels:", {same_err.begin(), same_err.begin() + static_cast<long>(first_objects)});
-  if (!isolated_err.empty()) print_summary("rendered alone (view):", isolated_err);
-  RecordProperty("found_fraction", std::to_string(double(found) / double(objects)));
+  ASSERT_FALSE(HasFatalFailure());
+  print_tally(t, kScenes, kFirst, first_objects);
+  const eval::Summary sc = eval::summarise(t.scene_err), al = eval::summarise(t.alone_err);
+  RecordProperty("found_fraction", std::to_string(double(t.found) / double(t.objects)));
   RecordProperty("scene_centroid_mm", std::to_string(sc.median_centroid_mm));
   RecordProperty("scene_iou", std::to_string(sc.median_iou));
   RecordProperty("alone_centroid_mm", std::to_string(al.median_centroid_mm));
   RecordProperty("alone_iou", std::to_string(al.median_iou));
-  RecordProperty("same_fit_true_pixels_centroid_mm", std::to_string(eval::summarise(same_err).median_centroid_mm));
-  RecordProperty("rendered_alone_centroid_mm", std::to_string(eval::summarise(isolated_err).median_centroid_mm));
-  // Measured (docs/scene.md): 190 of 191 objects found (one pair of touching objects stays
-  // one cluster); over the 48 scenes the scene fit (frame hull, three starts from a
-  // coarser start set through three scales, specks and crease pixels absorbed, pruned at
-  // 1.1, standing objects rested on the table, lifted onto it) 0.39 mm (p75 1.29, p90
-  // 4.2), IoU 0.981, against the true pixels' one-start fit 0.80 mm (p75 3.6, p90 17.3),
-  // IoU 0.967, and the occlusion-blind view fit 0.94 mm (p75 14.0); the scene's own fit on
-  // the true pixels with the truth's occluders, rested and lifted the same way, 0.37 mm
-  // (p75 0.79, p90 2.5), IoU 0.982 — what perfect segmentation would give (asserted below
-  // at the median, p75 and IoU; the scene fit's p90 and axis are not there yet).
-  // Printed, not asserted: the first 12 scenes' objects rendered alone, 0.37 mm (the
-  // scene fit there: 0.29 mm).
+  RecordProperty("same_fit_true_pixels_centroid_mm", std::to_string(eval::summarise(t.same_err).median_centroid_mm));
+  RecordProperty("rendered_alone_centroid_mm", std::to_string(eval::summarise(t.isolated_err).median_centroid_mm));
+  // The bounds: regression guards with a margin over what docs/scene.md reports (all but
+  // one pair of touching objects found; the scene fit at least level with the true
+  // pixels' one-start fit and far ahead of the occlusion-blind one).
   auto p75 = [](const std::vector<eval::ObjectError>& e) { return centroid_quantile_mm(e, 0.75); };
-  EXPECT_GE(double(found) / double(objects), 0.95);
-  EXPECT_LE(under, 1u);
+  EXPECT_GE(double(t.found) / double(t.objects), 0.95);
+  EXPECT_LE(t.under, 1u);
   EXPECT_LE(sc.median_centroid_mm, al.median_centroid_mm + 0.1);
-  EXPECT_LE(p75(scene_err), p75(alone_err));
+  EXPECT_LE(p75(t.scene_err), p75(t.alone_err));
   EXPECT_LT(sc.median_axis_deg, 1.0);
   EXPECT_GE(sc.median_iou, al.median_iou - 0.003);
   // Against what perfect segmentation would give: level at the median (a margin for the
   // medians' noise, and for aarch64's fused multiply-adds) and in IoU, within 0.6 mm at
-  // p75. The scene fit is behind it at p75: over 192 scenes by 0.20 mm (1.00 against
-  // 0.81), in their four blocks of 48 by 0.50 (these 48 scenes: 1.29 against 0.79), -0.11,
-  // 0.24 and 0.29 mm; the 0.6 mm bound is the widest block's gap and 0.1 mm. Before the
-  // coarser start set and three scales the scene fit was at or below it here (0.80
-  // against 0.87) and 0.06 mm behind over 192 scenes (1.01 against 0.95): the change made
-  // the perfectly segmented fit better at p75 than the scene fit, and the scene fit worse
-  // on these 48 scenes, better on the other 144 (docs/scene.md).
-  const eval::Summary same = eval::summarise(same_err);
+  // p75 (the widest gap of four blocks of 48 scenes, and 0.1 mm).
+  const eval::Summary same = eval::summarise(t.same_err);
   EXPECT_LE(sc.median_centroid_mm, same.median_centroid_mm + 0.15);
-  EXPECT_LE(p75(scene_err), p75(same_err) + 0.6);
+  EXPECT_LE(p75(t.scene_err), p75(t.same_err) + 0.6);
   EXPECT_GE(sc.median_iou, same.median_iou - 0.003);
   // Occlusion matters: the hull that takes the neighbours in front for free space cuts.
-  EXPECT_LT(p75(scene_err), 0.5 * p75(blind_err));
-  EXPECT_EQ(scene_err.size(), found);  // every found object was fitted
+  EXPECT_LT(p75(t.scene_err), 0.5 * p75(t.blind_err));
+  EXPECT_EQ(t.scene_err.size(), t.found);  // every found object was fitted
 }
 
 // The grow band (hysteresis below the object band) gives the clusters back most of their
@@ -325,10 +366,9 @@ TEST(SceneReal, OsdObjectsAreFound) {
   RecordProperty("osd_found_fraction", std::to_string(double(found) / double(objects)));
   RecordProperty("osd_over", std::to_string(over));
   RecordProperty("osd_under", std::to_string(under));
-  // Measured: 30 of 30 found, 2 over-segmented (learn33: a mug's handle, a bowl's inside;
-  // test50's third, a fragment of the lying can, lies inside the can's solid and joins
-  // it: SceneOptions::part_fraction), 0 under-segmented. The crease parameters were
-  // chosen on these same scenes.
+  // The known over-segmentations: learn33's mug handle and a bowl's inside (test50's
+  // fragment of the lying can lies inside the can's solid and joins it:
+  // SceneOptions::part_fraction). The crease parameters were chosen on these same scenes.
   EXPECT_GE(double(found) / double(objects), 0.95);
   EXPECT_LE(under, 1u);
   EXPECT_LE(over, 3u);
@@ -380,10 +420,8 @@ TEST(SceneReal, StandingObjectsKeepTheTopTheirPixelsShow) {
               "  only lifted:         median %.1f mm, p75 %.1f, p90 %.1f\n",
               rested.size(), q(rested, 0.5), q(rested, 0.75), q(rested, 0.9), q(lifted, 0.5), q(lifted, 0.75),
               q(lifted, 0.9));
-  // Measured (docs/scene.md): 30 objects, rested 1.6 mm (p75 2.5, p90 6.9), only lifted
-  // 8.5 mm (p75 14.0, p90 15.8). The worst, rested or not: learn33's mug fitted 55 mm
-  // too tall (its handle split off), and the milk carton, whose gable top a superquadric
-  // cannot follow (18 mm low rested, 6 mm high lifted).
+  // The worst, rested or not (docs/scene.md): learn33's mug, fitted too tall (its handle
+  // split off), and the milk carton, whose gable top a superquadric cannot follow.
   EXPECT_LT(q(rested, 0.5), 3.0);
   EXPECT_LT(q(rested, 0.75), 5.0);
   EXPECT_LT(q(rested, 0.75), q(lifted, 0.75));

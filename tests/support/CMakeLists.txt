@@ -9,12 +9,10 @@ add_library(sqpose_test_env INTERFACE)
 target_include_directories(sqpose_test_env INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 
 # Helpers shared across test folders, header-only and on every test's include path
-# (through sqpose_test_env): a test that uses one links its target, which brings what the
-# header needs.
+# (through sqpose_test_env):
 #   status_assert.hpp  gtest checks that show an error's message (is_ok, text)
-#   test_clouds.hpp    small deterministic clouds on a superquadric (the core tests)
-#   scene_frames.hpp   rendered table frames (the scene, daemon and `sqpose scene` tests)
-add_library(sqpose_test_clouds INTERFACE)
-target_link_libraries(sqpose_test_clouds INTERFACE sqpose_test_env sqpose::core)
+#   test_clouds.hpp    small deterministic clouds on a superquadric (core only)
+#   scene_frames.hpp   rendered table frames (the scene, daemon and `sqpose scene` tests):
+#                      link sqpose_test_scene_frames, which brings the renderer and scene
 add_library(sqpose_test_scene_frames INTERFACE)
 target_link_libraries(sqpose_test_scene_frames INTERFACE sqpose_test_env sqpose::scene sqpose::synth)
