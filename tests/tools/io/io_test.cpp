@@ -655,18 +655,32 @@ TEST_F(IoTest, MissingFileAndDirectory) {
   EXPECT_EQ(dir.error().code, sqpose::Errc::invalid_argument);
 }
 
-TEST_F(IoTest, AnErrorBeyondTheContextIsCutNotLost) {
-  // A path longer than the error's context: the message keeps its start and says it
-  // was cut; the code is kept.
+TEST_F(IoTest, AnErrorBeyondTheContextKeepsWhatIsWrong) {
+  // A path too long for the error's context: it loses its middle, the text keeps the
+  // path's start, the file's name and what is wrong; the code is kept.
   const std::string name = std::string(200, 'n') + ".pcd";
-  const CloudResult r = sqpose::io::read_pcd(tmp_.path(name));
+  const std::string path = tmp_.path(name);
+  const CloudResult r = sqpose::io::read_pcd(path);
   ASSERT_FALSE(r.has_value());
   EXPECT_EQ(r.error().code, sqpose::Errc::not_found);
-  EXPECT_TRUE(r.error().context.truncated());
   const std::string e = error_text(r.error());
-  EXPECT_EQ(e.size(), sqpose::capacity::kErrorContextChars);
-  EXPECT_EQ(e.substr(0, 40), tmp_.path(name).substr(0, 40));
-  EXPECT_EQ(e.substr(e.size() - 3), "...");
+  const std::string what = ": cannot open file: No such file or directory";
+  EXPECT_EQ(e.size(), sqpose::capacity::kErrorContextChars) << e;
+  EXPECT_EQ(e.substr(0, 20), path.substr(0, 20)) << e;
+  EXPECT_NE(e.find("..."), std::string::npos) << e;
+  EXPECT_EQ(e.substr(e.size() - what.size() - 8), "nnnn.pcd" + what) << e;
+  // A text long by itself (here a write error naming the folder again) is cut at its end.
+  const std::string dir = tmp_.path(std::string(120, 'd'));
+  const sqpose::Status w = sqpose::io::write_pcd(dir + "/x.pcd", Cloud{});
+  ASSERT_FALSE(w.ok());
+  EXPECT_TRUE(w.context().truncated());
+  EXPECT_EQ(error_text(w.error()).substr(0, 10), dir.substr(0, 10));
+  EXPECT_NE(error_text(w.error()).find("/x.pcd: cannot create a temporary file"), std::string::npos)
+      << error_text(w.error());
+  // A path of up to 48 characters is never shortened.
+  const CloudResult s = sqpose::io::read_cloud(tmp_.write("x.txt", "1 2 3\n"));
+  ASSERT_FALSE(s.has_value());
+  EXPECT_EQ(error_text(s.error()).rfind(tmp_.path("x.txt"), 0), 0u) << error_text(s.error());
 }
 
 const std::string kGoodPly =

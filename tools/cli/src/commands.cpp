@@ -37,10 +37,6 @@ constexpr const char* kUsage =
     "       sqpose synth OUT.{pcd,ply} [--seed N]\n"
     "       sqpose version\n";
 
-struct UsageError {
-  std::string message;
-};
-
 bool parse_double(std::string_view s, double& v) {
   const auto r = std::from_chars(s.data(), s.data() + s.size(), v);
   return r.ec == std::errc() && r.ptr == s.data() + s.size() && std::isfinite(v);
@@ -57,20 +53,20 @@ struct Args {
   std::vector<std::pair<std::string_view, std::string_view>> flags;
 };
 
-bool split_args(int argc, const char* const* argv, int first, Args& a, std::string& error) {
+/// A usage error: Errc::invalid_argument with the text `what` (its context).
+Status usage(std::string_view what) { return Error{Errc::invalid_argument, 0, "", ErrorContext(what)}; }
+
+Status split_args(int argc, const char* const* argv, int first, Args& a) {
   for (int i = first; i < argc; ++i) {
     const std::string_view s = argv[i];
     if (s.size() > 2 && s.substr(0, 2) == "--") {
-      if (i + 1 >= argc) {
-        error = "missing value for " + std::string(s);
-        return false;
-      }
+      if (i + 1 >= argc) return usage("missing value for " + std::string(s));
       a.flags.emplace_back(s, argv[++i]);
     } else {
       a.positional.push_back(s);
     }
   }
-  return true;
+  return {};
 }
 
 struct DeadlineContext {
@@ -93,30 +89,30 @@ struct FitSettings {
   double robust = -1.0;  ///< --robust; < 0: the method's default
 };
 
-/// Applies the fit flags; returns an error message or "".
-std::string apply_fit_flags(const Args& a, FitSettings& s, bool allow_surface) {
+/// Applies the fit flags; a usage error names the flag.
+Status apply_fit_flags(const Args& a, FitSettings& s, bool allow_surface) {
   for (const auto& [flag, value] : a.flags) {
     double d = 0;
     long long n = 0;
     if (flag == "--method") {
       if (value != "view" && value != "multiscale" && value != "radial" && value != "classic" && value != "paper")
-        return "--method must be view, multiscale, radial, paper or classic";
+        return usage("--method must be view, multiscale, radial, paper or classic");
       s.method = std::string(value);
     } else if (flag == "--robust") {
-      if (!parse_double(value, d) || d < 0) return "--robust must be a number >= 0";
+      if (!parse_double(value, d) || d < 0) return usage("--robust must be a number >= 0");
       s.robust = d;
     } else if (flag == "--smax") {
-      if (!parse_double(value, d) || d <= 0) return "--smax must be a positive number";
+      if (!parse_double(value, d) || d <= 0) return usage("--smax must be a positive number");
       s.multiscale.s_max = d;
     } else if (flag == "--smin") {
-      if (!parse_double(value, d) || d <= 0) return "--smin must be a positive number";
+      if (!parse_double(value, d) || d <= 0) return usage("--smin must be a positive number");
       s.multiscale.s_min = d;
     } else if (flag == "--scales") {
       if (!parse_int(value, n) || n < 1 || n > static_cast<long long>(capacity::kMaxScales))
-        return "--scales must be an integer in 1.." + std::to_string(capacity::kMaxScales);
+        return usage("--scales must be an integer in 1.." + std::to_string(capacity::kMaxScales));
       s.multiscale.scales = static_cast<int>(n);
     } else if (flag == "--tau") {
-      if (!parse_double(value, d) || d < 0) return "--tau must be a number >= 0";
+      if (!parse_double(value, d) || d < 0) return usage("--tau must be a number >= 0");
       s.multiscale.tau = d;
     } else if (flag == "--plane") {
       // The support plane n . p + d = 0, n towards the object (cloud units).
@@ -129,19 +125,19 @@ std::string apply_fit_flags(const Args& a, FitSettings& s, bool allow_surface) {
         start = comma == std::string_view::npos ? value.size() + 1 : comma + 1;
       }
       if (k != 4 || start <= value.size() || !(Vec3d(v[0], v[1], v[2]).norm() > 0.0))
-        return "--plane must be nx,ny,nz,d with a non-zero normal";
+        return usage("--plane must be nx,ny,nz,d with a non-zero normal");
       s.multiscale.support = {true, {Vec3d(v[0], v[1], v[2]), v[3]}, 1.0};
     } else if (flag == "--time-limit-ms") {
-      if (!parse_double(value, d) || d <= 0) return "--time-limit-ms must be a positive number";
+      if (!parse_double(value, d) || d <= 0) return usage("--time-limit-ms must be a positive number");
       s.time_limit_ms = d;
     } else if (flag == "--surface-out" && allow_surface) {
       s.surface_out = std::string(value);
     } else {
-      return "unknown option " + std::string(flag);
+      return usage("unknown option " + std::string(flag));
     }
   }
-  if (s.multiscale.s_max < s.multiscale.s_min) return "--smax must be >= --smin";
-  return "";
+  if (s.multiscale.s_max < s.multiscale.s_min) return usage("--smax must be >= --smin");
+  return {};
 }
 
 /// Runs the chosen fit with a deadline; fills `ms` with the fit's own time.
@@ -190,8 +186,8 @@ int cmd_fit(const Args& a, std::ostream& out, std::ostream& err) {
     return 2;
   }
   FitSettings s;
-  if (const std::string e = apply_fit_flags(a, s, true); !e.empty()) {
-    err << "sqpose fit: " << e << "\n";
+  if (const Status u = apply_fit_flags(a, s, true); !u) {
+    err << "sqpose fit: " << u.message().view() << "\n";
     return 2;
   }
   const std::string path(a.positional[0]);
@@ -233,8 +229,8 @@ int cmd_demo(const Args& a, std::ostream& out, std::ostream& err) {
     err << "sqpose demo: takes no file\n";
     return 2;
   }
-  if (const std::string e = apply_fit_flags(a, s, false); !e.empty()) {
-    err << "sqpose demo: " << e << "\n";
+  if (const Status u = apply_fit_flags(a, s, false); !u) {
+    err << "sqpose demo: " << u.message().view() << "\n";
     return 2;
   }
   const synth::ObjectSample sample = synth::demo_sample();
@@ -301,9 +297,8 @@ int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err)
     return 0;
   }
   Args a;
-  std::string error;
-  if (!split_args(argc, argv, 2, a, error)) {
-    err << "sqpose " << cmd << ": " << error << "\n";
+  if (const Status u = split_args(argc, argv, 2, a); !u) {
+    err << "sqpose " << cmd << ": " << u.message().view() << "\n";
     return 2;
   }
   if (cmd == "fit") return cmd_fit(a, out, err);

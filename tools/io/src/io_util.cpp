@@ -7,6 +7,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <type_traits>
@@ -120,6 +121,24 @@ Status write_file_atomic(const std::string& path, std::string_view bytes) {
     return error_text(Errc::io, "cannot rename the temporary file into place: " + errno_text(err), err);
   }
   return {};
+}
+
+Error about_file(const std::string& path, const Error& e) {
+  const std::string_view what = e.context.view();
+  const std::size_t capacity = ErrorContext::capacity();
+  const std::size_t room = what.size() + 2 < capacity ? capacity - what.size() - 2 : 0;
+  const std::size_t keep = std::max(room, kMinPathChars);  // the path's share of the text
+  std::string text;
+  if (path.size() > keep) {
+    const std::size_t tail = (keep - 3) * 2 / 3, head = keep - 3 - tail;
+    text.append(path, 0, head).append("...").append(path, path.size() - tail, tail);
+  } else {
+    text = path;
+  }
+  text.append(": ").append(what);
+  Error out = e;
+  out.context = ErrorContext(text);
+  return out;
 }
 
 std::string quote(std::string_view token) {

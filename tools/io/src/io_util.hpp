@@ -44,14 +44,13 @@ inline Status invalid(std::string_view what) { return error_text(Errc::invalid_a
 /// A file larger than a reader's limit: Errc::capacity_exceeded with the text `what`.
 inline Status too_large(std::string_view what) { return error_text(Errc::capacity_exceeded, what); }
 
-/// The error `e` about the file `path`: its text becomes "<path>: <e's text>" (a text
-/// beyond the context's capacity is cut and ends in "..."); code and errno are kept.
-inline Error about_file(const std::string& path, const Error& e) {
-  Error out = e;
-  out.context = ErrorContext(path);
-  out.context.append(": ").append(e.context.view());
-  return out;
-}
+/// The error `e` about the file `path`: its text becomes "<path>: <e's text>"; code and
+/// errno are kept. When that does not fit the context, a path longer than kMinPathChars
+/// loses its middle ("/data/.../x.pcd", down to kMinPathChars at the least), so the text
+/// keeps the path's start, the file's name and what is wrong; what still does not fit is
+/// cut at the end ("...").
+inline constexpr std::size_t kMinPathChars = 48;
+Error about_file(const std::string& path, const Error& e);
 inline Unexpected<Error> fail(const std::string& path, const Error& e) {
   return unexpected(about_file(path, e));
 }

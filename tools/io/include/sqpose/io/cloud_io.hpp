@@ -3,8 +3,9 @@
 // Readers never throw, never read out of bounds and return an error for any malformed
 // file; writers replace the target atomically (temp file + rename). An error's text is
 // one line naming the file, "<path>: <what is wrong>", held in its context
-// (Error::context, detail ""; message() gives it); a text beyond the context's
-// capacity::kErrorContextChars is cut and ends in "...". The codes: Errc::not_found (no
+// (Error::context, detail ""; message() gives it). A text beyond the context's
+// capacity::kErrorContextChars shortens a long path in its middle ("/data/.../x.pcd"),
+// then is cut at its end ("..."). The codes: Errc::not_found (no
 // such file), io (a read or write failed; sys_errno set), capacity_exceeded (beyond a
 // reader's limit), invalid_argument (malformed content or a bad argument).
 #pragma once
