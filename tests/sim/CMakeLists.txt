@@ -1,9 +1,8 @@
 # SPDX-License-Identifier: BSD-3-Clause
 # The simulated board (sim/): the daemon end to end on simulated time, the soak, and the
 # sqposed-sim executable (its main job, TRACK, the soak, and the daemon's signals).
-sqpose_add_test(sqpose_sim_tests SOURCES daemon_sim_test.cpp LIBS sqpose::sim)
-# The ramp frame shared with the scene tests (tests/core/scene/scene_frames.hpp).
-target_include_directories(sqpose_sim_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/core/scene)
+# The ramp frame shared with the scene tests (tests/support/scene_frames.hpp).
+sqpose_add_test(sqpose_sim_tests SOURCES daemon_sim_test.cpp LIBS sqpose::sim sqpose_test_scene_frames)
 # The soak: 100 requests by default; SQPOSE_SOAK_REQUESTS=N for a long run.
 sqpose_add_test(sqpose_sim_soak_tests SOURCES daemon_soak_test.cpp LIBS sqpose::sim sqpose_alloc_counter)
 

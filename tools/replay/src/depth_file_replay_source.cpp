@@ -118,7 +118,8 @@ Result<std::size_t> DepthFileReplaySource::read_file(const std::string& path,
   switch (kind_of(path)) {
     case Kind::png: {
       auto img = io::read_depth_png(path);
-      if (!img) return unexpected(file_error(Errc::invalid_argument, "malformed depth PNG", img.error()));
+      if (!img)
+        return unexpected(file_error(Errc::invalid_argument, "malformed depth PNG", std::string(img.error().context.view())));
       if (Status s = check_size(img->width, img->height, path); !s) return unexpected(s.error());
       const float to_m = static_cast<float>(1.0 / options_.png_units_per_metre);
       for (std::size_t i = 0; i < out.size(); ++i) {
@@ -129,7 +130,8 @@ Result<std::size_t> DepthFileReplaySource::read_file(const std::string& path,
     }
     case Kind::pgm: {
       auto img = io::read_depth_pgm(path);
-      if (!img) return unexpected(file_error(Errc::invalid_argument, "malformed depth PGM", img.error()));
+      if (!img)
+        return unexpected(file_error(Errc::invalid_argument, "malformed depth PGM", std::string(img.error().context.view())));
       if (Status s = check_size(img->width, img->height, path); !s) return unexpected(s.error());
       for (std::size_t i = 0; i < out.size(); ++i) {
         const std::uint16_t v = img->samples[i];
@@ -144,7 +146,8 @@ Result<std::size_t> DepthFileReplaySource::read_file(const std::string& path,
     }
     case Kind::pcd: {
       auto cloud = io::read_pcd(path);
-      if (!cloud) return unexpected(file_error(Errc::invalid_argument, "malformed PCD", cloud.error()));
+      if (!cloud)
+        return unexpected(file_error(Errc::invalid_argument, "malformed PCD", std::string(cloud.error().context.view())));
       if (!cloud->organised()) {
         return unexpected(file_error(Errc::invalid_argument, "PCD is not an organised cloud",
                                      path + ": the cloud is not organised (HEIGHT 1): no pixel grid to replay"));
