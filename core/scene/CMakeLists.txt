@@ -2,7 +2,13 @@
 # sqpose::scene: depth frame -> support plane -> object clusters -> a fit per object.
 # Same rules as the rest of core/: no OS headers, no I/O, no exceptions, no allocation
 # after the SceneWorkspace is created.
-add_library(sqpose_scene STATIC src/scene.cpp)
+add_library(sqpose_scene STATIC
+  src/depth_to_points.cpp
+  src/table_plane.cpp
+  src/segmentation.cpp
+  src/object_fit.cpp
+  src/pipeline.cpp
+)
 add_library(sqpose::scene ALIAS sqpose_scene)
 target_include_directories(sqpose_scene PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(sqpose_scene PUBLIC sqpose::core)

@@ -33,7 +33,8 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$" AND CMAKE_CXX_COMPILER_ID S
       ${PROJECT_SOURCE_DIR}/core/src/silhouette.cpp
       ${PROJECT_SOURCE_DIR}/core/src/voxel_grid.cpp
       ${PROJECT_SOURCE_DIR}/core/src/pca.cpp
-      ${PROJECT_SOURCE_DIR}/core/scene/src/scene.cpp)
+      ${PROJECT_SOURCE_DIR}/core/scene/src/depth_to_points.cpp
+      ${PROJECT_SOURCE_DIR}/core/scene/src/table_plane.cpp)
     target_include_directories(sqpose_vectorisation_probe PRIVATE
       ${PROJECT_SOURCE_DIR}/core/include ${PROJECT_SOURCE_DIR}/core/src ${PROJECT_SOURCE_DIR}/core/scene/include)
     target_link_libraries(sqpose_vectorisation_probe PRIVATE Eigen3::Eigen)
