@@ -561,7 +561,7 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
   }
   lap(st.convert_ms);
   if (!yield(Stage::convert)) return;
-  auto plane = scene::find_support_plane(*cloud, opt, *ws_);
+  auto plane = scene::find_table_plane(*cloud, opt, *ws_);
   for (std::size_t i = 0; i < n; ++i) out.valid_points += ws_->label[i] != scene::kLabelInvalid;
   lap(st.plane_ms);
   if (!yield(Stage::plane)) return;

@@ -13,7 +13,7 @@
 //
 // --once runs every frame of both sets once through each stage and prints no timing: for
 // `valgrind --tool=callgrind` (instruction counts by stage: callgrind_annotate --inclusive=yes,
-// the functions find_support_plane, segment_objects, fit_objects), which are steady on a
+// the functions find_table_plane, segment_objects, fit_objects), which are steady on a
 // shared host where wall clock is not.
 #include <benchmark/benchmark.h>
 
@@ -70,7 +70,7 @@ enum class Stage { points, plane, segment, fit, all };
 void run_stages_once(const Frame& f) {
   const scene::OrganisedCloud c = to_points(f);
   g_res->reset();
-  auto p = scene::find_support_plane(c, g_opt, *g_ws);
+  auto p = scene::find_table_plane(c, g_opt, *g_ws);
   if (!p) return;
   g_res->plane = *p;
   g_res->has_plane = true;
@@ -91,12 +91,12 @@ void BM_Scene(benchmark::State& state) {
       const scene::OrganisedCloud c = to_points(f);
       g_res->reset();
       if constexpr (kStage != Stage::plane) {
-        auto p = scene::find_support_plane(c, g_opt, *g_ws);
+        auto p = scene::find_table_plane(c, g_opt, *g_ws);
         g_res->plane = *p;
         if constexpr (kStage == Stage::fit) (void)scene::segment_objects(c, *p, g_opt, *g_ws, *g_res);
       }
       state.ResumeTiming();
-      if constexpr (kStage == Stage::plane) benchmark::DoNotOptimize(scene::find_support_plane(c, g_opt, *g_ws));
+      if constexpr (kStage == Stage::plane) benchmark::DoNotOptimize(scene::find_table_plane(c, g_opt, *g_ws));
       if constexpr (kStage == Stage::segment) benchmark::DoNotOptimize(scene::segment_objects(c, g_res->plane, g_opt, *g_ws, *g_res));
       if constexpr (kStage == Stage::fit) scene::fit_objects(c, g_res->plane, g_opt, *g_ws, *g_res);
     } else if constexpr (kStage == Stage::points) {

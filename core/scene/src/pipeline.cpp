@@ -81,7 +81,7 @@ Status analyse_scene(const OrganisedCloud& cloud, const SceneOptions& o, SceneWo
   out.reset();
   SQPOSE_TRY(validate_view(cloud));
   SQPOSE_TRY(validate(o));
-  auto plane = find_support_plane(cloud, o, ws);
+  auto plane = find_table_plane(cloud, o, ws);
   out.valid_points = ws.valid_points;
   if (!plane) {
     if (plane.error().code != Errc::not_found) return plane.error();

@@ -259,7 +259,7 @@ int cmd_scene(const std::vector<std::string_view>& positional,
   scene::SceneResult res;
   res.reset();
   std::vector<double> fit_ms;
-  auto plane = scene::find_support_plane(cloud, opt, *ws);
+  auto plane = scene::find_table_plane(cloud, opt, *ws);
   for (std::size_t i = 0; i < cloud.points.size(); ++i) res.valid_points += ws->label[i] != scene::kLabelInvalid;
   if (plane) {
     res.has_plane = true;

@@ -5,7 +5,7 @@
 //   depth_to_points     a 16-bit (mm, TUM x5000, raw Kinect 11-bit disparity) or float
 //                       depth image and pinhole intrinsics -> an organised cloud (the pixel
 //                       grid is kept; invalid pixels are NaN)
-//   find_support_plane  RANSAC (deterministic, adaptive stop) on a regular lattice of the
+//   find_table_plane  RANSAC (deterministic, adaptive stop) on a regular lattice of the
 //                       valid pixels, restricted to planes whose normal is within
 //                       max_tilt_deg of an "up" hint and faces the camera, then two
 //                       least-squares refinements on the inliers (Fischler & Bolles 1981;
@@ -276,11 +276,11 @@ struct SceneWorkspace {
   float inv_z[capacity::kMaxFramePixels];           ///< 1 / z (NaN: invalid), for the crease test
   std::int32_t label[capacity::kMaxFramePixels];    ///< kLabel* or object index, per pixel
   std::uint32_t queue[capacity::kMaxFramePixels];   ///< flood-fill queue
-  /// find_support_plane's list of the pixels in the object band above the plane, or in the
+  /// find_table_plane's list of the pixels in the object band above the plane, or in the
   /// lower grow band (the candidates of segment_objects), in scan order; above_count of them.
   std::uint32_t above[capacity::kMaxFramePixels];
   std::size_t above_count = 0;
-  std::size_t valid_points = 0;                     ///< pixels with a reading (find_support_plane)
+  std::size_t valid_points = 0;                     ///< pixels with a reading (find_table_plane)
   std::uint8_t crease[capacity::kMaxFramePixels];   ///< 1: on a concave crease
   Vec3f cluster_points[capacity::kMaxFramePixels];  ///< objects' points, object after object
   Vec3f samples[capacity::kMaxPlaneSamples];        ///< plane search lattice
@@ -325,10 +325,10 @@ Result<OrganisedCloud> depth_to_points(std::span<const float> depth_m, int width
 /// from the object_height_* and max_height options: segment_objects' candidates). \return Errc::not_found when no valid pixel or no plane
 /// meets the conditions (the labels are still filled), Errc::invalid_argument for a
 /// malformed view. Allocation: none.
-Result<ScenePlane> find_support_plane(const OrganisedCloud& cloud, const SceneOptions& options,
+Result<ScenePlane> find_table_plane(const OrganisedCloud& cloud, const SceneOptions& options,
                                       SceneWorkspace& ws);
 
-/// Clusters the pixels above `plane` (after find_support_plane on the same cloud and
+/// Clusters the pixels above `plane` (after find_table_plane on the same cloud and
 /// options: it uses ws.height and the candidate list ws.above) and fills out.objects (unfitted, largest first), their points in ws.cluster_points, ws.label
 /// and the reject counts. Allocation: none.
 Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
