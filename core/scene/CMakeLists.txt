@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: BSD-3-Clause
-# sqpose::scene: depth frame -> support plane -> object clusters -> a fit per object.
+# sqpose::scene: depth frame -> table plane -> object clusters -> a fit per object.
 # Same rules as the rest of core/: no OS headers, no I/O, no exceptions, no allocation
 # after the SceneWorkspace is created.
 add_library(sqpose_scene STATIC

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // The scene pipeline on rendered frames: depth conversion (every encoding, invalid
-// pixels), the support plane, clusters and fits of known objects, and every kind of bad
+// pixels), the table plane, clusters and fits of known objects, and every kind of bad
 // input (all invalid, no plane, an empty table, a giant object, absurd intrinsics,
 // malformed views and options): a clear result or error, never a crash or a hang.
 #include <gtest/gtest.h>

@@ -1,11 +1,11 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// One depth frame -> the support plane -> the objects standing on it -> a superquadric per
+// One depth frame -> the table plane -> the objects standing on it -> a superquadric per
 // object. The stages, each usable alone (the benchmark times them one by one):
 //
 //   depth_to_points     a 16-bit (mm, TUM x5000, raw Kinect 11-bit disparity) or float
 //                       depth image and pinhole intrinsics -> an organised cloud (the pixel
 //                       grid is kept; invalid pixels are NaN)
-//   find_table_plane  RANSAC (deterministic, adaptive stop) on a regular lattice of the
+//   find_table_plane    RANSAC (deterministic, adaptive stop) on a regular lattice of the
 //                       valid pixels, restricted to planes whose normal is within
 //                       max_tilt_deg of an "up" hint and faces the camera, then two
 //                       least-squares refinements on the inliers (Fischler & Bolles 1981;
@@ -75,7 +75,7 @@ struct OrganisedCloud {
   int height = 0;
 };
 
-/// The support plane n.p + d = 0, n unit and towards the camera (d > 0: the camera is on
+/// The table plane n.p + d = 0, n unit and towards the camera (d > 0: the camera is on
 /// its positive side, so signed_distance > 0 means "above the plane").
 struct ScenePlane {
   Vec3d n{0.0, -1.0, 0.0};
@@ -89,7 +89,7 @@ struct SceneOptions {
   double min_depth = 0.3;  ///< readings nearer than this are invalid (m)
   double max_depth = 8.0;  ///< readings farther than this are invalid (m)
 
-  // Support plane. Distance bands grow as a + b z^2, like Kinect depth noise and
+  // Table plane. Distance bands grow as a + b z^2, like Kinect depth noise and
   // disparity quantisation (Khoshelham & Elberink 2012).
   Vec3d up_hint{0.0, -1.0, 0.0};  ///< "up" in the camera frame (camera y points down)
   double max_tilt_deg = 75.0;     ///< the plane normal is within this angle of up_hint
@@ -100,10 +100,10 @@ struct SceneOptions {
   std::uint64_t seed = 0x5eedu;   ///< of RANSAC's deterministic sampler
   double min_plane_fraction = 0.05;  ///< the plane holds at least this of the valid pixels
   std::size_t min_plane_inliers = 500;
-  /// A support is opaque: the camera sees nothing beyond it through its own extent. When
+  /// A table is opaque: the camera sees nothing beyond it through its own extent. When
   /// more lattice samples lie below the plane (beyond its band) with their rays crossing
   /// it inside the inliers' convex hull than this fraction of its inlier samples, the
-  /// plane is no support: a plane cutting through a steeper surface (a ramp, a box face
+  /// plane is no table: a plane cutting through a steeper surface (a ramp, a box face
   /// and the wall behind it) has as much of that surface beyond it as on it. 1: no test.
   double max_see_through = 0.1;
 
@@ -125,7 +125,7 @@ struct SceneOptions {
   /// Split at concave creases (a box standing on a box, a can beside a box): a pixel
   /// whose point lies behind the chord of its neighbours `crease_step` pixels away (in u
   /// or v) by more than crease_a + crease_b z^2 starts no connection. 0 turns it off.
-  /// (8 px, 2.5 mm + 2.5 mm z^2: chosen on the 9 OSD scenes, see docs/scene.md.)
+  /// (The defaults were chosen on the OSD scenes: docs/scene.md.)
   int crease_step = 8;
   double crease_a = 0.0025;
   double crease_b = 0.0025;
@@ -133,8 +133,8 @@ struct SceneOptions {
   /// object's flying pixels, which the depth-step rule cuts off) and the object-band
   /// pixels no cluster reached (on concave creases) within this many pixels of a kept
   /// cluster, and at its depth (its box's as it grows, 1 cm margin), join it, a ring of
-  /// pixels at a time. 0: none do. (5 on the 48 synthetic scenes: centroid median 0.67 ->
-  /// 0.54 mm, p75 1.82 -> 1.20, p90 8.2 -> 7.2; see docs/scene.md.)
+  /// pixels at a time. 0: none do. (They are mostly the object's own pixels: its fit is
+  /// more accurate with them, docs/scene.md.)
   int absorb_specks = 5;
   std::size_t min_cluster_points = 150;
   std::size_t max_cluster_points = capacity::kMaxClusterPoints;
@@ -143,52 +143,39 @@ struct SceneOptions {
 
   /// The fit of each object: the view fit's three starts (its density filter costs more
   /// time than the frame has), a candidate dropped on a scale where its score exceeds 1.1
-  /// times the best (the view fit's 1.2 keeps near-ties to the end: on 192 synthetic
-  /// scenes 1.1 measured the same accuracy for 6 % fewer fit instructions on the real
-  /// frames, docs/scene.md). Without frame_hull use one start: the start score alone can
-  /// prefer a solid that balloons into the hidden side. Solina's residual, not the view
-  /// fit's sized radial one: on the 48 synthetic scenes the sized residual measured
-  /// 0.57 mm (p75 1.36, p90 6.5), 0.10 deg, IoU 0.977 against 0.54 mm (p75 1.20, p90
-  /// 7.2), 0.13 deg, IoU 0.980 (docs/scene.md). The short start solves on voxels 1.5
-  /// times the first scale's, and three scales, not four: on 192 synthetic scenes the
-  /// same median and p75, a better p90 (5.3 -> 4.3 mm) and 8-10 % fewer fit instructions
-  /// (docs/scene.md).
+  /// times the best (the view fit's 1.2 keeps near-ties to the end; 1.1 is as accurate
+  /// for fewer fit instructions). Without frame_hull use one start: the start score alone
+  /// can prefer a solid that balloons into the hidden side. Solina's residual, not the
+  /// view fit's sized radial one, which is less accurate on the scenes. The short start
+  /// solves on voxels 1.5 times the first scale's, and three scales, not four: as
+  /// accurate, a better worst tenth and fewer fit instructions. (The figures:
+  /// docs/scene.md.)
   MultiscaleOptions fit{.scales = 3, .start_leaf_factor = 1.5, .keep_starts = 3, .prune_ratio = 1.1};
   /// Objects whose lowest point is within support_contact of the plane are fitted with
   /// the support-plane prior (MultiscaleOptions::support); stacked ones are not. Off by
-  /// default: on the synthetic scenes it measured 1.02 mm / IoU 0.963 against 0.91 mm /
-  /// 0.966 without (docs/scene.md).
+  /// default: the scenes' fits are less accurate with it (docs/scene.md).
   bool use_support_prior = false;
   double support_contact = 0.02;
-  /// No fitted solid passes below the support plane: one that does is lifted along the
+  /// No fitted solid passes below the table plane: one that does is lifted along the
   /// plane's normal until it rests on it (fit_multiscale does the same under the prior).
-  /// Measured (docs/scene.md): without it 76 of the 191 fits of the 48 synthetic scenes
-  /// passed below the table (4 by more than 5 mm, one by 8 cm), 20 of the 40 of the real
-  /// frames (16 by more than 5 mm); with it the 48 synthetic scenes measure 0.53 mm
-  /// (p75 1.23, p90 7.16), IoU 0.980 against 0.54 mm (p75 1.20, p90 7.16), 0.980.
+  /// Without it many fits pass below the table, some by centimetres (docs/scene.md).
   bool never_below_plane = true;
   /// ...and an object standing on it rests on it, its top where the fit put it: the
   /// solid fitted to an object whose lowest point is within support_contact of the plane,
   /// floating above it by less than rest_max_gap or reaching through it, with an axis
   /// within rest_max_tilt_deg of its normal, is stretched down or shrunk up onto the
-  /// plane (rest_on; before the lift, which takes what it leaves). 0: off. Measured
-  /// (docs/scene.md): on 192 synthetic scenes 0.55 -> 0.35 mm median centroid error,
-  /// p75 1.59 -> 1.01, p90 8.2 -> 5.3, 67 objects more than 1 mm better and 4 worse; on
-  /// the real frames the standing objects' fitted tops 1.5 mm (p75 2.6, p90 8.1) from the
-  /// top their pixels show, against 7.6 mm (p75 17.0, p90 22.9) lifted only. For the stretch a 2 cm limit measured worse,
-  /// 10 cm the same as 5. The tilt limit is off by default: a solid's most upright axis
-  /// is always within 54.7 deg of the normal, and 60 (every solid) measured better than
-  /// 20 (192 scenes: p90 6.2 -> 5.3 mm, 8 objects better and none worse by > 1 mm; the
-  /// real frames' tops p90 11.4 -> 8.1 mm), though for a tilted axis the top is kept
-  /// only approximately.
+  /// plane (rest_on; before the lift, which takes what it leaves). 0: off. The standing
+  /// objects' centroids and fitted tops are much nearer the truth than lifted only
+  /// (docs/scene.md). The tilt limit is off by default: a solid's most upright axis is
+  /// always within 54.7 deg of the normal, and 60 (every solid) measured better than 20,
+  /// though for a tilted axis the top is kept only approximately.
   double rest_max_gap = 0.05;
   double rest_max_tilt_deg = 60.0;
   /// The objects are fitted with the one-view visual hull of the frame: the hull
   /// (MultiscaleOptions::silhouette) counts as unseen the pixels around the object where
   /// something else stood in front of it or the view cannot tell — another object's pixels
   /// nearer than the object's farthest point, or any other reading not behind it
-  /// (occluded_directions) — so a
-  /// neighbour that hides part of it does not cut the solid. Off, and for clusters under
+  /// (occluded_directions) — so a neighbour that hides part of it does not cut the solid. Off, and for clusters under
   /// frame_hull_min_points: `fit` with one start and no hull.
   bool frame_hull = true;
   /// Smaller clusters (small or far objects) are fitted with one start and no hull: the
@@ -200,9 +187,8 @@ struct SceneOptions {
   /// 1 + part_margin), is a piece of that object (a fragment the depth-step rule cut off
   /// it), not an object of its own: it joins it unfitted (fit_scene_object,
   /// SceneObject::part_of). Only objects fitted with the frame's hull host parts. 0 turns
-  /// it off. Measured (docs/scene.md): on the 48 synthetic scenes no cluster has more than
-  /// 5.4 % of its points inside another's solid grown by 5 % (the OSD scenes' distinct
-  /// objects 8.4 %); test50's fragment of the lying can 81 %, the milk scene's 96 %.
+  /// it off. Distinct objects have only a few percent of their points inside a
+  /// neighbour's grown solid, fragments most of theirs (docs/scene.md).
   double part_fraction = 0.5;
   double part_margin = 0.05;
 };
@@ -244,7 +230,7 @@ struct SceneObject {
 
 /// Pixel labels of SceneWorkspace::label (>= 0: the index of the object in the result).
 inline constexpr std::int32_t kLabelInvalid = -1;     ///< no valid depth
-inline constexpr std::int32_t kLabelPlane = -2;       ///< support-plane inlier
+inline constexpr std::int32_t kLabelPlane = -2;       ///< table-plane inlier
 inline constexpr std::int32_t kLabelBackground = -3;  ///< valid, not part of an object
 inline constexpr std::int32_t kLabelRejected = -4;    ///< in a cluster that was rejected
 
@@ -320,17 +306,19 @@ Result<OrganisedCloud> depth_to_points(std::span<const float> depth_m, int width
                                        const Intrinsics& k, const SceneOptions& options,
                                        SceneWorkspace& ws);
 
-/// Finds the support plane and fills ws.height, ws.label (invalid / plane / background),
+/// Finds the table plane and fills ws.height, ws.label (invalid / plane / background),
 /// ws.valid_points, the plane's inlier hull and ws.above (the pixels in the object band,
-/// from the object_height_* and max_height options: segment_objects' candidates). \return Errc::not_found when no valid pixel or no plane
-/// meets the conditions (the labels are still filled), Errc::invalid_argument for a
-/// malformed view. Allocation: none.
+/// from the object_height_* and max_height options: segment_objects' candidates).
+/// \return Errc::not_found when no valid pixel or no plane meets the conditions (the
+///   labels are still filled), Errc::invalid_argument for a malformed view. Allocation:
+///   none.
 Result<ScenePlane> find_table_plane(const OrganisedCloud& cloud, const SceneOptions& options,
-                                      SceneWorkspace& ws);
+                                    SceneWorkspace& ws);
 
 /// Clusters the pixels above `plane` (after find_table_plane on the same cloud and
-/// options: it uses ws.height and the candidate list ws.above) and fills out.objects (unfitted, largest first), their points in ws.cluster_points, ws.label
-/// and the reject counts. Allocation: none.
+/// options: it uses ws.height and the candidate list ws.above) and fills out.objects
+/// (unfitted, largest first), their points in ws.cluster_points, ws.label and the reject
+/// counts. Allocation: none.
 Status segment_objects(const OrganisedCloud& cloud, const ScenePlane& plane,
                        const SceneOptions& options, SceneWorkspace& ws, SceneResult& out);
 
