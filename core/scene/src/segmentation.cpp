@@ -39,12 +39,13 @@ struct Grid {
   std::size_t candidate_count;
   float jump_a, jump_b;
 
-  Pixel at(std::size_t i) const {
+  /// The pixel of index i.
+  [[gnu::always_inline]] Pixel at(std::size_t i) const {
     const int v = static_cast<int>(rows.row(static_cast<std::uint32_t>(i)));
     return {static_cast<int>(i - static_cast<std::size_t>(v) * row_step), v};
   }
   /// Neighbours i and j join: no depth step between them.
-  bool joins(std::size_t i, std::size_t j) const {
+  [[gnu::always_inline]] bool joins(std::size_t i, std::size_t j) const {
     const float zi = points[i].z(), zj = points[j].z();
     const float zm = std::min(zi, zj);
     return std::abs(zi - zj) < jump_a + jump_b * zm * zm;
@@ -54,7 +55,7 @@ struct Grid {
 /// Calls visit(j, pj) for each 4-neighbour j, at pj, of pixel i at px that lies in the
 /// frame: left, right, above, below.
 template <typename Visit>
-inline void for_each_neighbour(const Grid& g, std::size_t i, Pixel px, Visit&& visit) {
+[[gnu::always_inline]] inline void for_each_neighbour(const Grid& g, std::size_t i, Pixel px, Visit&& visit) {
   if (px.u > 0) visit(i - 1, Pixel{px.u - 1, px.v});
   if (px.u + 1 < g.width) visit(i + 1, Pixel{px.u + 1, px.v});
   if (px.v > 0) visit(i - g.row_step, Pixel{px.u, px.v - 1});
@@ -75,8 +76,9 @@ SceneWorkspace::Component empty_component(const Grid& g) {
   return c;
 }
 
-/// Adds the pixel at px, with point q and height above the plane, to component c.
-void add_pixel(SceneWorkspace::Component& c, const Vec3f& q, float height, Pixel px) {
+/// Adds the pixel at px, with point q and height above the plane, to component c. Always
+/// inlined, like the grid's helpers: it runs for every pixel of every component.
+[[gnu::always_inline]] inline void add_pixel(SceneWorkspace::Component& c, const Vec3f& q, float height, Pixel px) {
   ++c.count;
   c.u0 = std::min(c.u0, px.u);
   c.u1 = std::max(c.u1, px.u);

@@ -318,7 +318,7 @@ void refine_on_pixels(const OrganisedCloud& cloud, const SceneOptions& o, const 
 
 /// The plane's extent: its coordinates (ws.plane_origin, plane_e1, plane_e2) and the
 /// convex hull of the inlier samples in them (ws.hull; from the lattice alone, so a plane
-/// that is no support is refused before the frame's pass). Returns the inlier samples.
+/// that is no table is refused before the frame's pass). Returns the inlier samples.
 std::size_t inlier_hull(SceneWorkspace& ws, std::size_t m, const PlaneEstimate& e) {
   ws.plane_origin = -e.d * e.n;
   ws.plane_e1 = (std::abs(e.n.x()) < 0.9 ? Vec3d::UnitX() : Vec3d::UnitY()).cross(e.n).normalized();
