@@ -276,7 +276,7 @@ int run_stages(const std::string& path, const scene::OrganisedCloud& cloud, cons
                scene::SceneWorkspace& ws, scene::SceneResult& res, std::vector<double>& fit_ms,
                std::ostream& err) {
   res.reset();
-  auto plane = scene::find_support_plane(cloud, opt, ws);
+  auto plane = scene::find_table_plane(cloud, opt, ws);
   for (std::size_t i = 0; i < cloud.points.size(); ++i) res.valid_points += ws.label[i] != scene::kLabelInvalid;
   if (plane) {
     res.has_plane = true;
