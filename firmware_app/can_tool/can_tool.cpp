@@ -59,7 +59,7 @@ bool final_state(protocol::RequestState s) {
 
 }  // namespace
 
-std::string describe(const protocol::Message& m, const protocol::Frame& f) {
+std::string describe(const protocol::Message& m, const CanFrame& f) {
   char b[256];
   int n = std::snprintf(b, sizeof b, "%03X [", f.id);
   for (int i = 0; i < f.dlc && i < 8; ++i) n += std::snprintf(b + n, sizeof b - n, i ? " %02x" : "%02x", f.data[static_cast<std::size_t>(i)]);
@@ -168,12 +168,8 @@ int run(const Options& o, hal::CanLink& link, const hal::Clock& clock, const std
     std::snprintf(b, sizeof b, "%9.1f ms  ", static_cast<double>(clock.now_ns() - t0) * 1e-6);
     return std::string(b);
   };
-  auto send = [&](const protocol::Frame& f, bool print) {
-    hal::CanFrame h;
-    h.id = f.id;
-    h.dlc = f.dlc;
-    h.data = f.data;
-    const Status s = link.send(h, 10);
+  auto send = [&](const CanFrame& f, bool print) {
+    const Status s = link.send(f, 10);
     if (!s.ok()) out << stamp() << "TX failed: " << s.detail() << "\n";
     if (print) out << stamp() << "TX " << describe(*protocol::decode(o.ids, f), f) << "\n";
   };
@@ -212,20 +208,17 @@ int run(const Options& o, hal::CanLink& link, const hal::Clock& clock, const std
       if (idle) idle();
       continue;
     }
-    protocol::Frame pf;
-    pf.id = f->id;
-    pf.dlc = f->dlc;
-    pf.data = f->data;
-    const auto acc = rx.accept(pf);
+    const CanFrame& frame = *f;
+    const auto acc = rx.accept(frame);
     if (!acc.ok()) {
-      out << stamp() << "RX " << std::hex << pf.id << std::dec << " dropped: " << protocol::to_string(acc.reject) << "\n";
+      out << stamp() << "RX " << std::hex << frame.id << std::dec << " dropped: " << protocol::to_string(acc.reject) << "\n";
       continue;
     }
     const protocol::Message& m = acc.message;
     // Cyclic statuses of nothing new are noise in a bring-up log: print state changes.
     const bool quiet_status = m.kind == protocol::Kind::status && m.status.result_tag == 0 && echoed &&
                               m.status.request_id == req.request_id && m.status.state == last;
-    if (!quiet_status) out << stamp() << "RX " << describe(m, pf) << "\n";
+    if (!quiet_status) out << stamp() << "RX " << describe(m, frame) << "\n";
     protocol::CommittedResult cr;
     if (asmb.feed(m, now, cr)) {
       out << stamp() << describe(cr) << "\n";
@@ -267,7 +260,7 @@ int decode(std::istream& in, const protocol::MessageIds& ids, std::ostream& out)
     std::istringstream ls(line);
     std::vector<std::string> tok;
     for (std::string s; ls >> s;) tok.push_back(s);
-    protocol::Frame f;
+    CanFrame f;
     bool ok = false;
     for (std::size_t i = 0; i < tok.size() && !ok; ++i) {
       const auto hash = tok[i].find('#');

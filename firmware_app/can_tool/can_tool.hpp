@@ -51,7 +51,7 @@ int run(const Options& o, hal::CanLink& link, const hal::Clock& clock, const std
 int decode(std::istream& in, const protocol::MessageIds& ids, std::ostream& out);
 
 /// One frame as text (also used by decode): "688 [3e 36 ...] PM_Status ...".
-std::string describe(const protocol::Message& m, const protocol::Frame& f);
+std::string describe(const protocol::Message& m, const CanFrame& f);
 std::string describe(const protocol::CommittedResult& r);
 
 }  // namespace sqpose::can_tool

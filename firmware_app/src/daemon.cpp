@@ -2,7 +2,6 @@
 // sqposed's loop: see daemon.hpp and docs/can-protocol.md ("Behaviour").
 #include "sqpose/app/daemon.hpp"
 
-#include "can_frames.hpp"
 #include "sqpose/hal/capacity.hpp"
 
 #include <algorithm>
@@ -139,7 +138,7 @@ void Daemon::service(hal::MonoNs now) {
   for (int i = 0; i < 64; ++i) {
     auto f = io_.can.receive(0);
     if (!f) break;
-    on_frame(to_protocol(*f), now);
+    on_frame(*f, now);
   }
   // 3. Timers.
   check_timers(now);
@@ -163,7 +162,7 @@ void Daemon::housekeeping(hal::MonoNs now) {
   }
 }
 
-void Daemon::on_frame(const protocol::Frame& f, hal::MonoNs now) {
+void Daemon::on_frame(const CanFrame& f, hal::MonoNs now) {
   const auto o = rx_.accept(f);
   if (!o.ok()) {
     io_.log.write(Level::debug, "CAN: frame 0x%03X dropped: %s", f.id, protocol::to_string(o.reject));
@@ -668,7 +667,7 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
   const std::uint8_t c[4] = {tx_.next(kParts[0]), tx_.next(kParts[1]), tx_.next(kParts[2]), tx_.next(kParts[3])};
   bool sent = true;
   int parts_sent = 0;
-  for (const protocol::Frame& f : protocol::encode_result(config_.ids, r, tag_, c)) {
+  for (const CanFrame& f : protocol::encode_result(config_.ids, r, tag_, c)) {
     if (!send(f)) {
       sent = false;
       break;  // without all four parts there is no result: the rest would be noise
@@ -717,8 +716,8 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
   }
 }
 
-bool Daemon::send(const protocol::Frame& f) {
-  const Status s = io_.can.send(to_hal(f), 0);
+bool Daemon::send(const CanFrame& f) {
+  const Status s = io_.can.send(f, 0);
   if (!s.ok()) {
     if (stats_.tx_errors++ == 0 || s.code() != Errc::busy) {
       io_.log.write(Level::warning, "CAN: send 0x%03X failed: %s", f.id, s.detail());
@@ -740,8 +739,8 @@ bool Daemon::send_status(std::uint8_t tag, hal::MonoNs now, std::uint8_t confide
   m.object_class = object_class;
   m.age_4ms = age;
   const protocol::TxCounters before = tx_;
-  const protocol::Frame f = protocol::encode(config_.ids, m, tx_.next(protocol::Offset::status));
-  const Status s = io_.can.send(to_hal(f), 0);
+  const CanFrame f = protocol::encode(config_.ids, m, tx_.next(protocol::Offset::status));
+  const Status s = io_.can.send(f, 0);
   if (!s.ok()) tx_ = before;  // not transmitted: the counter is not used
   if (s.ok()) {
     ++stats_.status_sent;

@@ -12,7 +12,6 @@
 
 #include <Eigen/Geometry>  // cross(): declared by Eigen/Core, defined here (Release links failed without it)
 
-#include "can_frames.hpp"
 #include "sqpose/hal/depth_convert.hpp"
 #include "sqpose/hal/kinect_protocol.hpp"
 #include "sqpose/synth/table_scene.hpp"
@@ -223,7 +222,7 @@ void SimArm::clear() noexcept {
   results_.clear();
 }
 
-void SimArm::send_raw(const protocol::Frame& f) { (void)link_.send(to_hal(f), 0); }
+void SimArm::send_raw(const CanFrame& f) { (void)link_.send(f, 0); }
 
 std::uint8_t SimArm::request(protocol::Command c, protocol::FrameSel frame, std::uint8_t target_class,
                              protocol::SelectMode select, std::uint16_t timeout_ms) {
@@ -260,7 +259,7 @@ void SimArm::step() {
   for (int i = 0; i < 64; ++i) {
     auto f = link_.receive(0);
     if (!f) break;
-    const auto o = rx_.accept(to_protocol(*f));
+    const auto o = rx_.accept(*f);
     if (!o.ok()) continue;
     if (o.message.kind == protocol::Kind::status && statuses_.size() < statuses_.capacity()) {
       statuses_.push_back({now, o.message.status});

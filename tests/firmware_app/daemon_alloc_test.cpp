@@ -31,8 +31,9 @@ TEST(DaemonAllocation, TheRequestAndTrackLoopAllocatesNothing) {
   b.arm().request(Command::track);
   b.run_for(1000);
   b.arm().request(Command::cancel);
-  protocol::Frame junk;
+  CanFrame junk;
   junk.id = b.config().ids.base;
+  junk.dlc = protocol::kDlc;
   b.arm().send_raw(junk);  // bad CRC
   b.run_for(50);
   b.arm().set_alive(false);

@@ -159,7 +159,7 @@ TEST_F(FaultTest, ControllerSilenceStopsTrackAndItsReturnSendsNothingStale) {
 /// frames is an attack the protocol cannot tell from the arm: CAN has no authentication.)
 struct Flood {
   SimBoard* b = nullptr;
-  protocol::Frame replay{};
+  CanFrame replay{};
   std::uint64_t garbage = 0, unused = 0, foreign = 0;
   static void fn(void* ctx, hal::MonoNs /*now*/) {
     auto& f = *static_cast<Flood*>(ctx);

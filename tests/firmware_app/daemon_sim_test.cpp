@@ -151,21 +151,21 @@ TEST_F(SimTest, CorruptStaleDuplicateAndWrongIdFramesAreRejectedAndCounted) {
   const std::uint64_t requests = b->daemon().stats().requests;
   protocol::PoseRequest req{200, Command::locate, 0, FrameSel::camera, SelectMode::nearest, 0};
   // Corrupted CRC.
-  protocol::Frame f = protocol::encode(ids, req, tx.next(protocol::Offset::request));
+  CanFrame f = protocol::encode(ids, req, tx.next(protocol::Offset::request));
   f.data[3] ^= 0x02;
   b->arm().send_raw(f);
   // A request payload under the alive identifier.
-  protocol::Frame w = protocol::encode(ids, req, tx.next(protocol::Offset::request));
+  CanFrame w = protocol::encode(ids, req, tx.next(protocol::Offset::request));
   w.id = ids.id(protocol::Offset::alive);
   b->arm().send_raw(w);
   // A frame of the PM's own (status) sent by the arm (the link's filter drops it), and an
   // unused id of the PM's half of the block (the receiver drops it).
   b->arm().send_raw(protocol::encode(ids, protocol::StatusMsg{}, 0));
-  protocol::Frame unused = f;
+  CanFrame unused = f;
   unused.id = static_cast<std::uint16_t>(ids.base + 5);
   b->arm().send_raw(unused);
   // A short frame.
-  protocol::Frame s = protocol::encode(ids, req, tx.next(protocol::Offset::request));
+  CanFrame s = protocol::encode(ids, req, tx.next(protocol::Offset::request));
   s.dlc = 6;
   b->arm().send_raw(s);
   b->run_for(5);
@@ -173,7 +173,7 @@ TEST_F(SimTest, CorruptStaleDuplicateAndWrongIdFramesAreRejectedAndCounted) {
   EXPECT_EQ(b->arm().first_echo(200, 0), nullptr) << "nothing was acknowledged";
   // A good one, then the same frame again (duplicate), then a stale one (old counter).
   const std::uint8_t c = tx.next(protocol::Offset::request);
-  const protocol::Frame good = protocol::encode(ids, req, c);
+  const CanFrame good = protocol::encode(ids, req, c);
   b->arm().send_raw(good);
   b->arm().send_raw(good);
   b->arm().send_raw(protocol::encode(ids, req, static_cast<std::uint8_t>((c + 10) & 0x0F)));
@@ -188,7 +188,7 @@ TEST_F(SimTest, CorruptStaleDuplicateAndWrongIdFramesAreRejectedAndCounted) {
   EXPECT_EQ(b->daemon().stats().requests, requests + 1) << "the good request ran once";
   EXPECT_EQ(b->arm().results().front().status.request_id, 200);
   // Frames outside the block never reach the daemon (the link's filter counts them).
-  protocol::Frame foreign = good;
+  CanFrame foreign = good;
   foreign.id = 0x123;
   b->arm().send_raw(foreign);
   b->run_for(2);

@@ -41,9 +41,9 @@ bool finite(const ObjectResult& r) {
 
 // Re-encodes a decoded message; bytes 2..7 must be what the frame carried (masked to the
 // bits the protocol defines).
-void check_reencode(const MessageIds& ids, const Frame& f, const Message& m) {
+void check_reencode(const MessageIds& ids, const CanFrame& f, const Message& m) {
   std::array<std::uint8_t, 8> want = f.data;
-  Frame g;
+  CanFrame g;
   switch (m.kind) {
     case Kind::request:
       g = encode(ids, m.request, m.counter);
@@ -135,7 +135,7 @@ void round_trips(const MessageIds& ids, FuzzInput& in) {
   const std::array<std::uint8_t, 4> counters{counter, counter, counter, counter};
   const auto frames = encode_result(ids, r, tag, counters);
   ObjectResult got;
-  for (const Frame& f : frames) {
+  for (const CanFrame& f : frames) {
     auto m = decode(ids, f);
     FUZZ_CHECK(m.has_value() && m->tag == tag && m->counter == counter);
     switch (m->kind) {
@@ -193,7 +193,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   std::uint64_t fed = 0;
 
   while (in.remaining() >= 12) {
-    Frame f;
+    CanFrame f;
     f.id = static_cast<std::uint16_t>((in.byte() | (in.byte() << 8)) & 0x7FF);
     // Most frames are close to the block, so the interesting paths are reached.
     if ((f.id & 0x400) == 0) f.id = static_cast<std::uint16_t>(ids.base + (f.id & 0x0F));

@@ -399,7 +399,7 @@ class Harness {
 
   // ---- the controller's frames: at most one per checkpoint segment ----
 
-  void deliver(const protocol::Frame& f) {
+  void deliver(const CanFrame& f) {
     hal::RawCanFrame raw;
     raw.can_id = f.id;
     raw.len = f.dlc;
@@ -420,7 +420,7 @@ class Harness {
     }
     const auto id = static_cast<std::uint16_t>(raw.can_id);
     if ((id & 0x7F8) != config_.ids.base) return;  // the daemon's filter
-    protocol::Frame f;
+    CanFrame f;
     f.id = id;
     f.dlc = raw.len;
     for (std::uint8_t i = 0; i < raw.len; ++i) f.data[i] = raw.data[i];
@@ -606,7 +606,7 @@ class Harness {
       FUZZ_CHECK(f->dlc == protocol::kDlc);
       const unsigned off = f->id - config_.ids.base;
       FUZZ_CHECK(f->id >= config_.ids.base && off >= 0x8 && off <= 0xC);
-      protocol::Frame p;
+      CanFrame p;
       p.id = f->id;
       p.dlc = f->dlc;
       p.data = f->data;

@@ -14,7 +14,7 @@
 
 namespace sqpose::test {
 
-inline std::vector<std::pair<std::string, double>> dbc_signals(const protocol::Frame& f,
+inline std::vector<std::pair<std::string, double>> dbc_signals(const CanFrame& f,
                                                                const protocol::Message& m) {
   using protocol::Kind;
   const double deg = 180.0 / std::numbers::pi;

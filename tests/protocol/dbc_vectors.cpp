@@ -17,7 +17,7 @@ using namespace sqpose::protocol;
 
 namespace {
 
-void emit(const MessageIds& ids, const Frame& f) {
+void emit(const MessageIds& ids, const CanFrame& f) {
   auto m = decode(ids, f);
   if (!m) {
     std::fprintf(stderr, "our decoder refused a frame it encoded\n");
@@ -70,7 +70,7 @@ int main(int argc, char** argv) {
     }
     const std::uint8_t c[4] = {static_cast<std::uint8_t>(u8() & 0x0F), static_cast<std::uint8_t>(u8() & 0x0F),
                                static_cast<std::uint8_t>(u8() & 0x0F), static_cast<std::uint8_t>(u8() & 0x0F)};
-    for (const Frame& f : encode_result(ids, o, static_cast<std::uint8_t>(u8() & 0x0F), c)) emit(ids, f);
+    for (const CanFrame& f : encode_result(ids, o, static_cast<std::uint8_t>(u8() & 0x0F), c)) emit(ids, f);
   }
   return 0;
 }

@@ -18,19 +18,19 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-std::string hex(const Frame& f) {
+std::string hex(const CanFrame& f) {
   char b[64];
   std::snprintf(b, sizeof b, "%03x %02x %02x %02x %02x %02x %02x %02x %02x", f.id, f.data[0], f.data[1],
                 f.data[2], f.data[3], f.data[4], f.data[5], f.data[6], f.data[7]);
   return b;
 }
 
-Frame frame_of(std::uint16_t id, std::array<std::uint8_t, 8> d) { return Frame{id, 8, d}; }
+CanFrame frame_of(std::uint16_t id, std::array<std::uint8_t, 8> d) { return CanFrame{id, 8, d}; }
 
 /// The documented vectors, as the codec produces them from their meaning.
-std::vector<Frame> vector_frames() {
+std::vector<CanFrame> vector_frames() {
   const MessageIds ids;
-  std::vector<Frame> v;
+  std::vector<CanFrame> v;
   v.push_back(encode(ids, PoseRequest{7, Command::locate, 0, FrameSel::robot_base, SelectMode::nearest, 1500}, 1));
   v.push_back(encode(ids, Alive{ArmState::idle, true, false}, 2));
   v.push_back(encode(ids, StatusMsg{0, 7, RequestState::accepted, ModuleState::ready, 0, 0, 0, 0}, 5));
@@ -44,7 +44,7 @@ std::vector<Frame> vector_frames() {
   o.objects_seen = 3;
   o.points_used = 1234;
   const std::uint8_t c[4] = {5, 5, 5, 5};
-  for (const Frame& f : encode_result(ids, o, 3, c)) v.push_back(f);
+  for (const CanFrame& f : encode_result(ids, o, 3, c)) v.push_back(f);
   v.push_back(encode(ids, StatusMsg{3, 7, RequestState::result_ready, ModuleState::ready, 0, 175, 0, 12}, 6));
   v.push_back(encode(ids, PoseRequest{8, Command::track, 2, FrameSel::camera, SelectMode::largest, 0}, 2));
   v.push_back(encode(ids, PoseRequest{9, Command::cancel, 0, FrameSel::camera, SelectMode::nearest, 0}, 3));
@@ -81,7 +81,7 @@ TEST(Vectors, TheDocumentListsExactlyTheTestedVectors) {
     if (std::regex_search(line, m, row)) doc.push_back(m[1].str() + " " + m[2].str());
   }
   std::vector<std::string> ours;
-  for (const Frame& f : vector_frames()) ours.push_back(hex(f));
+  for (const CanFrame& f : vector_frames()) ours.push_back(hex(f));
   EXPECT_EQ(doc, ours);
 }
 
@@ -125,7 +125,7 @@ TEST(Codec, ResultRoundTripsWithinQuantisation) {
     o.points_used = static_cast<std::uint16_t>(i * 97);
     const std::uint8_t c[4] = {1, 2, 3, 4};
     ObjectResult back;
-    for (const Frame& f : encode_result(ids, o, 9, c)) {
+    for (const CanFrame& f : encode_result(ids, o, 9, c)) {
       auto m = decode(ids, f);
       ASSERT_TRUE(m);
       EXPECT_EQ(m->tag, 9);
@@ -223,19 +223,19 @@ TEST(Receiver, RejectsAndCountsEachFaultOnce) {
   Receiver pm(ids, Receiver::Side::module);
   TxCounters tx;
   const PoseRequest req{5, Command::locate, 0, FrameSel::camera, SelectMode::nearest, 0};
-  Frame good = encode(ids, req, tx.next(Offset::request));
+  CanFrame good = encode(ids, req, tx.next(Offset::request));
   EXPECT_TRUE(pm.accept(good).ok());
   EXPECT_EQ(pm.accept(good).reject, Reject::duplicate);  // the same frame again
 
-  Frame corrupt = encode(ids, req, tx.next(Offset::request));
+  CanFrame corrupt = encode(ids, req, tx.next(Offset::request));
   corrupt.data[4] ^= 0x10;
   EXPECT_EQ(pm.accept(corrupt).reject, Reject::bad_crc);
 
-  Frame wrong_id = encode(ids, req, tx.next(Offset::request));
+  CanFrame wrong_id = encode(ids, req, tx.next(Offset::request));
   wrong_id.id = ids.id(Offset::alive);  // a request payload under the alive id
   EXPECT_EQ(pm.accept(wrong_id).reject, Reject::bad_crc);
 
-  Frame short_frame = encode(ids, req, tx.next(Offset::request));
+  CanFrame short_frame = encode(ids, req, tx.next(Offset::request));
   short_frame.dlc = 7;
   EXPECT_EQ(pm.accept(short_frame).reject, Reject::bad_dlc);
 
@@ -244,7 +244,7 @@ TEST(Receiver, RejectsAndCountsEachFaultOnce) {
   EXPECT_EQ(pm.accept(encode(ids, StatusMsg{}, 0)).reject, Reject::unexpected_id);  // PM's own
 
   // Stale: a frame from earlier (counter behind) is a sequence error.
-  Frame stale = encode(ids, req, 14);  // two behind the last accepted (0)
+  CanFrame stale = encode(ids, req, 14);  // two behind the last accepted (0)
   EXPECT_EQ(pm.accept(stale).reject, Reject::sequence);
 
   const auto& s = pm.stats();
@@ -274,7 +274,7 @@ TEST(Fuzz, RandomFramesNeverCrashAndAreCountedOnce) {
   std::mt19937_64 rng(11);
   const int n = 200000;
   for (int i = 0; i < n; ++i) {
-    Frame f;
+    CanFrame f;
     f.id = static_cast<std::uint16_t>((rng() & 1) ? ids.base + (rng() % 16) : rng() % 0x800);
     f.dlc = static_cast<std::uint8_t>((rng() % 4) ? 8 : rng() % 9);
     for (auto& b : f.data) b = static_cast<std::uint8_t>(rng());
@@ -302,16 +302,16 @@ struct AssemblerTest : ::testing::Test {
     o.e2 = 0.9;
     return o;
   }();
-  std::array<Frame, 4> data(std::uint8_t tag) {
+  std::array<CanFrame, 4> data(std::uint8_t tag) {
     const std::uint8_t c[4] = {tx.next(Offset::position), tx.next(Offset::orientation), tx.next(Offset::size),
                                tx.next(Offset::shape)};
     return encode_result(ids, obj, tag, c);
   }
-  Frame commit(std::uint8_t tag) {
+  CanFrame commit(std::uint8_t tag) {
     return encode(ids, StatusMsg{tag, 1, RequestState::result_ready, ModuleState::ready, 0, 150, 0, 10},
                   tx.next(Offset::status));
   }
-  bool feed(const Frame& f, std::int64_t t, CommittedResult& out) {
+  bool feed(const CanFrame& f, std::int64_t t, CommittedResult& out) {
     auto o = ac.accept(f);
     return o.ok() && asmb.feed(o.message, t, out);
   }
@@ -319,7 +319,7 @@ struct AssemblerTest : ::testing::Test {
 
 TEST_F(AssemblerTest, CompleteTagCommits) {
   CommittedResult r;
-  for (const Frame& f : data(4)) EXPECT_FALSE(feed(f, 1'000'000, r));
+  for (const CanFrame& f : data(4)) EXPECT_FALSE(feed(f, 1'000'000, r));
   ASSERT_TRUE(feed(commit(4), 2'000'000, r));
   EXPECT_EQ(r.tag, 4);
   EXPECT_NEAR(r.result.position.z(), 0.9, 1e-9);
@@ -339,9 +339,9 @@ TEST_F(AssemblerTest, MissingPartOtherTagOrOldPartCommitsNothing) {
   feed(d7[2], 0, r);
   feed(d7[3], 0, r);
   EXPECT_FALSE(feed(commit(7), 0, r));  // position is tag 6
-  for (const Frame& f : data(8)) feed(f, 0, r);
+  for (const CanFrame& f : data(8)) feed(f, 0, r);
   EXPECT_FALSE(feed(commit(8), 21'000'000, r));  // 21 ms after the data
-  for (const Frame& f : data(9)) feed(f, 0, r);
+  for (const CanFrame& f : data(9)) feed(f, 0, r);
   EXPECT_FALSE(feed(commit(0), 0, r));  // a cyclic status commits nothing
   EXPECT_EQ(asmb.committed(), 0u);
   EXPECT_EQ(asmb.incomplete(), 3u);
@@ -351,7 +351,7 @@ TEST_F(AssemblerTest, CorruptedDataFrameBlocksTheCommit) {
   CommittedResult r;
   auto d = data(2);
   d[1].data[3] ^= 1;  // corrupt orientation: rejected by CRC, never reaches the assembler
-  for (const Frame& f : d) feed(f, 0, r);
+  for (const CanFrame& f : d) feed(f, 0, r);
   EXPECT_FALSE(feed(commit(2), 0, r));
   EXPECT_EQ(ac.stats().bad_crc, 1u);
 }

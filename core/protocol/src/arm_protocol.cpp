@@ -34,11 +34,11 @@ std::int16_t get_i16(const std::array<std::uint8_t, 8>& d, int at) noexcept {
   return static_cast<std::int16_t>(get_u16(d, at));
 }
 
-Frame finish(std::uint16_t id, std::array<std::uint8_t, 8> d, std::uint8_t counter,
+CanFrame finish(std::uint16_t id, std::array<std::uint8_t, 8> d, std::uint8_t counter,
              std::uint8_t tag) noexcept {
   d[1] = static_cast<std::uint8_t>((counter & 0x0F) | ((tag & 0x0F) << 4));
   d[0] = frame_crc(id, d);
-  return Frame{id, kDlc, d};
+  return CanFrame{id, kDlc, d};
 }
 
 std::size_t part_index(Kind k) noexcept {
@@ -179,7 +179,7 @@ Mat3d matrix_from_rpy(const Vec3d& rpy) noexcept {
   return R;
 }
 
-Frame encode(const MessageIds& ids, const PoseRequest& m, std::uint8_t counter) noexcept {
+CanFrame encode(const MessageIds& ids, const PoseRequest& m, std::uint8_t counter) noexcept {
   std::array<std::uint8_t, 8> d{};
   d[2] = m.request_id;
   d[3] = static_cast<std::uint8_t>(m.command);
@@ -190,14 +190,14 @@ Frame encode(const MessageIds& ids, const PoseRequest& m, std::uint8_t counter) 
   return finish(ids.id(Offset::request), d, counter, 0);
 }
 
-Frame encode(const MessageIds& ids, const Alive& m, std::uint8_t counter) noexcept {
+CanFrame encode(const MessageIds& ids, const Alive& m, std::uint8_t counter) noexcept {
   std::array<std::uint8_t, 8> d{};
   d[2] = static_cast<std::uint8_t>(m.arm_state);
   d[3] = static_cast<std::uint8_t>((m.motion_enabled ? 1 : 0) | (m.camera_on_arm ? 2 : 0));
   return finish(ids.id(Offset::alive), d, counter, 0);
 }
 
-Frame encode(const MessageIds& ids, const StatusMsg& m, std::uint8_t counter) noexcept {
+CanFrame encode(const MessageIds& ids, const StatusMsg& m, std::uint8_t counter) noexcept {
   std::array<std::uint8_t, 8> d{};
   d[2] = m.request_id;
   d[3] = static_cast<std::uint8_t>(m.state);
@@ -208,9 +208,9 @@ Frame encode(const MessageIds& ids, const StatusMsg& m, std::uint8_t counter) no
   return finish(ids.id(Offset::status), d, counter, m.result_tag);
 }
 
-std::array<Frame, 4> encode_result(const MessageIds& ids, const ObjectResult& r, std::uint8_t tag,
+std::array<CanFrame, 4> encode_result(const MessageIds& ids, const ObjectResult& r, std::uint8_t tag,
                                    std::span<const std::uint8_t, 4> counters) noexcept {
-  std::array<Frame, 4> out{};
+  std::array<CanFrame, 4> out{};
   std::array<std::uint8_t, 8> d{};
   for (int k = 0; k < 3; ++k) {
     put_u16(d, 2 + 2 * k, static_cast<std::uint16_t>(scaled<std::int16_t>(r.position[k], 0.00025)));
@@ -234,7 +234,7 @@ std::array<Frame, 4> encode_result(const MessageIds& ids, const ObjectResult& r,
   return out;
 }
 
-Result<Message> decode(const MessageIds& ids, const Frame& f) noexcept {
+Result<Message> decode(const MessageIds& ids, const CanFrame& f) noexcept {
   if (f.id < ids.base || f.id >= ids.base + 16) return unexpected(Errc::not_found, "not a sqpose identifier");
   Message m;
   switch (static_cast<Offset>(f.id - ids.base)) {
@@ -320,7 +320,7 @@ void Receiver::resync() noexcept {
   for (auto& c : counters_) c.reset();
 }
 
-Receiver::Outcome Receiver::accept(const Frame& f) noexcept {
+Receiver::Outcome Receiver::accept(const CanFrame& f) noexcept {
   Outcome o;
   if (f.id < ids_.base || f.id >= ids_.base + 16) {
     ++stats_.foreign_id;

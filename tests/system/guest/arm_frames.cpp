@@ -34,7 +34,7 @@ int main(int argc, char** argv) {
     for (unsigned k = 0; k < sent_alive % 16; ++k) (void)tx.next(Offset::alive);
     for (unsigned k = 0; k < sent_request % 16; ++k) (void)tx.next(Offset::request);
   }
-  auto print = [](int delay, const Frame& f) {
+  auto print = [](int delay, const sqpose::CanFrame& f) {
     std::printf("%d %03X#", delay, f.id);
     for (int i = 0; i < f.dlc; ++i) std::printf("%02X", f.data[static_cast<std::size_t>(i)]);
     std::printf("\n");

@@ -135,7 +135,7 @@ class Daemon {
   bool camera_ok() const noexcept { return io_.camera && !(faults_ & protocol::fault::camera); }
 
  private:
-  void on_frame(const protocol::Frame& f, hal::MonoNs now);
+  void on_frame(const CanFrame& f, hal::MonoNs now);
   void on_request(const protocol::PoseRequest& r, hal::MonoNs now);
   void on_alive(const protocol::Alive& a, hal::MonoNs now);
   void check_timers(hal::MonoNs now);
@@ -155,7 +155,7 @@ class Daemon {
   void reply(std::uint8_t request_id, protocol::RequestState s, hal::MonoNs now);
   bool send_status(std::uint8_t tag, hal::MonoNs now, std::uint8_t confidence = 0,
                    std::uint8_t object_class = 0, std::uint8_t age = 0);
-  bool send(const protocol::Frame& f);
+  bool send(const CanFrame& f);
   void update_module(hal::MonoNs now);
   void refresh_estop();
   int select_target(bool& any_candidate);

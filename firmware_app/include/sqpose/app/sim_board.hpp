@@ -118,7 +118,7 @@ class SimArm {
   void set_alive(bool on) noexcept { alive_ = on; }
   void set_arm_state(protocol::ArmState s) noexcept { arm_state_ = s; }
   /// Sends a raw frame (for corruption tests).
-  void send_raw(const protocol::Frame& f);
+  void send_raw(const CanFrame& f);
   protocol::TxCounters& counters() noexcept { return tx_; }
 
   // What arrived.

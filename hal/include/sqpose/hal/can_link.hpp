@@ -9,29 +9,15 @@
 #include <cstdint>
 #include <span>
 
+#include "sqpose/core/can_frame.hpp"
 #include "sqpose/core/status.hpp"
 
 namespace sqpose::hal {
 
-inline constexpr std::uint16_t kCanMaxStdId = 0x7FF;
-inline constexpr std::uint8_t kCanMaxDlc = 8;
-
-/// One classic CAN 2.0A data frame. Remote frames and 29-bit identifiers are not part of
-/// the arm protocol: links reject them on receive and refuse them on send.
-struct CanFrame {
-  std::uint16_t id = 0;   ///< 11-bit identifier, 0..0x7FF.
-  std::uint8_t dlc = 0;   ///< Data length, 0..8.
-  std::array<std::uint8_t, 8> data{};
-
-  constexpr bool valid() const noexcept { return id <= kCanMaxStdId && dlc <= kCanMaxDlc; }
-  friend constexpr bool operator==(const CanFrame& a, const CanFrame& b) noexcept {
-    if (a.id != b.id || a.dlc != b.dlc) return false;
-    for (std::uint8_t i = 0; i < a.dlc && i < kCanMaxDlc; ++i) {
-      if (a.data[i] != b.data[i]) return false;
-    }
-    return true;  // bytes past dlc are not part of the frame
-  }
-};
+/// The frame type is core's (the protocol codec uses the same one).
+using sqpose::CanFrame;
+using sqpose::kCanMaxDlc;
+using sqpose::kCanMaxStdId;
 
 /// Accept a frame when (frame.id & mask) == (id & mask). A link with no filter receives
 /// every data frame; set_filters() with an empty list makes it receive nothing.

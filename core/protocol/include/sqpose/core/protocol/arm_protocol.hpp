@@ -6,15 +6,17 @@
 // vectors that tests/protocol checks) and docs/sqpose.dbc the same layout for bus tools.
 //
 // Used by the daemon (firmware_app), by the simulated arm controller and by the host tool.
-// Pure bytes in, bytes out: no OS, no I/O, no allocation, no exceptions. Physical values
-// are SI (metres, radians) in the structs named *Physical / ObjectResult; scaled integers
-// exist only in the wire structs and inside encode/decode.
+// Pure bytes in, bytes out: no OS, no I/O, no allocation, no exceptions. Frames are core's
+// CanFrame, the type the HAL's CanLink carries, so nothing converts between bus and codec.
+// Physical values are SI (metres, radians) in ObjectResult; scaled integers exist only in
+// the wire structs and inside encode/decode.
 #pragma once
 
 #include <array>
 #include <cstdint>
 #include <span>
 
+#include "sqpose/core/can_frame.hpp"
 #include "sqpose/core/status.hpp"
 #include "sqpose/core/types.hpp"
 
@@ -55,14 +57,6 @@ struct MessageIds {
   }
   /// Ok, or Errc::invalid_argument ("CAN base id must be a multiple of 0x10 in 0x010..0x7F0").
   Status validate() const noexcept;
-};
-
-/// A classic CAN 2.0A data frame as the protocol sees it (the HAL's CanFrame has the same
-/// fields; the daemon converts).
-struct Frame {
-  std::uint16_t id = 0;
-  std::uint8_t dlc = kDlc;
-  std::array<std::uint8_t, 8> data{};
 };
 
 // ---- CRC ----
@@ -164,11 +158,11 @@ Mat3d matrix_from_rpy(const Vec3d& rpy) noexcept;
 /// Encoders fill bytes 1..7 (counter in byte 1 bits 0..3, tag in bits 4..7 where the
 /// message has one) and the CRC in byte 0. Values beyond a field's range saturate;
 /// non-finite values encode as 0 (the daemon never sends them: it checks first).
-Frame encode(const MessageIds& ids, const PoseRequest& m, std::uint8_t counter) noexcept;
-Frame encode(const MessageIds& ids, const Alive& m, std::uint8_t counter) noexcept;
-Frame encode(const MessageIds& ids, const StatusMsg& m, std::uint8_t counter) noexcept;
+CanFrame encode(const MessageIds& ids, const PoseRequest& m, std::uint8_t counter) noexcept;
+CanFrame encode(const MessageIds& ids, const Alive& m, std::uint8_t counter) noexcept;
+CanFrame encode(const MessageIds& ids, const StatusMsg& m, std::uint8_t counter) noexcept;
 /// The four data frames of a result, in order position, orientation, size, shape.
-std::array<Frame, 4> encode_result(const MessageIds& ids, const ObjectResult& r, std::uint8_t tag,
+std::array<CanFrame, 4> encode_result(const MessageIds& ids, const ObjectResult& r, std::uint8_t tag,
                                    std::span<const std::uint8_t, 4> counters) noexcept;
 
 /// Which message a frame is, by identifier.
@@ -203,7 +197,7 @@ const char* to_string(Reject r) noexcept;
 /// Decodes a frame's fields by identifier, without checks (CRC, counter): for bus
 /// monitors that show everything. \return Errc::not_found for an id outside the block's
 /// seven messages, Errc::invalid_argument for DLC != 8.
-Result<Message> decode(const MessageIds& ids, const Frame& f) noexcept;
+Result<Message> decode(const MessageIds& ids, const CanFrame& f) noexcept;
 
 // ---- alive counters ----
 
@@ -260,7 +254,7 @@ class Receiver {
     Message message{};
     bool ok() const noexcept { return reject == Reject::none; }
   };
-  Outcome accept(const Frame& f) noexcept;
+  Outcome accept(const CanFrame& f) noexcept;
 
   const ReceiverStats& stats() const noexcept { return stats_; }
   /// Forget the counters' history (e.g. after the peer was lost: it may have restarted).
