@@ -128,7 +128,7 @@ std::string parse(const std::vector<std::string>& a, Options& o) {
     const std::string& k = a[i];
     const std::string& v = a[++i];
     long long n = 0;
-    if (k == "--base" && parse_uint(v, 0, 0x7FF, n)) {
+    if (k == "--base" && parse_uint(v, 0, kCanMaxStdId, n)) {
       o.ids.base = static_cast<std::uint16_t>(n);
       if (!o.ids.validate().ok()) return o.ids.validate().detail();
     } else if (k == "--frame" && (v == "base" || v == "camera")) {
@@ -154,7 +154,7 @@ std::string parse(const std::vector<std::string>& a, Options& o) {
 
 int run(const Options& o, hal::CanLink& link, const hal::Clock& clock, const std::function<void()>& idle,
         std::ostream& out) {
-  const hal::CanFilter filter{static_cast<std::uint16_t>(o.ids.base + 8), 0x7F8};
+  const hal::CanFilter filter{o.ids.id(protocol::Offset::status), protocol::kHalfBlockMask};
   if (const Status s = link.set_filters({&filter, 1}); !s.ok()) {
     out << "cannot set the receive filter: " << s.detail() << "\n";
     return 1;
@@ -266,7 +266,7 @@ int decode(std::istream& in, const protocol::MessageIds& ids, std::ostream& out)
       const auto hash = tok[i].find('#');
       if (hash == std::string::npos) continue;  // candump -L / cansend: ID#HEX
       long long id = 0;
-      if (!parse_uint("0x" + tok[i].substr(0, hash), 0, 0x7FF, id)) break;
+      if (!parse_uint("0x" + tok[i].substr(0, hash), 0, kCanMaxStdId, id)) break;
       const std::string hex = tok[i].substr(hash + 1);
       if (hex.size() % 2 || hex.size() > 16) break;
       f.id = static_cast<std::uint16_t>(id);
@@ -282,7 +282,7 @@ int decode(std::istream& in, const protocol::MessageIds& ids, std::ostream& out)
       for (std::size_t i = 0; i + 2 < tok.size() && !ok; ++i) {
         long long id = 0, dlc = 0;
         if (tok[i + 1].size() < 3 || tok[i + 1].front() != '[' ||
-            !parse_uint(tok[i + 1].substr(1, tok[i + 1].size() - 2), 0, 8, dlc) || !parse_uint("0x" + tok[i], 0, 0x7FF, id)) {
+            !parse_uint(tok[i + 1].substr(1, tok[i + 1].size() - 2), 0, kCanMaxDlc, dlc) || !parse_uint("0x" + tok[i], 0, kCanMaxStdId, id)) {
           continue;
         }
         if (i + 2 + static_cast<std::size_t>(dlc) > tok.size()) break;

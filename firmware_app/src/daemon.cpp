@@ -21,6 +21,12 @@ double steady_ms() { return static_cast<double>(hal::SteadyClock::instance().now
 bool finds(Command c) { return c == Command::locate || c == Command::track || c == Command::learn; }
 
 constexpr hal::MonoNs kCameraRetryMinNs = 100 * hal::kNsPerMs;
+// What one step takes at most: e-stop edges (the level is read after them) and CAN frames
+// (the rest waits for the next step, so a flooding bus cannot hold the loop).
+constexpr int kMaxEstopEdgesPerStep = 16;
+constexpr int kMaxCanFramesPerStep = 64;
+// Points of an object its fit RMS samples, evenly spaced (all of a smaller object).
+constexpr std::size_t kFitRmsSamples = 256;
 
 }  // namespace
 
@@ -41,7 +47,7 @@ Status Daemon::start() {
   next_status_ns_ = now;
   last_kick_ns_ = now;
   // The PM receives its block's lower half: base .. base + 7.
-  const hal::CanFilter filter{config_.ids.base, 0x7F8};
+  const hal::CanFilter filter{config_.ids.base, protocol::kHalfBlockMask};
   if (const Status s = io_.can.set_filters({&filter, 1}); !s.ok()) {
     io_.log.write(Level::error, "CAN: cannot set the receive filter: %s", s.detail());
     return s;
@@ -125,7 +131,7 @@ bool Daemon::link_can_send() const noexcept {
 void Daemon::service(hal::MonoNs now) {
   // 1. E-stop: drain edges, then trust the level (edges can be debounced away).
   if (io_.gpio) {
-    for (int i = 0; i < 16; ++i) {
+    for (int i = 0; i < kMaxEstopEdgesPerStep; ++i) {
       if (!io_.gpio->wait_event(0)) break;
     }
     refresh_estop();
@@ -135,7 +141,7 @@ void Daemon::service(hal::MonoNs now) {
     end_request(RequestState::estop, now);
   }
   // 2. Every frame the link holds.
-  for (int i = 0; i < 64; ++i) {
+  for (int i = 0; i < kMaxCanFramesPerStep; ++i) {
     auto f = io_.can.receive(0);
     if (!f) break;
     on_frame(*f, now);
@@ -471,9 +477,9 @@ bool Daemon::between_stages(Stage done, std::uint32_t generation) {
 }
 
 double Daemon::fit_rms(const scene::SceneObject& o) const {
-  // RMS radial distance over at most 256 of the object's points, evenly spaced.
+  // RMS radial distance over at most kFitRmsSamples of the object's points.
   const Superquadric& sq = o.fit.superquadric;
-  const std::size_t n = o.points, stride = std::max<std::size_t>(1, n / 256);
+  const std::size_t n = o.points, stride = std::max<std::size_t>(1, n / kFitRmsSamples);
   double sum = 0;
   std::size_t used = 0;
   for (std::size_t i = 0; i < n; i += stride) {
@@ -629,7 +635,7 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
   // The points the fit saw (not the parts that joined the object: sqpose scene's JSON
   // counts those too).
   r.points_used = static_cast<std::uint16_t>(std::min<std::size_t>(65535, obj.points));
-  const double conf = std::clamp(1.0 - r.fit_rms / 0.010, 0.0, 1.0);
+  const double conf = protocol::confidence_from_fit_rms(r.fit_rms);
   std::uint8_t object_class = req_.command == Command::learn ? 0 : req_.target_class;
   if (req_.command == Command::learn) {
     Model m;
@@ -659,7 +665,7 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
     end_request(RequestState::estop, io_.clock.now_ns());
     return;
   }
-  tag_ = static_cast<std::uint8_t>(tag_ % 15 + 1);
+  tag_ = protocol::next_result_tag(tag_);
   // An alive counter counts transmissions: a frame the link refused does not use one.
   const protocol::TxCounters before = tx_;
   constexpr protocol::Offset kParts[4] = {protocol::Offset::position, protocol::Offset::orientation,
@@ -679,15 +685,13 @@ void Daemon::analyse(const hal::DepthFrame& frame, hal::MonoNs /*now*/) {
     for (int i = 0; i < parts_sent; ++i) (void)tx_.next(kParts[i]);
   }
   const hal::MonoNs tx_now = io_.clock.now_ns();
-  const std::int64_t age = (tx_now - frame.host_ns) / ms(4);
-  const std::uint8_t confidence = static_cast<std::uint8_t>(std::lround(conf * 200.0));
+  const std::uint8_t confidence = protocol::encode_confidence(conf);
   if (sent) {
     const std::uint8_t keep_id = state_request_id_;
     const RequestState keep = state_;
     state_request_id_ = req_.request_id;
     state_ = RequestState::result_ready;
-    sent = send_status(tag_, tx_now, confidence, object_class,
-                       static_cast<std::uint8_t>(std::clamp<std::int64_t>(age, 0, 255)));
+    sent = send_status(tag_, tx_now, confidence, object_class, protocol::encode_result_age(tx_now - frame.host_ns));
     if (!sent) {
       state_request_id_ = keep_id;
       state_ = keep;
@@ -759,7 +763,7 @@ void Daemon::update_module(hal::MonoNs now) {
   f = lost ? (f | protocol::fault::controller_lost) : (f & ~protocol::fault::controller_lost);
   f = (estop_gpio_ || estop_arm_) ? (f | protocol::fault::estop) : (f & ~protocol::fault::estop);
   if (depth_failed_) f |= protocol::fault::depth_sensor;
-  faults_ = static_cast<std::uint8_t>(f & 0x0F);
+  faults_ = static_cast<std::uint8_t>(f & protocol::fault::all);
   ModuleState m = ModuleState::ready;
   if (faults_ & protocol::fault::depth_sensor) {
     m = ModuleState::fault;

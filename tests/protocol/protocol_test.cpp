@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <regex>
@@ -200,6 +201,60 @@ TEST(Codec, RequestValidation) {
   EXPECT_TRUE(validate(PoseRequest{1, Command::cancel, 200, {}, {}, 0}, 8).ok());  // class unused
 }
 
+
+TEST(Scales, ConfidenceFallsLinearlyWithTheFitRmsToZeroAt10mm) {
+  EXPECT_EQ(confidence_from_fit_rms(0.0), 1.0);
+  EXPECT_NEAR(confidence_from_fit_rms(0.0025), 0.75, 1e-12);
+  EXPECT_EQ(confidence_from_fit_rms(0.010), 0.0);
+  EXPECT_EQ(confidence_from_fit_rms(0.5), 0.0);
+  EXPECT_EQ(confidence_from_fit_rms(-0.001), 1.0);
+  // PM_Status carries it in steps of 0.5 %, rounded (the documented commit: 87.5 %).
+  EXPECT_EQ(encode_confidence(0.875), 175);
+  EXPECT_EQ(encode_confidence(0.0), 0);
+  EXPECT_EQ(encode_confidence(1.0), kConfidenceFull);
+  EXPECT_EQ(encode_confidence(0.0024), 0);
+  EXPECT_EQ(encode_confidence(0.0026), 1);
+  EXPECT_EQ(encode_confidence(7.0), kConfidenceFull);
+  EXPECT_EQ(encode_confidence(-1.0), 0);
+  EXPECT_EQ(encode_confidence(std::numeric_limits<double>::quiet_NaN()), 0);
+}
+
+TEST(Scales, ResultAgeCountsWhole4msUnitsAndSaturates) {
+  constexpr std::int64_t ms = 1'000'000;
+  EXPECT_EQ(encode_result_age(48 * ms), 12);  // the documented commit
+  EXPECT_EQ(encode_result_age(0), 0);
+  EXPECT_EQ(encode_result_age(4 * ms - 1), 0);
+  EXPECT_EQ(encode_result_age(4 * ms), 1);
+  EXPECT_EQ(encode_result_age(-3 * ms), 0);
+  EXPECT_EQ(encode_result_age(1019 * ms), 254);
+  EXPECT_EQ(encode_result_age(1020 * ms), 255);
+  EXPECT_EQ(encode_result_age(60'000 * ms), 255);
+}
+
+TEST(Scales, ResultTagsRunOneToFifteenAndNeverZero) {
+  EXPECT_EQ(next_result_tag(0), 1);
+  std::uint8_t tag = 0;
+  for (int i = 1; i <= 40; ++i) {
+    tag = next_result_tag(tag);
+    EXPECT_EQ(tag, (i - 1) % kMaxResultTag + 1);
+  }
+}
+
+TEST(Scales, EachSideFiltersThePeersHalfOfTheBlock) {
+  const MessageIds ids;
+  const auto pm_receives = [&](std::uint16_t id) { return (id & kHalfBlockMask) == ids.base; };
+  const auto ac_receives = [&](std::uint16_t id) { return (id & kHalfBlockMask) == ids.id(Offset::status); };
+  for (Offset o : {Offset::request, Offset::alive}) {
+    EXPECT_TRUE(pm_receives(ids.id(o)));
+    EXPECT_FALSE(ac_receives(ids.id(o)));
+  }
+  for (Offset o : {Offset::status, Offset::position, Offset::orientation, Offset::size, Offset::shape}) {
+    EXPECT_FALSE(pm_receives(ids.id(o)));
+    EXPECT_TRUE(ac_receives(ids.id(o)));
+  }
+  EXPECT_FALSE(pm_receives(static_cast<std::uint16_t>(ids.base + 16)));
+  EXPECT_FALSE(ac_receives(static_cast<std::uint16_t>(ids.base - 8)));
+}
 TEST(Counter, AcceptanceRule) {
   CounterCheck c;
   using V = CounterCheck::Verdict;
@@ -216,6 +271,18 @@ TEST(Counter, AcceptanceRule) {
   EXPECT_EQ(c.check(2), V::accepted);
   EXPECT_EQ(c.check(15), V::sequence);  // wrap backwards
   EXPECT_EQ(c.check(0), V::accepted);   // 15 -> 0 is +1
+}
+
+TEST(Counter, TransmitCountersWrapPerIdentifierAndPeekUsesNone) {
+  TxCounters tx;
+  for (int i = 0; i < 20; ++i) EXPECT_EQ(tx.next(Offset::status), i % 16);
+  EXPECT_EQ(tx.peek(Offset::position), 0);  // another identifier: its own counter
+  EXPECT_EQ(tx.peek(Offset::status), 4);
+  EXPECT_EQ(tx.peek(Offset::status), 4) << "peek() does not use the counter";
+  tx.advance(Offset::status);
+  EXPECT_EQ(tx.next(Offset::status), 5);
+  for (int i = 0; i < 300; ++i) tx.advance(Offset::size);
+  EXPECT_EQ(tx.peek(Offset::size), 300 % 16);
 }
 
 TEST(Receiver, RejectsAndCountsEachFaultOnce) {

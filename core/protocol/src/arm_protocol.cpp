@@ -2,6 +2,7 @@
 // The arm protocol codec: see arm_protocol.hpp and docs/can-protocol.md.
 #include "sqpose/core/protocol/arm_protocol.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -156,6 +157,19 @@ Status validate(const PoseRequest& r, std::uint8_t max_class) noexcept {
   return {};
 }
 
+double confidence_from_fit_rms(double fit_rms_m) noexcept {
+  return std::clamp(1.0 - fit_rms_m / kConfidenceZeroFitRmsM, 0.0, 1.0);
+}
+
+std::uint8_t encode_confidence(double confidence) noexcept {
+  if (!(confidence > 0.0)) return 0;  // NaN too
+  return static_cast<std::uint8_t>(std::lround(std::min(confidence, 1.0) * double{kConfidenceFull}));
+}
+
+std::uint8_t encode_result_age(std::int64_t age_ns) noexcept {
+  return static_cast<std::uint8_t>(std::clamp<std::int64_t>(age_ns / kResultAgeUnitNs, 0, 255));
+}
+
 Vec3d rpy_from_matrix(const Mat3d& R) noexcept {
   // R = Rz(y) Ry(p) Rx(r): R20 = -sin p, R21 = cos p sin r, R22 = cos p cos r,
   // R10 = sin y cos p, R00 = cos y cos p.
@@ -202,7 +216,7 @@ CanFrame encode(const MessageIds& ids, const StatusMsg& m, std::uint8_t counter)
   d[2] = m.request_id;
   d[3] = static_cast<std::uint8_t>(m.state);
   d[4] = static_cast<std::uint8_t>((static_cast<std::uint8_t>(m.module) & 0x0F) | ((m.faults & 0x0F) << 4));
-  d[5] = m.confidence > 200 ? 200 : m.confidence;
+  d[5] = m.confidence > kConfidenceFull ? kConfidenceFull : m.confidence;
   d[6] = m.object_class;
   d[7] = m.age_4ms;
   return finish(ids.id(Offset::status), d, counter, m.result_tag);
@@ -404,7 +418,7 @@ bool ResultAssembler::feed(const Message& msg, std::int64_t now_ns, CommittedRes
       out.status = msg.status;
       out.result = pending_;
       out.commit_ns = now_ns;
-      out.capture_ns = now_ns - std::int64_t{msg.status.age_4ms} * 4'000'000;
+      out.capture_ns = now_ns - std::int64_t{msg.status.age_4ms} * kResultAgeUnitNs;
       return true;
     }
     default: return false;

@@ -8,8 +8,10 @@
 // Used by the daemon (firmware_app), by the simulated arm controller and by the host tool.
 // Pure bytes in, bytes out: no OS, no I/O, no allocation, no exceptions. Frames are core's
 // CanFrame, the type the HAL's CanLink carries, so nothing converts between bus and codec.
-// Physical values are SI (metres, radians) in ObjectResult; scaled integers exist only in
-// the wire structs and inside encode/decode.
+// Physical values are SI (metres, radians, seconds as ns) in ObjectResult and in the
+// arguments of the scale functions below; scaled integers exist only in the wire structs
+// (PoseRequest, StatusMsg) and inside encode/decode. Every scale of the protocol is named
+// here once.
 #pragma once
 
 #include <array>
@@ -36,6 +38,11 @@ inline constexpr int kCommitWindowMs = 20;         ///< data frames at most this
 inline constexpr int kDefaultResultTimeoutMs = 1000;  ///< TimeoutMs = 0 means this
 inline constexpr int kRequestRetryMs = 50;         ///< AC resends after this without an echo
 inline constexpr int kMaxRequestRetries = 3;
+
+/// Receive filter of one side: (id & kHalfBlockMask) == the first identifier of the half
+/// it receives, base for the AC's messages (base .. base + 7, the PM's filter), base + 8
+/// for the PM's (base + 8 .. base + 15, the AC's filter).
+inline constexpr std::uint16_t kHalfBlockMask = 0x7F8;
 
 /// Where each message sits in the block of 16 identifiers starting at the base.
 enum class Offset : std::uint8_t {
@@ -96,6 +103,7 @@ inline constexpr std::uint8_t depth_sensor = 1u << 0;     ///< no frames / devic
 inline constexpr std::uint8_t camera = 1u << 1;           ///< the colour camera failed
 inline constexpr std::uint8_t controller_lost = 1u << 2;  ///< no valid AC_Alive for 300 ms
 inline constexpr std::uint8_t estop = 1u << 3;            ///< e-stop input or ArmState ESTOP
+inline constexpr std::uint8_t all = depth_sensor | camera | controller_lost | estop;  ///< the 4 bits
 }  // namespace fault
 
 const char* to_string(Command c) noexcept;
@@ -132,9 +140,9 @@ struct StatusMsg {
   RequestState state = RequestState::idle;
   ModuleState module = ModuleState::boot;
   std::uint8_t faults = 0;      ///< fault:: bits
-  std::uint8_t confidence = 0;  ///< x 0.5 % (0..200)
+  std::uint8_t confidence = 0;  ///< x 0.5 % (0..200): encode_confidence()
   std::uint8_t object_class = 0;  ///< model slot matched (0: none / any)
-  std::uint8_t age_4ms = 0;     ///< capture -> this frame's transmission, x 4 ms, 255 = >= 1020 ms
+  std::uint8_t age_4ms = 0;     ///< capture -> this frame's transmission: encode_result_age()
 };
 
 /// The physical content of one result (what the four data frames carry).
@@ -147,6 +155,31 @@ struct ObjectResult {
   std::uint8_t objects_seen = 0;  ///< objects found in the frame (255 = 255 or more)
   std::uint16_t points_used = 0;  ///< points of the object (65535 = 65535 or more)
 };
+
+// ---- scales of PM_Status (docs/can-protocol.md) ----
+
+/// Confidence falls linearly from 1 at FitRms 0 to 0 at this FitRms (m).
+inline constexpr double kConfidenceZeroFitRmsM = 0.010;
+/// PM_Status Confidence of 100 % (it counts in steps of 0.5 %).
+inline constexpr std::uint8_t kConfidenceFull = 200;
+/// PM_Status ResultAge unit (4 ms); 255 units mean 1020 ms or more.
+inline constexpr std::int64_t kResultAgeUnitNs = 4'000'000;
+/// Result tags run 1, 2, ..., kMaxResultTag, then 1 again; 0 means "commits nothing".
+inline constexpr std::uint8_t kMaxResultTag = 15;
+
+/// The protocol's confidence of a fit: max(0, 1 - FitRms / 10 mm), at most 1 (a heuristic
+/// of the residual, not a probability). fit_rms_m in metres.
+double confidence_from_fit_rms(double fit_rms_m) noexcept;
+/// Confidence in [0, 1] as PM_Status carries it (0..200, x 0.5 %, rounded); outside the
+/// range it saturates, NaN is 0.
+std::uint8_t encode_confidence(double confidence) noexcept;
+/// The time from a depth frame's capture to a frame's transmission (ns) as PM_Status
+/// carries it: whole 4 ms units, 0..255 (negative ages are 0).
+std::uint8_t encode_result_age(std::int64_t age_ns) noexcept;
+/// The tag of the result after the one tagged `tag` (0: none yet): 1..kMaxResultTag in turn.
+constexpr std::uint8_t next_result_tag(std::uint8_t tag) noexcept {
+  return static_cast<std::uint8_t>(tag % kMaxResultTag + 1);
+}
 
 /// Roll, pitch, yaw of a rotation matrix (R = Rz(yaw) Ry(pitch) Rx(roll); pitch in
 /// [-pi/2, pi/2]; at the gimbal lock roll is 0) and back.
@@ -226,7 +259,12 @@ class CounterCheck {
 /// (resends included).
 class TxCounters {
  public:
+  /// The counter for the next frame of `o`, used.
   std::uint8_t next(Offset o) noexcept { return counters_[static_cast<std::size_t>(o)]++ & 0x0F; }
+  /// The counter the next frame of `o` carries, not yet used: a sender that may fail to
+  /// transmit encodes with peek() and calls advance() once the frame went out.
+  std::uint8_t peek(Offset o) const noexcept { return counters_[static_cast<std::size_t>(o)] & 0x0F; }
+  void advance(Offset o) noexcept { ++counters_[static_cast<std::size_t>(o)]; }
 
  private:
   std::array<std::uint8_t, 16> counters_{};
