@@ -13,6 +13,9 @@ target_include_directories(sqpose_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
 target_link_libraries(sqpose_app PUBLIC sqpose::protocol sqpose::scene sqpose::hal
   PRIVATE PkgConfig::INIH PkgConfig::SYSTEMD)
 sqpose_warnings(sqpose_app)
+# The daemon's parts (daemon.hpp): requests, camera, transmit side, the frame analysis.
+target_sources(sqpose_app PRIVATE src/request_tracker.cpp src/camera_supervisor.cpp src/result_publisher.cpp
+  src/daemon_analysis.cpp)
 
 # The simulated board: mock CAN bus, mock GPIO, a rendered scene, a simulated arm.
 add_library(sqpose_app_sim STATIC src/sim_board.cpp src/soak.cpp)

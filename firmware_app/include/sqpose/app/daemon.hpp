@@ -21,15 +21,24 @@
 //
 // Memory: the scene workspace (~18 MB) and the float depth image are allocated in the
 // constructor; step() allocates nothing (tests/firmware_app/daemon_alloc_test.cpp).
+//
+// Parts: a RequestTracker (the running request, what the status says of the requests,
+// resends), a CameraSupervisor (the colour camera, its fault and retries) and a
+// ResultPublisher (status and result frames with their counters and tags). The Daemon
+// holds them by value (no allocation, no indirection), so their headers are public too.
+// It keeps the module state (faults, e-stop, LED), the depth source and the analysis.
 #pragma once
 
 #include <array>
 #include <cstdint>
 #include <memory>
 
+#include "sqpose/app/camera_supervisor.hpp"
 #include "sqpose/app/config.hpp"
 #include "sqpose/app/log.hpp"
 #include "sqpose/app/model_store.hpp"
+#include "sqpose/app/request_tracker.hpp"
+#include "sqpose/app/result_publisher.hpp"
 #include "sqpose/app/watchdog.hpp"
 #include "sqpose/core/protocol/arm_protocol.hpp"
 #include "sqpose/core/scene/scene.hpp"
@@ -120,8 +129,8 @@ class Daemon {
   // ---- observation (tests, logs, the simulated board) ----
   protocol::ModuleState module_state() const noexcept { return module_; }
   std::uint8_t faults() const noexcept { return faults_; }
-  protocol::RequestState request_state() const noexcept { return state_; }
-  bool request_running() const noexcept { return active_; }
+  protocol::RequestState request_state() const noexcept { return requests_.status().state; }
+  bool request_running() const noexcept { return requests_.running(); }
   const protocol::ReceiverStats& rx_stats() const noexcept { return rx_.stats(); }
   const DaemonStats& stats() const noexcept { return stats_; }
   const StageTimes& last_stage_times() const noexcept { return stages_; }
@@ -130,42 +139,68 @@ class Daemon {
   bool healthy() const noexcept;
   /// The newest camera frame (its buffer is held until a newer one arrives, the camera
   /// fails or stop()), or nullptr. For tracking; the pose pipeline uses depth only.
-  const hal::CameraFrame* latest_camera_frame() const noexcept { return have_camera_frame_ ? &camera_frame_ : nullptr; }
+  const hal::CameraFrame* latest_camera_frame() const noexcept { return camera_.latest(); }
   /// True while the camera is configured and delivering (no camera fault).
-  bool camera_ok() const noexcept { return io_.camera && !(faults_ & protocol::fault::camera); }
+  bool camera_ok() const noexcept { return camera_.present() && !camera_.faulted(); }
 
  private:
-  void on_frame(const CanFrame& f, hal::MonoNs now);
-  void on_request(const protocol::PoseRequest& r, hal::MonoNs now);
-  void on_alive(const protocol::Alive& a, hal::MonoNs now);
-  void check_timers(hal::MonoNs now);
+  class StageTimer;
+  /// Why a request is refused; why == nullptr: it is not.
+  struct Refusal {
+    protocol::RequestState state = protocol::RequestState::idle;
+    const char* why = nullptr;
+  };
+
+  // ---- the loop ----
   void service(hal::MonoNs now);
   void housekeeping(hal::MonoNs now);
-  bool between_stages(Stage done, std::uint32_t generation);
+  void check_timers(hal::MonoNs now);
   void poll_camera(hal::MonoNs now);
-  void start_camera(hal::MonoNs now);
-  void camera_failed(hal::MonoNs now, const char* why, Errc code);
-  void release_camera_frame() noexcept;
+  /// The camera supervisor's fault into the status's fault flags.
+  void take_camera_fault() noexcept;
+  void refresh_estop();
+  bool estop_active() const noexcept { return estop_gpio_ || estop_arm_; }
+  bool link_can_send() const noexcept;
+  void update_module(hal::MonoNs now);
+
+  // ---- received frames and requests ----
+  void on_frame(const CanFrame& f, hal::MonoNs now);
+  void on_alive(const protocol::Alive& a, hal::MonoNs now);
+  void on_request(const protocol::PoseRequest& r, hal::MonoNs now);
+  Refusal refusal(const protocol::PoseRequest& r) const;
+  void refuse(const protocol::PoseRequest& r, Refusal no, hal::MonoNs now);
+  void cancel(const protocol::PoseRequest& r, hal::MonoNs now);
+  void clear_faults(const protocol::PoseRequest& r, hal::MonoNs now);
+  void begin_request(const protocol::PoseRequest& r, hal::MonoNs now);
+  void end_request(protocol::RequestState s, hal::MonoNs now);
+  /// PM_Status saying `shown` with the module state and faults. \return true when sent.
+  bool send_status(RequestStatus shown, hal::MonoNs now, ResultSummary result = {}, std::uint8_t tag = 0,
+                   std::uint8_t age = 0);
+
+  // ---- depth frames and their analysis ----
   void restart_depth(hal::MonoNs now);
   void poll_depth(hal::MonoNs now);
-  void analyse(const hal::DepthFrame& frame, hal::MonoNs now);
-  bool link_can_send() const noexcept;
-  bool touches_transport_hole(const hal::DepthFrame& frame, const scene::SceneObject& o) const noexcept;
-  void end_request(protocol::RequestState s, hal::MonoNs now);
-  void reply(std::uint8_t request_id, protocol::RequestState s, hal::MonoNs now);
-  bool send_status(std::uint8_t tag, hal::MonoNs now, std::uint8_t confidence = 0,
-                   std::uint8_t object_class = 0, std::uint8_t age = 0);
-  bool send(const CanFrame& f);
-  void update_module(hal::MonoNs now);
-  void refresh_estop();
-  int select_target(bool& any_candidate);
+  void analyse(const hal::DepthFrame& frame);
+  bool run_pipeline(const hal::DepthFrame& frame, StageTimer& timer);
+  bool end_stage(Stage done, double StageTimes::*field, StageTimer& timer);
+  bool between_stages(Stage done, std::uint32_t generation);
+  int pick_target(bool& any_candidate);
   double fit_rms(const scene::SceneObject& o) const;
+  bool is_sendable(const hal::DepthFrame& frame, const scene::SceneObject& o);
+  bool touches_transport_hole(const hal::DepthFrame& frame, const scene::SceneObject& o) const noexcept;
+  protocol::ObjectResult to_object_result(const scene::SceneObject& o, double rms) const;
+  bool store_learned_model(const Superquadric& sq);
+  void publish_result(const hal::DepthFrame& frame, const protocol::ObjectResult& r, std::uint8_t object_class,
+                      StageTimer& timer);
 
   Config config_;
   scene::SceneOptions scene_options_;  ///< scene_options(config_), once
   Io io_;
   protocol::Receiver rx_;
-  protocol::TxCounters tx_;
+  DaemonStats stats_{};
+  RequestTracker requests_;
+  CameraSupervisor camera_;
+  ResultPublisher publisher_;
 
   // scene memory (allocated once)
   std::unique_ptr<scene::SceneWorkspace> ws_;
@@ -188,41 +223,15 @@ class Daemon {
   hal::MonoNs last_frame_ns_ = 0;
   hal::MonoNs started_ns_ = 0;
 
-  // request
-  bool active_ = false;
-  protocol::PoseRequest req_{};
-  protocol::RequestState state_ = protocol::RequestState::idle;
-  std::uint8_t state_request_id_ = 0;   ///< the request id the state belongs to
-  bool have_last_reply_ = false;
-  std::uint8_t last_reply_id_ = 0;      ///< the last request id answered (resend detection)
-  protocol::RequestState last_reply_state_ = protocol::RequestState::idle;
-  hal::MonoNs accepted_ns_ = 0, deadline_ns_ = 0;
-  bool analysed_any_ = false;
-  bool logged_too_near_ = false;  // this request's first too-near target was logged
-  std::uint8_t tag_ = 0;
-  std::uint8_t last_confidence_ = 0, last_class_ = 0;
-
   // analysis in progress (between_stages re-enters the loop)
   bool analysing_ = false;
   bool depth_restart_pending_ = false;  ///< CLEAR_FAULTS seen during an analysis
-  std::uint32_t request_gen_ = 0;       ///< +1 per accepted LOCATE / TRACK / LEARN
-
-  // camera
-  bool camera_started_ = false;
-  bool have_camera_frame_ = false;
-  hal::CameraFrame camera_frame_{};
-  hal::MonoNs camera_last_ns_ = 0;      ///< last good frame (or the start)
-  hal::MonoNs camera_retry_ns_ = 0;
-  hal::MonoNs camera_backoff_ns_ = 0;
-  bool camera_have_seq_ = false;
-  std::uint64_t camera_last_seq_ = 0;
 
   // timers
   hal::MonoNs next_status_ns_ = 0;
   hal::MonoNs last_status_ok_ns_ = 0;
   hal::MonoNs last_kick_ns_ = 0;
 
-  DaemonStats stats_{};
   StageTimes stages_{};
 };
 
