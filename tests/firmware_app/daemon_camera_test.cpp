@@ -10,25 +10,11 @@
 
 #include <algorithm>
 
-#include "sqpose/app/sim_board.hpp"
+#include "daemon_rig.hpp"
 #include "sqpose/synth/metrics.hpp"
 
 namespace sqpose::app::sim {
 namespace {
-
-using protocol::Command;
-using protocol::FrameSel;
-using protocol::ModuleState;
-using protocol::RequestState;
-constexpr hal::MonoNs kMs = hal::kNsPerMs;
-
-std::unique_ptr<SimBoard> ready_board(SimOptions o = {}) {
-  auto b = std::make_unique<SimBoard>(o);
-  EXPECT_TRUE(b->start().ok());
-  b->run_for(250);
-  EXPECT_EQ(b->daemon().module_state(), ModuleState::ready);
-  return b;
-}
 
 TEST(DaemonCamera, FramesFlowTheLatestIsKeptAndGapsAreCounted) {
   auto b = ready_board();

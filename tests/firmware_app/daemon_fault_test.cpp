@@ -10,7 +10,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "sqpose/app/sim_board.hpp"
+#include "daemon_rig.hpp"
 #include "sqpose/hal/can_error.hpp"
 #include "sqpose/synth/metrics.hpp"
 #include "test_env.hpp"
@@ -18,24 +18,7 @@
 namespace sqpose::app::sim {
 namespace {
 
-using protocol::Command;
-using protocol::FrameSel;
-using protocol::ModuleState;
-using protocol::RequestState;
-using protocol::SelectMode;
-constexpr hal::MonoNs kMs = hal::kNsPerMs;
-
-struct FaultTest : ::testing::Test {
-  virtual SimOptions opts() { return {}; }
-  std::unique_ptr<SimBoard> b;
-  void SetUp() override {
-    b = std::make_unique<SimBoard>(opts());
-    ASSERT_TRUE(b->start().ok());
-    b->run_for(250);
-    ASSERT_EQ(b->daemon().module_state(), ModuleState::ready);
-  }
-  protocol::StatusMsg last_status() const { return b->arm().statuses().back().status; }
-  const StatusRecord* echo(std::uint8_t id, hal::MonoNs since) const { return b->arm().first_echo(id, since); }
+struct FaultTest : DaemonRig {
   /// Every committed result: captured after its request, and one of the scene's objects.
   void expect_every_result_fresh_and_real(hal::MonoNs request_ns, const char* what) {
     for (const protocol::CommittedResult& r : b->arm().results()) {

@@ -8,39 +8,19 @@
 #include <fstream>
 #include <sstream>
 
+#include "daemon_rig.hpp"
 #include "scene_frames.hpp"
-#include "sqpose/app/sim_board.hpp"
 #include "sqpose/synth/metrics.hpp"
 
 namespace sqpose::app::sim {
 namespace {
 
-using protocol::Command;
-using protocol::FrameSel;
-using protocol::ModuleState;
-using protocol::RequestState;
-using protocol::SelectMode;
-constexpr hal::MonoNs kMs = hal::kNsPerMs;
-
-struct SimTest : ::testing::Test {
-  SimOptions opts() {
+struct SimTest : DaemonRig {
+  SimOptions opts() override {
     SimOptions o;
     o.keep_logs = true;
     return o;
   }
-  std::unique_ptr<SimBoard> b;
-  void SetUp() override {
-    b = std::make_unique<SimBoard>(opts());
-    ASSERT_TRUE(b->start().ok());
-    b->run_for(250);  // alive frames and depth frames: READY
-    ASSERT_EQ(b->daemon().module_state(), ModuleState::ready);
-  }
-  /// Runs until the arm holds `n` results or `ms` pass.
-  bool wait_results(std::size_t n, int ms) {
-    return b->run_until([&] { return b->arm().results().size() >= n; }, ms);
-  }
-  /// The last status the arm received.
-  protocol::StatusMsg last_status() const { return b->arm().statuses().back().status; }
 };
 
 TEST_F(SimTest, LocateIsAckedWithin20msAndCommitsTheNearestObjectWithinFitAccuracy) {
