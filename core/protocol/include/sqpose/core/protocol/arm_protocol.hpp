@@ -3,7 +3,7 @@
 // message identifiers, the byte layout of every message, CRC-8/SAE-J1850, alive counters
 // and their acceptance rules, and the assembly of a result from its tagged frames and the
 // status frame that commits it. docs/can-protocol.md is the specification (with test
-// vectors that tests/protocol checks) and docs/sqpose.dbc the same layout for bus tools.
+// vectors that tests/core/protocol checks) and docs/sqpose.dbc the same layout for bus tools.
 //
 // Used by the daemon (firmware_app), by the simulated arm controller and by the host tool.
 // Pure bytes in, bytes out: no OS, no I/O, no allocation, no exceptions. Frames are core's
