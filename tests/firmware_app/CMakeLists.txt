@@ -4,6 +4,8 @@
 sqpose_add_test(sqpose_app_tests
   SOURCES config_test.cpp model_store_test.cpp watchdog_test.cpp can_tool_test.cpp
   LIBS sqpose::app_sim sqpose_can_tool)
+# The daemon's parts on their own (no simulated board).
+sqpose_add_test(sqpose_app_parts_tests SOURCES request_tracker_test.cpp result_publisher_test.cpp LIBS sqpose::app)
 sqpose_add_test(sqpose_app_sim_tests SOURCES daemon_sim_test.cpp LIBS sqpose::app_sim)
 # The ramp frame shared with the scene tests (tests/core/scene/scene_frames.hpp).
 target_include_directories(sqpose_app_sim_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/core/scene)
