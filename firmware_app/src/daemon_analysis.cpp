@@ -56,8 +56,7 @@ void Daemon::analyse(const hal::DepthFrame& frame) {
   const ScopedFlag analysing(analysing_);  // between_stages() re-enters the loop; CLEAR_FAULTS looks at this
   StageTimer timer(requests_.generation());
   if (!run_pipeline(frame, timer)) return;
-  bool any = false;
-  const int target = pick_target(any);
+  const int target = pick_target();
   if (!end_stage(Stage::select, &StageTimes::select_ms, timer)) return;
   if (target < 0) {
     stages_ = timer.times;
@@ -143,12 +142,11 @@ bool Daemon::between_stages(Stage done, std::uint32_t generation) {
   return go;
 }
 
-int Daemon::pick_target(bool& any_candidate) {
+int Daemon::pick_target() {
   const auto& objs = scene_result_->objects;
   const protocol::PoseRequest& req = requests_.request();
   int best = -1;
   double best_score = 0;
-  any_candidate = false;
   const Model& model = io_.models.slot(req.command == Command::learn ? 0 : req.target_class);
   for (std::size_t i = 0; i < objs.size(); ++i) {
     const scene::SceneObject& o = objs[i];
@@ -156,7 +154,6 @@ int Daemon::pick_target(bool& any_candidate) {
     rms_[i] = fit_rms(o);
     const Superquadric& sq = o.fit.superquadric;
     if (req.command != Command::learn && req.target_class != 0 && !matches(model, sq.a)) continue;
-    any_candidate = true;
     double score = 0;  // larger is better
     switch (req.select) {
       case protocol::SelectMode::nearest: score = -sq.t.norm(); break;

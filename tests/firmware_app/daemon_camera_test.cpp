@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// Issue 5's gaps, on the simulated board and simulated time:
+// The camera and the ack during an analysis, on the simulated board and simulated time:
 //  - the colour camera in the one loop: opened at start-up, frames dequeued and requeued,
 //    the latest kept, sequence gaps counted, unplug -> camera fault in the status frame
 //    (FaultFlags bit 5, DEGRADED) with retries backing off, replug -> recovered;

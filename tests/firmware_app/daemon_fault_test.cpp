@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// Fault injection on the simulated board, on simulated time (issue 9; the table is
+// Fault injection on the simulated board, on simulated time (the table is
 // docs/reliability-faults.md). Each test injects one fault and checks what crossed the
 // bus: the states reported, no stale or made-up pose ever committed, recovery when the
 // fault clears.

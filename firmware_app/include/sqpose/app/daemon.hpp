@@ -184,7 +184,9 @@ class Daemon {
   bool run_pipeline(const hal::DepthFrame& frame, StageTimer& timer);
   bool end_stage(Stage done, double StageTimes::*field, StageTimer& timer);
   bool between_stages(Stage done, std::uint32_t generation);
-  int pick_target(bool& any_candidate);
+  /// The index of the object the request asks for (its class and select mode), or -1.
+  /// Fills rms_ for the fitted objects.
+  int pick_target();
   double fit_rms(const scene::SceneObject& o) const;
   bool is_sendable(const hal::DepthFrame& frame, const scene::SceneObject& o);
   bool touches_transport_hole(const hal::DepthFrame& frame, const scene::SceneObject& o) const noexcept;
