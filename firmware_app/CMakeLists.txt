@@ -13,6 +13,9 @@ target_include_directories(sqpose_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
 target_link_libraries(sqpose_app PUBLIC sqpose::protocol sqpose::scene sqpose::hal
   PRIVATE PkgConfig::INIH PkgConfig::SYSTEMD)
 sqpose_warnings(sqpose_app)
+# The daemon's parts (daemon.hpp): requests, camera, transmit side, the frame analysis.
+target_sources(sqpose_app PRIVATE src/request_tracker.cpp src/camera_supervisor.cpp src/result_publisher.cpp
+  src/daemon_analysis.cpp)
 
 add_executable(sqposed src/main.cpp)
 target_link_libraries(sqposed PRIVATE sqpose::app sqpose::hal_socketcan sqpose::hal_kinect

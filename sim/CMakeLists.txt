@@ -5,11 +5,9 @@
 # developer tool: not installed, not packaged (the .deb check asserts it).
 add_library(sqpose_sim STATIC src/sim_board.cpp src/soak.cpp)
 add_library(sqpose::sim ALIAS sqpose_sim)
-target_include_directories(sqpose_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
-  # can_frames.hpp (the HAL <-> codec frame conversion the daemon uses too)
-  PRIVATE ${PROJECT_SOURCE_DIR}/firmware_app/src)
+target_include_directories(sqpose_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(sqpose_sim PUBLIC sqpose::app sqpose::hal_can_mock sqpose::board_gpio_mock
-  sqpose::hal_kinect sqpose::hal_camera_mock sqpose::synth)
+  sqpose::hal_kinect_model sqpose::hal_camera_mock sqpose::synth)
 sqpose_warnings(sqpose_sim)
 
 add_executable(sqposed-sim src/main.cpp src/one_request.cpp)

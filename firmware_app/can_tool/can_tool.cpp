@@ -59,7 +59,7 @@ bool final_state(protocol::RequestState s) {
 
 }  // namespace
 
-std::string describe(const protocol::Message& m, const protocol::Frame& f) {
+std::string describe(const protocol::Message& m, const CanFrame& f) {
   char b[256];
   int n = std::snprintf(b, sizeof b, "%03X [", f.id);
   for (int i = 0; i < f.dlc && i < 8; ++i) n += std::snprintf(b + n, sizeof b - n, i ? " %02x" : "%02x", f.data[static_cast<std::size_t>(i)]);
@@ -128,7 +128,7 @@ std::string parse(const std::vector<std::string>& a, Options& o) {
     const std::string& k = a[i];
     const std::string& v = a[++i];
     long long n = 0;
-    if (k == "--base" && parse_uint(v, 0, 0x7FF, n)) {
+    if (k == "--base" && parse_uint(v, 0, kCanMaxStdId, n)) {
       o.ids.base = static_cast<std::uint16_t>(n);
       if (!o.ids.validate().ok()) return o.ids.validate().detail();
     } else if (k == "--frame" && (v == "base" || v == "camera")) {
@@ -154,7 +154,7 @@ std::string parse(const std::vector<std::string>& a, Options& o) {
 
 int run(const Options& o, hal::CanLink& link, const hal::Clock& clock, const std::function<void()>& idle,
         std::ostream& out) {
-  const hal::CanFilter filter{static_cast<std::uint16_t>(o.ids.base + 8), 0x7F8};
+  const hal::CanFilter filter{o.ids.id(protocol::Offset::status), protocol::kHalfBlockMask};
   if (const Status s = link.set_filters({&filter, 1}); !s.ok()) {
     out << "cannot set the receive filter: " << s.detail() << "\n";
     return 1;
@@ -168,12 +168,8 @@ int run(const Options& o, hal::CanLink& link, const hal::Clock& clock, const std
     std::snprintf(b, sizeof b, "%9.1f ms  ", static_cast<double>(clock.now_ns() - t0) * 1e-6);
     return std::string(b);
   };
-  auto send = [&](const protocol::Frame& f, bool print) {
-    hal::CanFrame h;
-    h.id = f.id;
-    h.dlc = f.dlc;
-    h.data = f.data;
-    const Status s = link.send(h, 10);
+  auto send = [&](const CanFrame& f, bool print) {
+    const Status s = link.send(f, 10);
     if (!s.ok()) out << stamp() << "TX failed: " << s.detail() << "\n";
     if (print) out << stamp() << "TX " << describe(*protocol::decode(o.ids, f), f) << "\n";
   };
@@ -212,20 +208,17 @@ int run(const Options& o, hal::CanLink& link, const hal::Clock& clock, const std
       if (idle) idle();
       continue;
     }
-    protocol::Frame pf;
-    pf.id = f->id;
-    pf.dlc = f->dlc;
-    pf.data = f->data;
-    const auto acc = rx.accept(pf);
+    const CanFrame& frame = *f;
+    const auto acc = rx.accept(frame);
     if (!acc.ok()) {
-      out << stamp() << "RX " << std::hex << pf.id << std::dec << " dropped: " << protocol::to_string(acc.reject) << "\n";
+      out << stamp() << "RX " << std::hex << frame.id << std::dec << " dropped: " << protocol::to_string(acc.reject) << "\n";
       continue;
     }
     const protocol::Message& m = acc.message;
     // Cyclic statuses of nothing new are noise in a bring-up log: print state changes.
     const bool quiet_status = m.kind == protocol::Kind::status && m.status.result_tag == 0 && echoed &&
                               m.status.request_id == req.request_id && m.status.state == last;
-    if (!quiet_status) out << stamp() << "RX " << describe(m, pf) << "\n";
+    if (!quiet_status) out << stamp() << "RX " << describe(m, frame) << "\n";
     protocol::CommittedResult cr;
     if (asmb.feed(m, now, cr)) {
       out << stamp() << describe(cr) << "\n";
@@ -267,13 +260,13 @@ int decode(std::istream& in, const protocol::MessageIds& ids, std::ostream& out)
     std::istringstream ls(line);
     std::vector<std::string> tok;
     for (std::string s; ls >> s;) tok.push_back(s);
-    protocol::Frame f;
+    CanFrame f;
     bool ok = false;
     for (std::size_t i = 0; i < tok.size() && !ok; ++i) {
       const auto hash = tok[i].find('#');
       if (hash == std::string::npos) continue;  // candump -L / cansend: ID#HEX
       long long id = 0;
-      if (!parse_uint("0x" + tok[i].substr(0, hash), 0, 0x7FF, id)) break;
+      if (!parse_uint("0x" + tok[i].substr(0, hash), 0, kCanMaxStdId, id)) break;
       const std::string hex = tok[i].substr(hash + 1);
       if (hex.size() % 2 || hex.size() > 16) break;
       f.id = static_cast<std::uint16_t>(id);
@@ -289,7 +282,7 @@ int decode(std::istream& in, const protocol::MessageIds& ids, std::ostream& out)
       for (std::size_t i = 0; i + 2 < tok.size() && !ok; ++i) {
         long long id = 0, dlc = 0;
         if (tok[i + 1].size() < 3 || tok[i + 1].front() != '[' ||
-            !parse_uint(tok[i + 1].substr(1, tok[i + 1].size() - 2), 0, 8, dlc) || !parse_uint("0x" + tok[i], 0, 0x7FF, id)) {
+            !parse_uint(tok[i + 1].substr(1, tok[i + 1].size() - 2), 0, kCanMaxDlc, dlc) || !parse_uint("0x" + tok[i], 0, kCanMaxStdId, id)) {
           continue;
         }
         if (i + 2 + static_cast<std::size_t>(dlc) > tok.size()) break;

@@ -8,6 +8,8 @@ sqpose_add_test(sqpose_app_tests
 sqpose_add_test(sqpose_app_camera_tests SOURCES daemon_camera_test.cpp LIBS sqpose::sim)
 sqpose_add_test(sqpose_app_fault_tests SOURCES daemon_fault_test.cpp LIBS sqpose::sim)
 sqpose_add_test(sqpose_app_alloc_tests SOURCES daemon_alloc_test.cpp LIBS sqpose::sim sqpose_alloc_counter)
+# The daemon's parts on their own (no simulated board).
+sqpose_add_test(sqpose_app_parts_tests SOURCES request_tracker_test.cpp result_publisher_test.cpp LIBS sqpose::app)
 
 # The executable itself: --check-config, --version, the real board without CAN (its
 # refusals of bad arguments, `--board sim` among them: tests/badinput).

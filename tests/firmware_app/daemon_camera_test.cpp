@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// Issue 5's gaps, on the simulated board and simulated time:
+// The camera and the ack during an analysis, on the simulated board and simulated time:
 //  - the colour camera in the one loop: opened at start-up, frames dequeued and requeued,
 //    the latest kept, sequence gaps counted, unplug -> camera fault in the status frame
 //    (FaultFlags bit 5, DEGRADED) with retries backing off, replug -> recovered;
@@ -10,25 +10,11 @@
 
 #include <algorithm>
 
-#include "sqpose/sim/sim_board.hpp"
+#include "daemon_rig.hpp"
 #include "sqpose/synth/metrics.hpp"
 
 namespace sqpose::app::sim {
 namespace {
-
-using protocol::Command;
-using protocol::FrameSel;
-using protocol::ModuleState;
-using protocol::RequestState;
-constexpr hal::MonoNs kMs = hal::kNsPerMs;
-
-std::unique_ptr<SimBoard> ready_board(SimOptions o = {}) {
-  auto b = std::make_unique<SimBoard>(o);
-  EXPECT_TRUE(b->start().ok());
-  b->run_for(250);
-  EXPECT_EQ(b->daemon().module_state(), ModuleState::ready);
-  return b;
-}
 
 TEST(DaemonCamera, FramesFlowTheLatestIsKeptAndGapsAreCounted) {
   auto b = ready_board();

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// Fault injection on the simulated board, on simulated time (issue 9; the table is
+// Fault injection on the simulated board, on simulated time (the table is
 // docs/reliability-faults.md). Each test injects one fault and checks what crossed the
 // bus: the states reported, no stale or made-up pose ever committed, recovery when the
 // fault clears.
@@ -10,7 +10,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "sqpose/sim/sim_board.hpp"
+#include "daemon_rig.hpp"
 #include "sqpose/hal/can_error.hpp"
 #include "sqpose/synth/metrics.hpp"
 #include "test_env.hpp"
@@ -18,24 +18,7 @@
 namespace sqpose::app::sim {
 namespace {
 
-using protocol::Command;
-using protocol::FrameSel;
-using protocol::ModuleState;
-using protocol::RequestState;
-using protocol::SelectMode;
-constexpr hal::MonoNs kMs = hal::kNsPerMs;
-
-struct FaultTest : ::testing::Test {
-  virtual SimOptions opts() { return {}; }
-  std::unique_ptr<SimBoard> b;
-  void SetUp() override {
-    b = std::make_unique<SimBoard>(opts());
-    ASSERT_TRUE(b->start().ok());
-    b->run_for(250);
-    ASSERT_EQ(b->daemon().module_state(), ModuleState::ready);
-  }
-  protocol::StatusMsg last_status() const { return b->arm().statuses().back().status; }
-  const StatusRecord* echo(std::uint8_t id, hal::MonoNs since) const { return b->arm().first_echo(id, since); }
+struct FaultTest : DaemonRig {
   /// Every committed result: captured after its request, and one of the scene's objects.
   void expect_every_result_fresh_and_real(hal::MonoNs request_ns, const char* what) {
     for (const protocol::CommittedResult& r : b->arm().results()) {
@@ -159,7 +142,7 @@ TEST_F(FaultTest, ControllerSilenceStopsTrackAndItsReturnSendsNothingStale) {
 /// frames is an attack the protocol cannot tell from the arm: CAN has no authentication.)
 struct Flood {
   SimBoard* b = nullptr;
-  protocol::Frame replay{};
+  CanFrame replay{};
   std::uint64_t garbage = 0, unused = 0, foreign = 0;
   static void fn(void* ctx, hal::MonoNs /*now*/) {
     auto& f = *static_cast<Flood*>(ctx);

@@ -2,6 +2,7 @@
 // The arm protocol codec: see arm_protocol.hpp and docs/can-protocol.md.
 #include "sqpose/core/protocol/arm_protocol.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -34,11 +35,11 @@ std::int16_t get_i16(const std::array<std::uint8_t, 8>& d, int at) noexcept {
   return static_cast<std::int16_t>(get_u16(d, at));
 }
 
-Frame finish(std::uint16_t id, std::array<std::uint8_t, 8> d, std::uint8_t counter,
+CanFrame finish(std::uint16_t id, std::array<std::uint8_t, 8> d, std::uint8_t counter,
              std::uint8_t tag) noexcept {
   d[1] = static_cast<std::uint8_t>((counter & 0x0F) | ((tag & 0x0F) << 4));
   d[0] = frame_crc(id, d);
-  return Frame{id, kDlc, d};
+  return CanFrame{id, kDlc, d};
 }
 
 std::size_t part_index(Kind k) noexcept {
@@ -156,6 +157,19 @@ Status validate(const PoseRequest& r, std::uint8_t max_class) noexcept {
   return {};
 }
 
+double confidence_from_fit_rms(double fit_rms_m) noexcept {
+  return std::clamp(1.0 - fit_rms_m / kConfidenceZeroFitRmsM, 0.0, 1.0);
+}
+
+std::uint8_t encode_confidence(double confidence) noexcept {
+  if (!(confidence > 0.0)) return 0;  // NaN too
+  return static_cast<std::uint8_t>(std::lround(std::min(confidence, 1.0) * double{kConfidenceFull}));
+}
+
+std::uint8_t encode_result_age(std::int64_t age_ns) noexcept {
+  return static_cast<std::uint8_t>(std::clamp<std::int64_t>(age_ns / kResultAgeUnitNs, 0, 255));
+}
+
 Vec3d rpy_from_matrix(const Mat3d& R) noexcept {
   // R = Rz(y) Ry(p) Rx(r): R20 = -sin p, R21 = cos p sin r, R22 = cos p cos r,
   // R10 = sin y cos p, R00 = cos y cos p.
@@ -179,7 +193,7 @@ Mat3d matrix_from_rpy(const Vec3d& rpy) noexcept {
   return R;
 }
 
-Frame encode(const MessageIds& ids, const PoseRequest& m, std::uint8_t counter) noexcept {
+CanFrame encode(const MessageIds& ids, const PoseRequest& m, std::uint8_t counter) noexcept {
   std::array<std::uint8_t, 8> d{};
   d[2] = m.request_id;
   d[3] = static_cast<std::uint8_t>(m.command);
@@ -190,27 +204,27 @@ Frame encode(const MessageIds& ids, const PoseRequest& m, std::uint8_t counter) 
   return finish(ids.id(Offset::request), d, counter, 0);
 }
 
-Frame encode(const MessageIds& ids, const Alive& m, std::uint8_t counter) noexcept {
+CanFrame encode(const MessageIds& ids, const Alive& m, std::uint8_t counter) noexcept {
   std::array<std::uint8_t, 8> d{};
   d[2] = static_cast<std::uint8_t>(m.arm_state);
   d[3] = static_cast<std::uint8_t>((m.motion_enabled ? 1 : 0) | (m.camera_on_arm ? 2 : 0));
   return finish(ids.id(Offset::alive), d, counter, 0);
 }
 
-Frame encode(const MessageIds& ids, const StatusMsg& m, std::uint8_t counter) noexcept {
+CanFrame encode(const MessageIds& ids, const StatusMsg& m, std::uint8_t counter) noexcept {
   std::array<std::uint8_t, 8> d{};
   d[2] = m.request_id;
   d[3] = static_cast<std::uint8_t>(m.state);
   d[4] = static_cast<std::uint8_t>((static_cast<std::uint8_t>(m.module) & 0x0F) | ((m.faults & 0x0F) << 4));
-  d[5] = m.confidence > 200 ? 200 : m.confidence;
+  d[5] = m.confidence > kConfidenceFull ? kConfidenceFull : m.confidence;
   d[6] = m.object_class;
   d[7] = m.age_4ms;
   return finish(ids.id(Offset::status), d, counter, m.result_tag);
 }
 
-std::array<Frame, 4> encode_result(const MessageIds& ids, const ObjectResult& r, std::uint8_t tag,
+std::array<CanFrame, 4> encode_result(const MessageIds& ids, const ObjectResult& r, std::uint8_t tag,
                                    std::span<const std::uint8_t, 4> counters) noexcept {
-  std::array<Frame, 4> out{};
+  std::array<CanFrame, 4> out{};
   std::array<std::uint8_t, 8> d{};
   for (int k = 0; k < 3; ++k) {
     put_u16(d, 2 + 2 * k, static_cast<std::uint16_t>(scaled<std::int16_t>(r.position[k], 0.00025)));
@@ -234,7 +248,7 @@ std::array<Frame, 4> encode_result(const MessageIds& ids, const ObjectResult& r,
   return out;
 }
 
-Result<Message> decode(const MessageIds& ids, const Frame& f) noexcept {
+Result<Message> decode(const MessageIds& ids, const CanFrame& f) noexcept {
   if (f.id < ids.base || f.id >= ids.base + 16) return unexpected(Errc::not_found, "not a sqpose identifier");
   Message m;
   switch (static_cast<Offset>(f.id - ids.base)) {
@@ -320,7 +334,7 @@ void Receiver::resync() noexcept {
   for (auto& c : counters_) c.reset();
 }
 
-Receiver::Outcome Receiver::accept(const Frame& f) noexcept {
+Receiver::Outcome Receiver::accept(const CanFrame& f) noexcept {
   Outcome o;
   if (f.id < ids_.base || f.id >= ids_.base + 16) {
     ++stats_.foreign_id;
@@ -404,7 +418,7 @@ bool ResultAssembler::feed(const Message& msg, std::int64_t now_ns, CommittedRes
       out.status = msg.status;
       out.result = pending_;
       out.commit_ns = now_ns;
-      out.capture_ns = now_ns - std::int64_t{msg.status.age_4ms} * 4'000'000;
+      out.capture_ns = now_ns - std::int64_t{msg.status.age_4ms} * kResultAgeUnitNs;
       return true;
     }
     default: return false;
