@@ -9,22 +9,18 @@
 #include "sqpose/hal/capacity.hpp"
 
 namespace sqpose::app {
-namespace {
-
-/// The wait before the next start attempt: kCameraRetryMinNs on entering the fault, then
-/// twice the last wait, at most max_ns.
-hal::MonoNs next_backoff_ns(bool entering_fault, hal::MonoNs last_ns, hal::MonoNs max_ns) noexcept {
-  return entering_fault ? kCameraRetryMinNs : std::min(max_ns, last_ns * 2);
-}
-
-}  // namespace
 
 CameraSupervisor::CameraSupervisor(hal::CameraSource* camera, int frame_timeout_ms, int retry_max_ms, const Log& log,
                                    DaemonStats& stats) noexcept
-    : camera_(camera), frame_timeout_ms_(frame_timeout_ms), retry_max_ms_(retry_max_ms), log_(log), stats_(stats) {}
+    : camera_(camera),
+      frame_timeout_ms_(frame_timeout_ms),
+      retry_max_ms_(retry_max_ms),
+      log_(log),
+      stats_(stats),
+      backoff_(kCameraRetryMinNs, retry_max_ms * hal::kNsPerMs) {}
 
 hal::MonoNs CameraSupervisor::next_retry_ns() const noexcept {
-  return camera_ && !started_ ? retry_ns_ : std::numeric_limits<hal::MonoNs>::max();
+  return camera_ && !started_ ? backoff_.next_ns() : std::numeric_limits<hal::MonoNs>::max();
 }
 
 void CameraSupervisor::start(hal::MonoNs now) {
@@ -43,7 +39,7 @@ void CameraSupervisor::start(hal::MonoNs now) {
 void CameraSupervisor::poll(hal::MonoNs now) {
   if (!camera_) return;
   if (!started_) {
-    if (now >= retry_ns_) start(now);
+    if (backoff_.due(now)) start(now);
     return;
   }
   // Every frame that is ready (bounded: the driver has at most kCameraBuffers); the
@@ -64,7 +60,7 @@ void CameraSupervisor::poll(hal::MonoNs now) {
     last_frame_ns_ = now;
     if (fault_) {
       fault_ = false;
-      backoff_ns_ = 0;
+      backoff_.reset();
       log_.write(Level::notice, "camera: frames again");
     }
   }
@@ -74,7 +70,7 @@ void CameraSupervisor::poll(hal::MonoNs now) {
 }
 
 void CameraSupervisor::retry_now(hal::MonoNs now) noexcept {
-  if (camera_ && fault_) retry_ns_ = now;
+  if (camera_ && fault_) backoff_.retry_at(now);
 }
 
 void CameraSupervisor::stop() noexcept {
@@ -88,17 +84,17 @@ void CameraSupervisor::failed(hal::MonoNs now, const char* why, Errc code) {
   if (started_) camera_->stop();
   started_ = false;
   const bool entering_fault = !fault_;
-  backoff_ns_ = next_backoff_ns(entering_fault, backoff_ns_, retry_max_ms_ * hal::kNsPerMs);
+  if (entering_fault) backoff_.reset();
+  const hal::MonoNs delay_ns = backoff_.fail(now);
   if (entering_fault) {
     ++stats_.camera_faults;
     fault_ = true;
     log_.write(Level::warning, "camera fault: %s (%s); retrying from %lld ms, backing off to %d ms", why,
-               to_string(code), static_cast<long long>(backoff_ns_ / hal::kNsPerMs), retry_max_ms_);
+               to_string(code), static_cast<long long>(delay_ns / hal::kNsPerMs), retry_max_ms_);
   } else {
     log_.write(Level::debug, "camera: retry failed: %s; next in %lld ms", why,
-               static_cast<long long>(backoff_ns_ / hal::kNsPerMs));
+               static_cast<long long>(delay_ns / hal::kNsPerMs));
   }
-  retry_ns_ = now + backoff_ns_;
 }
 
 void CameraSupervisor::release_frame() noexcept {

@@ -10,6 +10,7 @@
 
 #include "sqpose/app/log.hpp"
 #include "sqpose/core/status.hpp"
+#include "sqpose/hal/backoff.hpp"
 #include "sqpose/hal/camera_source.hpp"
 #include "sqpose/hal/clock.hpp"
 
@@ -63,8 +64,9 @@ class CameraSupervisor {
   bool have_frame_ = false;
   hal::CameraFrame frame_{};
   hal::MonoNs last_frame_ns_ = 0;  ///< last good frame (or the start)
-  hal::MonoNs retry_ns_ = 0;
-  hal::MonoNs backoff_ns_ = 0;
+  /// The start retries: kCameraRetryMinNs on entering the fault, doubling to
+  /// [camera] retry_max_ms (the first wait is the minimum even when the maximum is lower).
+  hal::Backoff backoff_;
 };
 
 }  // namespace sqpose::app
