@@ -4,6 +4,7 @@
 #include "sqpose/core/scene/scene.hpp"
 
 #include "scene_internal.hpp"
+#include "sqpose/core/sensor/kinect_depth.hpp"
 #include "sqpose/core/detail/kernel_clones.hpp"
 
 #include <cmath>
@@ -71,10 +72,11 @@ Result<OrganisedCloud> depth_to_points(const DepthImage& image, const Intrinsics
     return convert(image.samples, image.width, image.height, k, options, ws,
                    [scale](std::uint16_t s) { return static_cast<float>(s) * scale; });
   }
-  return convert(image.samples, image.width, image.height, k, options, ws, [](std::uint16_t d) {
-    // 2047 = no reading; d >= 1092 lies beyond infinity.
-    if (d >= 1092) return 0.0f;
-    return static_cast<float>(351.3 / (1092.5 - static_cast<double>(d)));
+  // The product's one Kinect model (a file carries no unit's calibration); 0 = no reading.
+  const std::array<float, kinect::kRawDepthValues>& metres = kinect::fallback_depth_table();
+  return convert(image.samples, image.width, image.height, k, options, ws, [&metres](std::uint16_t d) {
+    const float z = d < kinect::kRawDepthValues ? metres[d] : 0.0f;
+    return std::isnan(z) ? 0.0f : z;
   });
 }
 

@@ -79,9 +79,10 @@ TEST(SceneDepth, EncodingsAndInvalidPixels) {
   c = scene::depth_to_points({raw, 2, 2, scene::DepthEncoding::kinect_disparity}, k, o, ws());
   ASSERT_TRUE(c);
   EXPECT_FALSE(is_finite(c->points[0]));
-  EXPECT_NEAR(c->points[1].z(), 351.3 / (1092.5 - 900), 1e-5);
-  EXPECT_FALSE(is_finite(c->points[2]));
-  EXPECT_NEAR(c->points[3].z(), 351.3 / (1092.5 - 700), 1e-5);
+  // Magnenat's fit, the Kinect model of the HAL's fallback table too.
+  EXPECT_NEAR(c->points[1].z(), 0.1236 * std::tan(900 / 2842.5 + 1.1863), 1e-6);
+  EXPECT_FALSE(is_finite(c->points[2]));  // 1092: beyond 10 m
+  EXPECT_NEAR(c->points[3].z(), 0.1236 * std::tan(700 / 2842.5 + 1.1863), 1e-6);
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const std::vector<float> m = {nan, 0.0f, -1.0f, 1.5f};
   c = scene::depth_to_points(m, 2, 2, k, o, ws());
@@ -506,8 +507,11 @@ TEST(SceneBadInput, APlaneTheCameraSeesThroughIsNoSupport) {
   for (int v = 0; v < 480; ++v)
     for (int u = 0; u < 640; ++u) {
       float z = test::ramp_with_a_block(u, v, k.fx, k.fy, k.cx, k.cy);
-      // Quantised as the Kinect's 11-bit disparity is (z = 351.3 / (1092.5 - raw)).
-      if (z > 0.0f) z = static_cast<float>(351.3 / (1092.5 - std::round(1092.5 - 351.3 / z)));
+      // Quantised as the Kinect's 11-bit disparity is (z = 0.1236 tan(raw / 2842.5 + 1.1863)).
+      if (z > 0.0f) {
+        const double raw = std::round((std::atan(z / 0.1236) - 1.1863) * 2842.5);
+        z = static_cast<float>(0.1236 * std::tan(raw / 2842.5 + 1.1863));
+      }
       depth[static_cast<std::size_t>(v * 640 + u)] = z;
     }
   scene::SceneOptions o;

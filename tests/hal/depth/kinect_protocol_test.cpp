@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 
+#include "sqpose/core/sensor/kinect_depth.hpp"
 #include "sqpose/hal/depth_convert.hpp"
 
 namespace sqpose::hal::kinect {
@@ -169,6 +170,22 @@ TEST(DepthConvert, FallbackIsMonotonicInRangeAndMarksInvalid) {
   EXPECT_GT(valid, 1000);
   EXPECT_TRUE(std::isnan(c.to_metres(1100)));  // past the tangent's pole
   EXPECT_GT(c.intrinsics.fx, 500.0f);
+}
+
+TEST(DepthConvert, TheFallbackTableIsCoresKinectModel) {
+  // One Kinect model in the product: the HAL's fallback table and the scene's conversion
+  // of raw frames (core/sensor/kinect_depth.hpp) give the same bits for every raw value.
+  const DepthCalibration c = fallback_calibration();
+  for (std::size_t raw = 0; raw < kRawDepthValues; ++raw) {
+    const float core_m = sqpose::kinect::fallback_depth_m(static_cast<std::uint16_t>(raw));
+    if (std::isnan(core_m)) {
+      EXPECT_TRUE(std::isnan(c.metres[raw])) << raw;
+    } else {
+      EXPECT_EQ(c.metres[raw], core_m) << raw;
+      EXPECT_EQ(sqpose::kinect::fallback_depth_table()[raw], core_m) << raw;
+    }
+  }
+  EXPECT_NEAR(sqpose::kinect::fallback_depth_m(700), 0.1236 * std::tan(700 / 2842.5 + 1.1863), 1e-6);
 }
 
 TEST(DepthConvert, DeviceTableAgreesWithTheFallbackToAFewCentimetres) {

@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include "sqpose/hal/depth_convert.hpp"
 
+#include "sqpose/core/sensor/kinect_depth.hpp"
+
 #include <cmath>
 #include <limits>
 
@@ -18,12 +20,8 @@ DepthCalibration fallback_calibration() noexcept {
   c.origin = DepthCalibration::Origin::fallback;
   c.description = "fallback: Magnenat tan fit, Burrus intrinsics (not this unit)";
   c.intrinsics = {594.21f, 591.04f, 339.5f, 242.7f};
-  for (std::size_t raw = 0; raw < kRawDepthValues; ++raw) {
-    const double angle = static_cast<double>(raw) / 2842.5 + 1.1863;
-    // Past pi/2 the tangent turns negative: no depth there (raw >= ~1093).
-    const double z = angle < 1.5707963267948966 ? 0.1236 * std::tan(angle) : -1.0;
-    c.metres[raw] = valid_or_nan(z);
-  }
+  for (std::size_t raw = 0; raw < kRawDepthValues; ++raw)
+    c.metres[raw] = ::sqpose::kinect::fallback_depth_m(static_cast<std::uint16_t>(raw));
   c.metres[kRawDepthInvalid] = std::numeric_limits<float>::quiet_NaN();
   return c;
 }

@@ -12,14 +12,15 @@
 #include <span>
 
 #include "sqpose/core/status.hpp"
+#include "sqpose/core/sensor/kinect_depth.hpp"
 #include "sqpose/hal/clock.hpp"
 
 namespace sqpose::hal {
 
 /// The raw value of a pixel with no measurement (the sensor's own marker, and what the
 /// HAL writes into every pixel a lost or short packet should have carried).
-inline constexpr std::uint16_t kRawDepthInvalid = 2047;
-inline constexpr std::size_t kRawDepthValues = 2048;
+inline constexpr std::uint16_t kRawDepthInvalid = ::sqpose::kinect::kRawDepthInvalid;
+inline constexpr std::size_t kRawDepthValues = ::sqpose::kinect::kRawDepthValues;
 
 /// Pinhole intrinsics of the depth image, pixels. X = (u - cx) Z / fx, Y = (v - cy) Z / fy.
 struct DepthIntrinsics {

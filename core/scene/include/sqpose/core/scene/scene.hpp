@@ -55,7 +55,7 @@ Status validate(const Intrinsics& k, int width, int height);
 /// How the 16-bit samples of a depth image encode depth.
 enum class DepthEncoding : std::uint8_t {
   linear,            ///< z = sample * metres_per_count; 0 = no reading
-  kinect_disparity,  ///< raw Kinect v1 11-bit disparity d: z = 351.3 / (1092.5 - d) m
+  kinect_disparity,  ///< raw Kinect v1 11-bit disparity d: z = 0.1236 tan(d / 2842.5 + 1.1863) m (core/sensor/kinect_depth.hpp); 2047 none
                      ///< (the NYU toolbox / Open3D conversion); 2047 = no reading
 };
 

@@ -10,18 +10,20 @@
 //
 // Fallback (when the constants cannot be read, e.g. a recording without device.json):
 //   z_m = 0.1236 tan(raw / 2842.5 + 1.1863)   (Stéphane Magnenat's fit, openkinect.org
-//   "Imaging Information"; a few cm within 2.5 m, better than the first-order 1/x fit),
+//   "Imaging Information"; a few cm within 2.5 m, better than the first-order 1/x fit;
+//   core's sensor/kinect_depth.hpp, the model the scene uses for raw frames too),
 // and the Burrus intrinsics used by libfreenect's examples (fx 594.21, fy 591.04,
 // cx 339.5, cy 242.7). These are another unit's numbers: sizes can be off by ~3 %.
 // Both: raw 2047, and any depth that is not in (0, 10] m, map to NaN (no depth).
 #pragma once
 
+#include "sqpose/core/sensor/kinect_depth.hpp"
 #include "sqpose/hal/depth_source.hpp"
 #include "sqpose/hal/kinect_protocol.hpp"
 
 namespace sqpose::hal::kinect {
 
-inline constexpr float kMaxDepthMetres = 10.0f;
+inline constexpr float kMaxDepthMetres = ::sqpose::kinect::kMaxDepthMetres;
 
 /// The fallback table and intrinsics (Origin::fallback).
 DepthCalibration fallback_calibration() noexcept;
