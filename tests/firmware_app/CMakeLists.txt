@@ -21,8 +21,8 @@ set_tests_properties(sqposed.check_config_bad PROPERTIES WILL_FAIL TRUE)
 add_test(NAME sqposed.version COMMAND sqposed --version)
 set_tests_properties(sqposed.version PROPERTIES PASS_REGULAR_EXPRESSION "^sqposed [0-9.]+ \\(protocol 1\\)")
 add_test(NAME sqposed.real_board_without_can COMMAND sqposed --config ${PROJECT_SOURCE_DIR}/firmware_app/sqposed.conf)
-# This machine has no AF_CAN: the daemon must say so and exit 1 (on a board with can0 it
-# would run; ctest does not run it there).
+# Without can0 (a host without a CAN interface) the daemon must say so and exit 1 (on a
+# board with can0 it would run; ctest does not run it there).
 set_tests_properties(sqposed.real_board_without_can PROPERTIES WILL_FAIL TRUE)
 # The deployed daemon links no simulator, renderer, tool library or mock (its symbols, nm).
 add_test(NAME sqposed.links_no_sim_or_mock

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // The CameraSource contract, one typed suite run against every implementation that runs
-// on this host: V4l2Camera over the scripted fake driver (the syscall seam), and the
+// without a video device: V4l2Camera over the scripted fake driver (the syscall seam), and the
 // image-sequence mock.
 #include <cstring>
 #include <memory>

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// The CanLink contract, one typed suite run against every implementation that can run on
-// this host: SocketCanLink over an AF_UNIX SOCK_SEQPACKET socketpair carrying struct
-// can_frame (this kernel has no AF_CAN), and the in-memory MockCanBus. Each harness gives
+// The CanLink contract, one typed suite run against every implementation that runs on any
+// Linux host: SocketCanLink over an AF_UNIX SOCK_SEQPACKET socketpair carrying struct
+// can_frame (no AF_CAN needed; vcan is the VM system tests'), and the in-memory MockCanBus. Each harness gives
 // the test a "peer": it injects raw frames as a driver would deliver them (flags, raw
 // DLC, error frames), reads what the link sent, fills the TX queue and pulls the plug.
 #include <fcntl.h>

@@ -58,12 +58,9 @@ struct Config {
   Mat3d base_R_camera = Mat3d::Identity();
   Vec3d base_t_camera = Vec3d::Zero();
   // [scene] The scene pipeline's defaults, the ones docs/scene.md measures. The
-  // support-plane prior among them stays off here too: it was on (it once turned the
-  // simulated board's can from lying to standing), but with the frame's hull and the
-  // resting after the fit it only costs accuracy (2026-12-21): 192 synthetic scenes
-  // centroid median / p75 / p90 0.43 / 2.06 / 14.0 mm with it against 0.35 / 1.00 / 4.30
-  // without; the simulated board's LOCATE on 300 table scenes p90 8.5 against 2.5 mm,
-  // misses over 2 cm 13 against 9, mean IoU 0.923 against 0.950.
+  // support-plane prior among them stays off here too: with the frame's hull and the
+  // resting after the fit it only costs accuracy (docs/scene.md, "Considered and not
+  // adopted").
   scene::SceneOptions scene{};
   /// [scene] up = camera | base. Where the support plane's "up" comes from: the camera's
   /// -y (camera, the default: any mount that looks down at a table, hence the wide

@@ -5,8 +5,8 @@
 // CLOCK_MONOTONIC deadlines, and ENOBUFS (full TX queue) retried until the deadline.
 //
 // The same code runs over any descriptor that carries one struct can_frame per message
-// (adopt()): the tests use an AF_UNIX SOCK_SEQPACKET socketpair, because this machine's
-// kernel has no AF_CAN. Filters are then applied in user space only; the kernel path
+// (adopt()): the host tests use an AF_UNIX SOCK_SEQPACKET socketpair, which any kernel has
+// (one without the can modules has no AF_CAN; the VM system tests use vcan). Filters are then applied in user space only; the kernel path
 // (CAN_RAW_FILTER) is applied as well on a real CAN socket.
 // Allocation: none after open(). Thread-safety: one thread.
 #pragma once
