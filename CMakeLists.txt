@@ -32,3 +32,7 @@ if(SQPOSE_BUILD_TESTS)
 endif()
 
 include(cmake/SqposePackaging.cmake)
+
+# The arrows between the rooms (docs/architecture.md), checked at configure time.
+include(cmake/SqposeLayering.cmake)
+sqpose_check_layering()

@@ -56,3 +56,11 @@ add_subdirectory(badinput)
 if(SQPOSE_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()
+
+# The tree itself: no function over 120 lines, no source file over 800 lines in the
+# product's folders (scripts/check-sizes; skipped, exit 77, without universal-ctags). A
+# look at the source, so the host build runs it, not the cross builds' emulator.
+if(NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME tree.sizes COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-sizes)
+  set_tests_properties(tree.sizes PROPERTIES SKIP_RETURN_CODE 77)
+endif()
