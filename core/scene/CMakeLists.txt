@@ -4,8 +4,7 @@
 # after the SceneWorkspace is created.
 add_library(sqpose_scene STATIC src/scene.cpp)
 add_library(sqpose::scene ALIAS sqpose_scene)
-target_include_directories(sqpose_scene PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
-  PRIVATE ${PROJECT_SOURCE_DIR}/core/src)  # kernel_clones.hpp
+target_include_directories(sqpose_scene PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(sqpose_scene PUBLIC sqpose::core)
 target_compile_options(sqpose_scene PRIVATE -fno-exceptions -fno-rtti
   $<$<CONFIG:Debug>:-O2> ${SQPOSE_KERNEL_FLAGS})

@@ -6,7 +6,7 @@
 // relative to the first point, so far-away clouds keep their precision.
 #include "sqpose/core/fit/pca.hpp"
 
-#include "kernel_clones.hpp"
+#include "sqpose/core/detail/kernel_clones.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>

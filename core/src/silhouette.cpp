@@ -5,8 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "kernel_clones.hpp"
 #include "silhouette_internal.hpp"
+#include "sqpose/core/detail/kernel_clones.hpp"
 #include "sqpose/core/math/even_subsample.hpp"
 
 namespace sqpose {

@@ -12,7 +12,7 @@
 #include <limits>
 
 #include "fit_internal.hpp"
-#include "kernel_clones.hpp"
+#include "sqpose/core/detail/kernel_clones.hpp"
 #include "sqpose/core/fit/pca.hpp"
 #include "sqpose/core/math/fast_math.hpp"
 #include "sqpose/core/math/order_statistics.hpp"

@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "kernel_clones.hpp"
+#include "sqpose/core/detail/kernel_clones.hpp"
 
 namespace sqpose {
 namespace {

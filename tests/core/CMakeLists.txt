@@ -21,10 +21,10 @@ sqpose_add_test(sqpose_core_alloc_tests
   SOURCES alloc_test.cpp
   LIBS sqpose::core sqpose_alloc_counter)
 # The AVX2 clones of the per-point kernels are vectorised (check_vectorised.sh reads the
-# machine code). Only x86-64 g++ builds make the clones (core/src/kernel_clones.hpp); the
-# sanitizer and debug builds have none or build them at other levels, so there the check
-# compiles the kernels' files once more with the release build's flags, into a library
-# nothing links.
+# machine code). Only x86-64 g++ builds make the clones
+# (core/include/sqpose/core/detail/kernel_clones.hpp); the sanitizer and debug builds have
+# none or build them at other levels, so there the check compiles the kernels' files once
+# more with the release build's flags, into a library nothing links.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU"
    AND NOT CMAKE_CROSSCOMPILING AND CMAKE_OBJDUMP)
   if(SQPOSE_SANITIZE OR NOT CMAKE_BUILD_TYPE STREQUAL "Release")

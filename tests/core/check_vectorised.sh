@@ -1,12 +1,11 @@
 #!/bin/sh
 # SPDX-License-Identifier: BSD-3-Clause
 # check_vectorised.sh OBJDUMP LIBRARY...: every AVX2 clone of the per-point kernels
-# (SQPOSE_KERNEL_CLONES, core/src/kernel_clones.hpp) in the libraries uses the 256-bit
-# registers, i.e. g++ vectorised its loop. The scalar fallback is silent: the scene's
-# pixel labelling lost its vectorisation to a source change (56 instructions a pixel
-# against 11) and the hull's batch of distances never had it (2-3x slower in a harness),
-# every result unchanged. A coarse check: it fails when a clone has no ymm register at all
-# (or when there are no clones), not when only part of a clone is scalar.
+# (SQPOSE_KERNEL_CLONES, core/include/sqpose/core/detail/kernel_clones.hpp) in the
+# libraries uses the 256-bit registers, i.e. g++ vectorised its loop. The scalar fallback
+# is silent: a source change can lose a loop's vectorisation with every result unchanged.
+# A coarse check: it fails when a clone has no ymm register at all (or when there are no
+# clones), not when only part of a clone is scalar.
 set -eu
 objdump=$1
 shift

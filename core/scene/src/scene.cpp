@@ -4,7 +4,7 @@
 // buffer is in the SceneWorkspace; nothing here allocates.
 #include "sqpose/core/scene/scene.hpp"
 
-#include "kernel_clones.hpp"
+#include "sqpose/core/detail/kernel_clones.hpp"
 #include "sqpose/core/fit/support_plane.hpp"
 #include "sqpose/core/math/even_subsample.hpp"
 #include "sqpose/core/math/row_divider.hpp"
