@@ -5,7 +5,8 @@ add_library(sqpose_core STATIC
   src/voxel_grid.cpp
   src/order_statistics.cpp
   src/pca.cpp
-  src/superquadric_fit.cpp
+  src/fit/kernels.cpp
+  src/fit/multiscale.cpp
   src/support_plane.cpp
   src/silhouette.cpp
 )
@@ -15,7 +16,8 @@ target_link_libraries(sqpose_core PUBLIC Eigen3::Eigen)
 target_compile_options(sqpose_core PRIVATE -fno-exceptions -fno-rtti)
 sqpose_warnings(sqpose_core)
 # The per-point kernels: -O3 so they vectorise (see cmake/SqposeOptions.cmake).
-set_source_files_properties(src/superquadric_fit.cpp src/voxel_grid.cpp src/pca.cpp src/order_statistics.cpp src/silhouette.cpp
+set_source_files_properties(src/fit/kernels.cpp
+  src/fit/multiscale.cpp src/voxel_grid.cpp src/pca.cpp src/order_statistics.cpp src/silhouette.cpp
   PROPERTIES
   COMPILE_OPTIONS "-O3;${SQPOSE_KERNEL_FLAGS}")
 add_subdirectory(scene)

@@ -13,7 +13,7 @@ sqpose_add_test(sqpose_core_tests
     order_statistics_test.cpp
     fit_kernel_test.cpp
   LIBS sqpose::core)
-# fit_kernel_test.cpp checks the kernels through core's internal header (fit_internal.hpp).
+# fit_kernel_test.cpp checks the kernels through core's internal header (fit/internal.hpp).
 target_include_directories(sqpose_core_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
 
 # Allocation counting: its own executable, since it replaces the global allocator.
@@ -29,7 +29,8 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$" AND CMAKE_CXX_COMPILER_ID S
    AND NOT CMAKE_CROSSCOMPILING AND CMAKE_OBJDUMP)
   if(SQPOSE_SANITIZE OR NOT CMAKE_BUILD_TYPE STREQUAL "Release")
     add_library(sqpose_vectorisation_probe STATIC
-      ${PROJECT_SOURCE_DIR}/core/src/superquadric_fit.cpp
+      ${PROJECT_SOURCE_DIR}/core/src/fit/kernels.cpp
+      ${PROJECT_SOURCE_DIR}/core/src/fit/multiscale.cpp
       ${PROJECT_SOURCE_DIR}/core/src/silhouette.cpp
       ${PROJECT_SOURCE_DIR}/core/src/voxel_grid.cpp
       ${PROJECT_SOURCE_DIR}/core/src/pca.cpp

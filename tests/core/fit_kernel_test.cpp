@@ -10,7 +10,7 @@
 #include <random>
 #include <vector>
 
-#include "fit_internal.hpp"
+#include "fit/internal.hpp"
 
 namespace sqpose {
 namespace {

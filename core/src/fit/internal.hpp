@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// Internal entry points of superquadric_fit.cpp for its own tests: not installed, not API.
+// Internal entry points of the fits (core/src/fit/) for their own tests: not installed, not API.
 #pragma once
 
 #include "sqpose/core/fit/superquadric_fit.hpp"
