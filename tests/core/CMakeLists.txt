@@ -30,7 +30,7 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$" AND CMAKE_CXX_COMPILER_ID S
   if(SQPOSE_SANITIZE OR NOT CMAKE_BUILD_TYPE STREQUAL "Release")
     add_library(sqpose_vectorisation_probe STATIC
       ${PROJECT_SOURCE_DIR}/core/src/fit/kernels.cpp
-      ${PROJECT_SOURCE_DIR}/core/src/fit/multiscale.cpp
+      ${PROJECT_SOURCE_DIR}/core/src/fit/normalised_cloud.cpp
       ${PROJECT_SOURCE_DIR}/core/src/silhouette.cpp
       ${PROJECT_SOURCE_DIR}/core/src/voxel_grid.cpp
       ${PROJECT_SOURCE_DIR}/core/src/pca.cpp
