@@ -7,6 +7,7 @@ set(SQPOSE_CORE_FIT_SOURCES  # the superquadric fits (core/src/fit/)
   src/fit/normalised_cloud.cpp
   src/fit/starts.cpp
   src/fit/objective.cpp
+  src/fit/candidate_set.cpp
   src/fit/classic.cpp
   src/fit/multiscale.cpp
 )

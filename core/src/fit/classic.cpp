@@ -9,28 +9,25 @@
 namespace sqpose {
 
 Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, FitWorkspace& ws) {
-  using namespace fit;
   ws.ne = 0;  // no evaluation set (evaluation_error)
+  SQPOSE_TRY(fit::validate(options.bounds));
   std::size_t finite = 0;
-  SQPOSE_TRY(load_cloud(cloud, ws, finite));
-  auto st = make_starts(ws, options.bounds, nullptr);
-  if (!st) return unexpected(st.error());
-  const PointSet all{ws.x, ws.y, ws.z, ws.n};
+  SQPOSE_TRY(fit::load_cloud(cloud, ws, finite));
+  auto start = fit::make_starts(ws, options.bounds, nullptr);
+  if (!start) return unexpected(start.error());
+  const fit::PointSet all{ws.x, ws.y, ws.z, ws.n};
   int iterations = 0;
-  lm::Termination term = lm::Termination::evaluation_failed;
-  bool solved = false;
-  int which = 0;
-  const Objective rb{options.robust_scale};
-  const Vector x = best_of_starts(*st, all, options.lm, rb, iterations, term, solved, which);
-  if (!solved) return unexpected(Errc::numerical_failure, "no start could be evaluated");
-  FitResult r = finish(x, ws);
-  r.error = mean_algebraic(x, all);
+  const fit::Objective ob{options.robust_scale};
+  const fit::BestStart best = fit::best_of_starts(*start, all, options.lm, ob, iterations);
+  if (!best.solved) return unexpected(Errc::numerical_failure, "no start could be evaluated");
+  FitResult r = fit::finish(best.x, ws);
+  r.error = fit::mean_algebraic(best.x, all);
   r.points_in = cloud.size();
   r.points_finite = finite;
   r.points_used = ws.n;
   r.scales_used = 1;
   r.iterations = iterations;
-  r.termination = term;
+  r.termination = best.termination;
   return r;
 }
 

@@ -38,14 +38,6 @@ Loss mixture_loss(const Objective& ob) {
   return Loss{0.0f, static_cast<float>(2.0 * ob.sigma * ob.sigma), static_cast<float>(ob.kappa)};
 }
 
-/// The score that compares starts, free of the size factors so that it compares solids
-/// of different sizes: sum w rho(u) (radial: rho(r)), plus the prior as set.n points with
-/// the gap's u (radial: the gap; sized: under the points' loss, as in the solves). The
-/// sized residual's score measures each candidate in distances with the Cauchy scale of
-/// its own size (c abar / 2), so of two candidates that fit alike it prefers the smaller
-/// (the score grows about as abar^2): part of that residual's smallest-solid prior, and
-/// measured better than a size-free score (the same divided by (abar / 2)^2: 120 objects
-/// of seed 808 with outliers 1.33 -> 1.60 mm, 200 of seed 909 clean 1.29 -> 1.46 mm).
 double score(const Vector& x, const PointSet& set, const Objective& ob) {
   if (ob.radial) {
     // Radial residuals are distances: a gap of delta weighs like every point delta off.
@@ -75,9 +67,6 @@ double score(const Vector& x, const PointSet& set, const Objective& ob) {
   return sc;
 }
 
-/// One LM solve on `set` from x within [lower, upper]. The Cauchy scale on r = vol u and
-/// the prior's weight are fixed for the solve at the start's vol and size, so the cost LM
-/// sees is consistent.
 lm::Summary solve_set(const PointSet& set, const Vector& lower, const Vector& upper, Vector& x,
                       const lm::Options& lmo, const Objective& ob, int& iterations) {
   const double vol = std::sqrt(x[kA] * x[kA + 1] * x[kA + 2]);
@@ -115,17 +104,17 @@ lm::Summary solve_set(const PointSet& set, const Vector& lower, const Vector& up
   return sum;
 }
 
-StartSolves solve_starts(const Start& st, const PointSet& set, const lm::Options& lmo, const Objective& rb,
+StartSolves solve_starts(const Start& start, const PointSet& set, const lm::Options& lmo, const Objective& ob,
                          int& iterations) {
   StartSolves r;
   // The short start solves skip the silhouette (it costs more than they gain); the score
   // that ranks them counts it.
-  Objective solve_ob = rb;
+  Objective solve_ob = ob;
   solve_ob.silhouette.field = nullptr;
   for (int k = 0; k < 3; ++k) {
-    r.x[k] = st.starts[k];
-    r.term[k] = solve_set(set, st.lower[k], st.upper[k], r.x[k], lmo, solve_ob, iterations).termination;
-    r.score[k] = r.term[k] == lm::Termination::evaluation_failed ? kInf : score(r.x[k], set, rb);
+    r.x[k] = start.starts[k];
+    r.term[k] = solve_set(set, start.lower[k], start.upper[k], r.x[k], lmo, solve_ob, iterations).termination;
+    r.score[k] = r.term[k] == lm::Termination::evaluation_failed ? kInf : score(r.x[k], set, ob);
     if (!(r.score[k] < kInf)) r.score[k] = kInf;  // NaN ranks last
   }
   // An insertion sort: std::stable_sort allocates.
@@ -134,19 +123,12 @@ StartSolves solve_starts(const Start& st, const PointSet& set, const lm::Options
   return r;
 }
 
-/// Runs the solve from each start on `set`; returns the best parameters (lowest score)
-/// and sets `which` to the start they came from.
-Vector best_of_starts(const Start& st, const PointSet& set, const lm::Options& lmo, const Objective& rb,
-                      int& iterations, lm::Termination& termination, bool& any_solved, int& which) {
-  const StartSolves r = solve_starts(st, set, lmo, rb, iterations);
-  which = r.order[0];
-  any_solved = r.score[which] < kInf;
-  if (!any_solved) {
-    which = 0;
-    return st.starts[0];
-  }
-  termination = r.term[which];
-  return r.x[which];
+BestStart best_of_starts(const Start& start, const PointSet& set, const lm::Options& lmo, const Objective& ob,
+                         int& iterations) {
+  const StartSolves r = solve_starts(start, set, lmo, ob, iterations);
+  const int best = r.order[0];
+  if (!(r.score[best] < kInf)) return BestStart{start.starts[0]};
+  return BestStart{r.x[best], r.term[best], true};
 }
 
 }  // namespace sqpose::fit

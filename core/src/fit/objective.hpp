@@ -39,10 +39,19 @@ struct Objective {
 /// The mixture loss of the radial residual at the objective's sigma and kappa.
 Loss mixture_loss(const Objective& ob);
 
-/// The score that compares starts and candidates on `set` (objective.cpp).
+/// The score that compares starts and candidates, free of the size factors so that it
+/// compares solids of different sizes: sum w rho(u) (radial: rho(r)) over `set`, plus the
+/// prior as set.n points with the gap's u (radial: the gap; sized: under the points' loss,
+/// as in the solves), plus the silhouette's samples as their share of the points. The sized
+/// residual's score measures each candidate in distances with the Cauchy scale of its own
+/// size (c abar / 2), so of two candidates that fit alike it prefers the smaller (the score
+/// grows about as abar^2): part of that residual's smallest-solid prior, and it ranks them
+/// better than a size-free score does.
 double score(const Vector& x, const PointSet& set, const Objective& ob);
 
-/// One LM solve on `set` from x within [lower, upper] (objective.cpp); x is left as it
+/// One LM solve on `set` from x within [lower, upper], its iterations added to
+/// `iterations`. The Cauchy scale on r = vol u and the prior's weight are fixed for the
+/// solve at the start's vol and size, so the cost LM sees is consistent. x is left as it
 /// was when the solve could not be evaluated (termination evaluation_failed).
 lm::Summary solve_set(const PointSet& set, const Vector& lower, const Vector& upper, Vector& x,
                       const lm::Options& lmo, const Objective& ob, int& iterations);
@@ -56,13 +65,19 @@ struct StartSolves {
   int order[3] = {0, 1, 2};
 };
 
-/// The short solves from each of the three starts on `set`, ranked by score.
-StartSolves solve_starts(const Start& st, const PointSet& set, const lm::Options& lmo, const Objective& rb,
+/// The solve from each of the three starts on `set` (without the silhouette, which the
+/// score that ranks them counts).
+StartSolves solve_starts(const Start& start, const PointSet& set, const lm::Options& lmo, const Objective& ob,
                          int& iterations);
 
-/// Runs the solve from each start on `set`; returns the best parameters (lowest score)
-/// and sets `which` to the start they came from.
-Vector best_of_starts(const Start& st, const PointSet& set, const lm::Options& lmo, const Objective& rb,
-                      int& iterations, lm::Termination& termination, bool& any_solved, int& which);
+/// The best of the solves from each start (lowest score).
+struct BestStart {
+  Vector x;  ///< its parameters (the first start when none was solved)
+  lm::Termination termination = lm::Termination::evaluation_failed;
+  bool solved = false;  ///< false: no start could be evaluated
+};
+
+BestStart best_of_starts(const Start& start, const PointSet& set, const lm::Options& lmo, const Objective& ob,
+                         int& iterations);
 
 }  // namespace sqpose::fit

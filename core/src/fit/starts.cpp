@@ -72,10 +72,14 @@ std::size_t keep_dense(FitWorkspace& ws, float* x, float* y, float* z, std::size
 
 }  // namespace
 
-Result<Start> make_starts(FitWorkspace& ws, const FitBounds& b, const StartFilter* filter) {
+Status validate(const FitBounds& b) {
   if (!(b.e_min > 0.0) || !(b.e_max >= b.e_min) || !(b.size_min_fraction > 0.0) ||
       !(b.size_margin_fraction >= 0.0))
-    return unexpected(Errc::invalid_argument, "invalid fit bounds");
+    return Status(Errc::invalid_argument, "invalid fit bounds");
+  return {};
+}
+
+Result<Start> make_starts(FitWorkspace& ws, const FitBounds& b, const StartFilter* filter) {
   // PCA of an even subsample of at most kPcaSamples points (copied into the scale-set
   // arrays, unused until the scales run): a start needs the axes, not every point's vote.
   std::size_t m = std::min(ws.n, capacity::kPcaSamples);

@@ -30,9 +30,13 @@ struct StartFilter {
   VoxelGrid::Box box{};  ///< bounds every point
 };
 
-/// The three starts and their bounds (FitBounds) of the normalised cloud in ws, from the
+/// Errc::invalid_argument unless 0 < e_min <= e_max, size_min_fraction > 0 and
+/// size_margin_fraction >= 0.
+Status validate(const FitBounds& b);
+
+/// The three starts and their bounds (`b`, valid) of the normalised cloud in ws, from the
 /// sample without its sparse points when `filter` is given (its points set aside counted).
-/// \return Errc::invalid_argument for invalid bounds, the PCA's errors.
+/// \return the PCA's errors.
 Result<Start> make_starts(FitWorkspace& ws, const FitBounds& b, const StartFilter* filter);
 
 }  // namespace sqpose::fit
