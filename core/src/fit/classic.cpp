@@ -9,13 +9,13 @@
 namespace sqpose {
 
 Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, FitWorkspace& ws) {
-  ws.ne = 0;  // no evaluation set (evaluation_error)
+  ws.eval.n = 0;  // no evaluation set (evaluation_error)
   SQPOSE_TRY(fit::validate(options.bounds));
   std::size_t finite = 0;
   SQPOSE_TRY(fit::load_cloud(cloud, ws, finite));
   auto start = fit::make_starts(ws, options.bounds, nullptr);
   if (!start) return unexpected(start.error());
-  const fit::PointSet all{ws.x, ws.y, ws.z, ws.n};
+  const fit::PointSet all = fit::point_set(ws.cloud);
   int iterations = 0;
   const fit::Objective ob{options.robust_scale};
   const fit::BestStart best = fit::best_of_starts(*start, all, options.lm, ob, iterations);
@@ -24,7 +24,7 @@ Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, Fi
   r.error = fit::mean_algebraic(best.x, all);
   r.points_in = cloud.size();
   r.points_finite = finite;
-  r.points_used = ws.n;
+  r.points_used = ws.cloud.n;
   r.scales_used = 1;
   r.iterations = iterations;
   r.termination = best.termination;

@@ -9,6 +9,7 @@
 #include <cstddef>
 
 #include "parameters.hpp"
+#include "sqpose/core/fit/superquadric_fit.hpp"
 
 namespace sqpose::fit {
 
@@ -21,6 +22,12 @@ struct PointSet {
   std::size_t n;
   const float* w = nullptr;  ///< per-point weights (voxel point counts), or none (all 1)
 };
+
+/// The points p[0, p.n) with weights w (or none) as a PointSet.
+template <std::size_t kCapacity>
+PointSet point_set(const PointArrays<kCapacity>& p, const float* w = nullptr) {
+  return PointSet{p.x, p.y, p.z, p.n, w};
+}
 
 /// The loss on a residual r, fixed for one solve: least squares rho(r) = r^2; Cauchy's
 /// c^2 log(1 + r^2/c^2) (c2 > 0); or the negative log-likelihood of a Gaussian-uniform

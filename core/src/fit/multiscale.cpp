@@ -108,8 +108,9 @@ Objective build_objective(const MultiscaleOptions& o, FitWorkspace& ws) {
   Objective ob{o.robust_scale};
   ob.radial = o.residual == Residual::radial || o.residual == Residual::sized_radial;
   if (o.residual == Residual::sized_radial) ob.size_k = o.size_exponent;
+  const PointArrays<capacity::kMaxCloudPoints>& cloud = ws.cloud;
   if (o.silhouette && o.silhouette_weight > 0.0 &&
-      ws.silhouette.build(ws.x, ws.y, ws.z, ws.n, ws.offset, ws.scale, o.occluded, o.free_space)) {
+      ws.silhouette.build(cloud.x, cloud.y, cloud.z, cloud.n, ws.offset, ws.scale, o.occluded, o.free_space)) {
     ob.silhouette = SilhouetteTerm{&ws.silhouette, ws.offset, ws.scale, 0.0};
     if (o.free_space) ob.silhouette.front_margin = o.free_space_margin * ws.silhouette.depth();
     ob.silhouette_weight = o.silhouette_weight;
@@ -133,11 +134,12 @@ SupportPlane add_support_prior(const PlanePrior& prior, const FitWorkspace& ws, 
 /// extent below the plane and at most one extent above it (its bottom may be hidden). A
 /// plane elsewhere would pull the solid to it and wreck the fit.
 Status check_plane_under_cloud(FitWorkspace& ws, const Start& start, const SupportPlane& support) {
-  const std::size_t m = std::min(ws.n, capacity::kQuantileSamples);
-  float* h = ws.sample[0];
+  const PointArrays<capacity::kMaxCloudPoints>& cloud = ws.cloud;
+  const std::size_t m = std::min(cloud.n, capacity::kQuantileSamples);
+  float* h = ws.plane_heights();
   for (std::size_t j = 0; j < m; ++j) {
-    const std::size_t i = j * ws.n / m;
-    h[j] = static_cast<float>(support.height(Vec3d(ws.x[i], ws.y[i], ws.z[i])));
+    const std::size_t i = j * cloud.n / m;
+    h[j] = static_cast<float>(support.height(Vec3d(cloud.x[i], cloud.y[i], cloud.z[i])));
   }
   const std::size_t lo_i = static_cast<std::size_t>(0.02 * static_cast<double>(m - 1));
   float h_lo, h_hi;
@@ -153,19 +155,20 @@ Status check_plane_under_cloud(FitWorkspace& ws, const Start& start, const Suppo
 /// kMaxEvalPoints of them measures the error as well, for less (the centroids come in scan
 /// order, so a stride spreads them over the object); only those centroids are computed.
 void take_evaluation_centroids(FitWorkspace& ws) {
+  PointArrays<capacity::kMaxVoxels>& eval = ws.eval;
   const std::size_t voxels = ws.fine.size();
   if (voxels > capacity::kMaxEvalPoints) {
     const std::size_t m = capacity::kMaxEvalPoints;
     for (std::size_t j = 0; j < m; ++j) {
       const Vec3f c = ws.fine.centroid(j * voxels / m);
-      ws.ex[j] = c.x();
-      ws.ey[j] = c.y();
-      ws.ez[j] = c.z();
+      eval.x[j] = c.x();
+      eval.y[j] = c.y();
+      eval.z[j] = c.z();
     }
-    ws.ne = m;
+    eval.n = m;
   } else {
-    ws.ne = voxels;
-    ws.fine.centroids({ws.ex, ws.ne}, {ws.ey, ws.ne}, {ws.ez, ws.ne});
+    eval.n = voxels;
+    ws.fine.centroids({eval.x, eval.n}, {eval.y, eval.n}, {eval.z, eval.n});
   }
 }
 
@@ -174,14 +177,15 @@ void take_evaluation_centroids(FitWorkspace& ws) {
 /// little there as in the solves.
 void weigh_evaluation_set(FitWorkspace& ws) {
   const std::size_t voxels = ws.fine.size();
-  const std::size_t m = ws.ne;
+  const std::size_t m = ws.eval.n;
+  float* w = ws.eval_weight;
   double total = 0.0;
   for (std::size_t j = 0; j < m; ++j) {
-    ws.ew[j] = static_cast<float>(ws.fine.points_in(j * voxels / m));  // the centroids' voxels
-    total += ws.ew[j];
+    w[j] = static_cast<float>(ws.fine.points_in(j * voxels / m));  // the centroids' voxels
+    total += w[j];
   }
   const float inv_mean = static_cast<float>(static_cast<double>(m) / total);
-  for (std::size_t j = 0; j < m; ++j) ws.ew[j] *= inv_mean;
+  for (std::size_t j = 0; j < m; ++j) w[j] *= inv_mean;
 }
 
 /// The evaluation set of eq. 4 into ws: the s_min voxel centroids, the same at every scale
@@ -189,41 +193,43 @@ void weigh_evaluation_set(FitWorkspace& ws) {
 /// they fit. Returns the set's voxel edge (cloud units); ws.fine is left holding its grid.
 Result<double> build_evaluation_set(const MultiscaleOptions& o, FitWorkspace& ws, const Lattice& lattice,
                                     double s_min) {
+  const PointArrays<capacity::kMaxCloudPoints>& cloud = ws.cloud;
   double s_eval = s_min;
   for (;;) {
-    const Status vs =
-        ws.fine.build({ws.x, ws.n}, {ws.y, ws.n}, {ws.z, ws.n}, lattice.leaf(s_eval), lattice.origin, &lattice.box);
+    const Status vs = ws.fine.build({cloud.x, cloud.n}, {cloud.y, cloud.n}, {cloud.z, cloud.n}, lattice.leaf(s_eval),
+                                    lattice.origin, &lattice.box);
     if (vs.ok()) break;
     if (vs.code() != Errc::capacity_exceeded && vs.code() != Errc::out_of_range) return unexpected(vs.error());
     s_eval *= 2.0;
   }
   take_evaluation_centroids(ws);
-  if (o.count_weights && o.eval_weights && ws.ne > 0) weigh_evaluation_set(ws);
-  ws.ew_used = o.count_weights && o.eval_weights;
+  if (o.count_weights && o.eval_weights && ws.eval.n > 0) weigh_evaluation_set(ws);
+  ws.eval_weighted = o.count_weights && o.eval_weights;
   return s_eval;
 }
 
 PointSet evaluation_set(const FitWorkspace& ws) {
-  return PointSet{ws.ex, ws.ey, ws.ez, ws.ne, ws.ew_used ? ws.ew : nullptr};
+  return point_set(ws.eval, ws.eval_weighted ? ws.eval_weight : nullptr);
 }
 
-/// The voxel set of edge s (cloud units) from the fine grid into ws.sx, ws.sy, ws.sz (and
-/// its weights into ws.sw).
+/// The voxel centroids of edge s (cloud units), from the fine grid, into ws.scale_set (and
+/// with count_weights their weights into ws.scale_weight).
 Status load_scale_set(FitWorkspace& ws, const Lattice& lattice, double s, bool count_weights) {
   SQPOSE_TRY(ws.coarse.build_from(ws.fine, lattice.leaf(s), lattice.origin));
-  ws.ns = ws.coarse.size();
-  ws.coarse.centroids({ws.sx, ws.ns}, {ws.sy, ws.ns}, {ws.sz, ws.ns});
-  if (count_weights && ws.ns > 0) {
+  PointArrays<capacity::kMaxVoxels>& set = ws.scale_set;
+  set.n = ws.coarse.size();
+  ws.coarse.centroids({set.x, set.n}, {set.y, set.n}, {set.z, set.n});
+  if (count_weights && set.n > 0) {
     // Each voxel weighs as many points as it holds (normalised to mean 1), so an
     // isolated flying pixel does not weigh like a dense patch of surface.
-    const double mean = static_cast<double>(ws.n) / static_cast<double>(ws.ns);
-    for (std::size_t v = 0; v < ws.ns; ++v) ws.sw[v] = static_cast<float>(ws.coarse.points_in(v) / mean);
+    const double mean = static_cast<double>(ws.cloud.n) / static_cast<double>(set.n);
+    for (std::size_t v = 0; v < set.n; ++v) ws.scale_weight[v] = static_cast<float>(ws.coarse.points_in(v) / mean);
   }
   return {};
 }
 
 PointSet scale_set(const FitWorkspace& ws, bool count_weights) {
-  return PointSet{ws.sx, ws.sy, ws.sz, ws.ns, count_weights ? ws.sw : nullptr};
+  return point_set(ws.scale_set, count_weights ? ws.scale_weight : nullptr);
 }
 
 /// The scales from coarse to fine, scale i = 1..N at the voxel edge s_max - (i - 1) delta,
@@ -245,10 +251,10 @@ Result<double> run_scales(const MultiscaleOptions& o, FitWorkspace& ws, const La
     const double s_start = s_i * o.start_leaf_factor;
     const bool coarse_start = candidates.empty() && o.start_leaf_factor > 1.0 &&
                               load_scale_set(ws, lattice, s_start, o.count_weights).ok() &&
-                              ws.ns >= MultiscaleOptions::kMinStartVoxels;
+                              ws.scale_set.n >= MultiscaleOptions::kMinStartVoxels;
     if (coarse_start) solves = candidates.solve_starts(scale_set(ws, o.count_weights), lattice.normalised(s_start));
     SQPOSE_TRY(load_scale_set(ws, lattice, s_i, o.count_weights));
-    if (ws.ns < static_cast<std::size_t>(kParams)) continue;  // too coarse for this object
+    if (ws.scale_set.n < static_cast<std::size_t>(kParams)) continue;  // too coarse for this object
     const PointSet set = scale_set(ws, o.count_weights);
     s_last = s_i;
     if (candidates.empty()) {
@@ -268,8 +274,8 @@ Result<double> run_scales(const MultiscaleOptions& o, FitWorkspace& ws, const La
 Result<Solution> fit_tiny_object(const FitWorkspace& ws, const Start& start, const lm::Options& lmo,
                                  const Objective& ob, int& iterations) {
   const PointSet eval_set = evaluation_set(ws);
-  const PointSet all{ws.x, ws.y, ws.z, ws.n};
-  const PointSet& set = ws.ne >= static_cast<std::size_t>(kParams) ? eval_set : all;
+  const PointSet all = point_set(ws.cloud);
+  const PointSet& set = ws.eval.n >= static_cast<std::size_t>(kParams) ? eval_set : all;
   const BestStart best = best_of_starts(start, set, lmo, ob, iterations);
   if (!best.solved) return unexpected(Errc::numerical_failure, "no start could be evaluated");
   return Solution{best.x, mean_algebraic(best.x, eval_set), 1, set.n, best.termination};
@@ -281,7 +287,7 @@ Result<Solution> fit_tiny_object(const FitWorkspace& ws, const Start& start, con
 namespace sqpose {
 
 double evaluation_error(const Superquadric& sq, const FitWorkspace& ws) {
-  if (ws.ne == 0 || !(ws.scale > 0.0)) return std::numeric_limits<double>::quiet_NaN();
+  if (ws.eval.n == 0 || !(ws.scale > 0.0)) return std::numeric_limits<double>::quiet_NaN();
   Superquadric q = sq;  // into the fit's normalised units
   q.a = sq.a / ws.scale;
   q.t = (sq.t - ws.offset) / ws.scale;
@@ -289,7 +295,7 @@ double evaluation_error(const Superquadric& sq, const FitWorkspace& ws) {
 }
 
 Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& o, FitWorkspace& ws) {
-  ws.ne = 0;  // until this cloud's evaluation set is built (evaluation_error)
+  ws.eval.n = 0;  // until this cloud's evaluation set is built (evaluation_error)
   SQPOSE_TRY(fit::validate_options(o));
   std::size_t finite = 0;
   SQPOSE_TRY(fit::load_cloud(cloud, ws, finite));

@@ -83,9 +83,9 @@ Status load_cloud(PointSpan cloud, FitWorkspace& ws, std::size_t& finite) {
     n = 0;
     for (const Vec3f& p : cloud) {
       if (!is_finite(p)) continue;
-      ws.x[n] = p.x();
-      ws.y[n] = p.y();
-      ws.z[n] = p.z();
+      ws.cloud.x[n] = p.x();
+      ws.cloud.y[n] = p.y();
+      ws.cloud.z[n] = p.z();
       for (int k = 0; k < 3; ++k) {
         lo[k] = std::min(lo[k], p[k]);
         hi[k] = std::max(hi[k], p[k]);
@@ -94,7 +94,7 @@ Status load_cloud(PointSpan cloud, FitWorkspace& ws, std::size_t& finite) {
     }
     packed = nullptr;
   }
-  finite = ws.n = n;
+  finite = ws.cloud.n = n;
   if (n < static_cast<std::size_t>(kParams))
     return Status(Errc::too_few_points, n == 0 ? "cloud has no finite point"
                                                : "fewer finite points than the 11 parameters");
@@ -111,12 +111,12 @@ Status load_cloud(PointSpan cloud, FitWorkspace& ws, std::size_t& finite) {
   ws.scale = half;
   const float inv = 1.0f / half;
   if (packed != nullptr) {
-    unpack_normalised(packed, n, off, inv, ws.x, ws.y, ws.z);
+    unpack_normalised(packed, n, off, inv, ws.cloud.x, ws.cloud.y, ws.cloud.z);
   } else {
     for (std::size_t i = 0; i < n; ++i) {
-      ws.x[i] = (ws.x[i] - off[0]) * inv;
-      ws.y[i] = (ws.y[i] - off[1]) * inv;
-      ws.z[i] = (ws.z[i] - off[2]) * inv;
+      ws.cloud.x[i] = (ws.cloud.x[i] - off[0]) * inv;
+      ws.cloud.y[i] = (ws.cloud.y[i] - off[1]) * inv;
+      ws.cloud.z[i] = (ws.cloud.z[i] - off[2]) * inv;
     }
   }
   // The same float operations map the box (they are monotonic), so it bounds every

@@ -22,14 +22,14 @@ void robust_extents(FitWorkspace& ws, const float* x, const float* y, const floa
     const Vec3f p(x[i], y[i], z[i]);
     const Vec3f pr = At * (p - c);
     for (int k = 0; k < 3; ++k) {
-      ws.sample[k][j] = pr[k];
-      ws.sample[3 + k][j] = p[k];
+      ws.quantile_sample[k][j] = pr[k];
+      ws.quantile_sample[3 + k][j] = p[k];
     }
   }
   const std::size_t lo_i = static_cast<std::size_t>(q * static_cast<double>(m - 1));
   for (int k = 0; k < 6; ++k) {
     float lo, hi;
-    tail_order_statistics(ws.sample[k], m, lo_i, lo, hi);
+    tail_order_statistics(ws.quantile_sample[k], m, lo_i, lo, hi);
     if (k < 3) {
       pca_lo[k] = lo;
       pca_hi[k] = hi;
@@ -40,31 +40,29 @@ void robust_extents(FitWorkspace& ws, const float* x, const float* y, const floa
   }
 }
 
-/// MultiscaleOptions::density_filter on the start's sample (x, y, z)[0, n): keeps, in
-/// place and in order, the points whose `leaf` voxel and its 26 neighbours hold at least
-/// `ratio` times the median of that count over the sample. Returns how many it kept
-/// (all when the grid does not fit its capacity at this leaf).
-std::size_t keep_dense(FitWorkspace& ws, float* x, float* y, float* z, std::size_t n, const StartFilter& f) {
-  VoxelGrid& g = ws.fine;  // scratch here: the scales build it again
-  if (!g.build({x, n}, {y, n}, {z, n}, f.leaf, f.origin, &f.box).ok()) return n;
+/// MultiscaleOptions::density_filter on the start's sample p[0, n): keeps, in place and
+/// in order, the points whose `leaf` voxel and its 26 neighbours hold at least `ratio`
+/// times the median of that count over the sample. Returns how many it kept (all when the
+/// grid does not fit its capacity at this leaf).
+std::size_t keep_dense(FitWorkspace& ws, const CoordinateArrays& p, std::size_t n, const StartFilter& f) {
+  VoxelGrid& g = ws.density_grid();  // the scales build it again
+  if (!g.build({p.x, n}, {p.y, n}, {p.z, n}, f.leaf, f.origin, &f.box).ok()) return n;
   g.neighbourhood_counts({ws.density, g.size()});
-  // Scratch: the scale weights and the evaluation set, unused until the scales run.
-  static_assert(capacity::kPcaSamples <= capacity::kMaxVoxels);
-  float* d = ws.sw;
+  float* counts = ws.sample_counts();
   for (std::size_t i = 0; i < n; ++i) {
-    const std::size_t v = g.find(Vec3f(x[i], y[i], z[i]));  // always found: the grid holds them
-    d[i] = v < g.size() ? static_cast<float>(ws.density[v]) : 0.0f;
+    const std::size_t v = g.find(Vec3f(p.x[i], p.y[i], p.z[i]));  // always found: the grid holds them
+    counts[i] = v < g.size() ? static_cast<float>(ws.density[v]) : 0.0f;
   }
-  float* copy = ws.ex;
-  std::copy(d, d + n, copy);
+  float* copy = ws.sample_counts_copy();
+  std::copy(counts, counts + n, copy);
   std::nth_element(copy, copy + n / 2, copy + n);
   const double threshold = f.ratio * copy[n / 2];
   std::size_t kept = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    if (!(d[i] >= threshold)) continue;
-    x[kept] = x[i];
-    y[kept] = y[i];
-    z[kept] = z[i];
+    if (!(counts[i] >= threshold)) continue;
+    p.x[kept] = p.x[i];
+    p.y[kept] = p.y[i];
+    p.z[kept] = p.z[i];
     ++kept;
   }
   return kept;
@@ -80,24 +78,26 @@ Status validate(const FitBounds& b) {
 }
 
 Result<Start> make_starts(FitWorkspace& ws, const FitBounds& b, const StartFilter* filter) {
-  // PCA of an even subsample of at most kPcaSamples points (copied into the scale-set
-  // arrays, unused until the scales run): a start needs the axes, not every point's vote.
-  std::size_t m = std::min(ws.n, capacity::kPcaSamples);
-  const float *px = ws.x, *py = ws.y, *pz = ws.z;
-  if (m < ws.n || filter != nullptr) {
+  // PCA of an even subsample of at most kPcaSamples points (the start's sample): a start
+  // needs the axes, not every point's vote.
+  const PointArrays<capacity::kMaxCloudPoints>& cloud = ws.cloud;
+  std::size_t m = std::min(cloud.n, capacity::kPcaSamples);
+  const float *px = cloud.x, *py = cloud.y, *pz = cloud.z;
+  const CoordinateArrays sample = ws.start_sample();
+  if (m < cloud.n || filter != nullptr) {
     for (std::size_t j = 0; j < m; ++j) {
-      const std::size_t i = j * ws.n / m;
-      ws.sx[j] = ws.x[i];
-      ws.sy[j] = ws.y[i];
-      ws.sz[j] = ws.z[i];
+      const std::size_t i = j * cloud.n / m;
+      sample.x[j] = cloud.x[i];
+      sample.y[j] = cloud.y[i];
+      sample.z[j] = cloud.z[i];
     }
-    px = ws.sx;
-    py = ws.sy;
-    pz = ws.sz;
+    px = sample.x;
+    py = sample.y;
+    pz = sample.z;
   }
   Start s;
   if (filter != nullptr) {
-    const std::size_t kept = keep_dense(ws, ws.sx, ws.sy, ws.sz, m, *filter);
+    const std::size_t kept = keep_dense(ws, sample, m, *filter);
     s.set_aside = m - kept;
     m = kept;
   }
@@ -107,8 +107,8 @@ Result<Start> make_starts(FitWorkspace& ws, const FitBounds& b, const StartFilte
   Vec3d pca_lo, pca_hi, lo, hi;
   // The extents from the whole cloud, or from the filtered sample.
   const bool sampled = filter != nullptr;
-  robust_extents(ws, sampled ? px : ws.x, sampled ? py : ws.y, sampled ? pz : ws.z, sampled ? m : ws.n, s.pca,
-                 std::clamp(b.extent_quantile, 0.0, 0.49), pca_lo, pca_hi, lo, hi);
+  robust_extents(ws, sampled ? px : cloud.x, sampled ? py : cloud.y, sampled ? pz : cloud.z, sampled ? m : cloud.n,
+                 s.pca, std::clamp(b.extent_quantile, 0.0, 0.49), pca_lo, pca_hi, lo, hi);
   Vec3d ext = pca_hi - pca_lo;
   if (!(ext.maxCoeff() > 0.0)) ext = s.pca.extent();  // fewer distinct points than quantiles
   s.max_extent = ext.maxCoeff();

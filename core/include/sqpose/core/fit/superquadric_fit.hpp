@@ -215,29 +215,55 @@ struct FitResult {
   lm::Termination termination = lm::Termination::max_iterations;  ///< of the last solve
 };
 
+/// Points in structure-of-arrays form: (x[i], y[i], z[i]) for i in [0, n).
+template <std::size_t kCapacity>
+struct PointArrays {
+  float x[kCapacity];
+  float y[kCapacity];
+  float z[kCapacity];
+  std::size_t n = 0;
+};
+
+/// Three coordinate arrays of points, lent as scratch (PointArrays' without its count).
+struct CoordinateArrays {
+  float* x;
+  float* y;
+  float* z;
+};
+
 /// Scratch memory of the fits: the normalised cloud and the voxel grids (about 6 MB at
 /// the default capacities; pinned by the static_assert below).
 struct FitWorkspace {
-  float x[capacity::kMaxCloudPoints];
-  float y[capacity::kMaxCloudPoints];
-  float z[capacity::kMaxCloudPoints];
-  std::size_t n = 0;
-  VoxelGrid fine;
-  VoxelGrid coarse;
-  float ex[capacity::kMaxVoxels], ey[capacity::kMaxVoxels], ez[capacity::kMaxVoxels];
-  std::size_t ne = 0;
-  float sx[capacity::kMaxVoxels], sy[capacity::kMaxVoxels], sz[capacity::kMaxVoxels];
-  std::size_t ns = 0;
+  PointArrays<capacity::kMaxCloudPoints> cloud;  ///< the finite points, normalised
+  VoxelGrid fine;    ///< the evaluation set's voxels, which the scales' grids are built from
+  VoxelGrid coarse;  ///< the current scale's voxels
+  PointArrays<capacity::kMaxVoxels> eval;       ///< the evaluation set: s_min voxel centroids
+  PointArrays<capacity::kMaxVoxels> scale_set;  ///< the current scale's voxel centroids
   Vec3d offset = Vec3d::Zero();  ///< normalised = (p - offset) / scale
   double scale = 1.0;
   Vec3d box_lo = Vec3d::Zero();  ///< the normalised cloud's bounding box
   Vec3d box_hi = Vec3d::Zero();
-  float sample[6][capacity::kQuantileSamples];  ///< scratch for the robust extents
-  float sw[capacity::kMaxVoxels];  ///< weights of the scale set
-  float ew[capacity::kMaxVoxels];  ///< weights of the evaluation set
-  bool ew_used = false;            ///< ...when the errors weigh its centroids
+  /// The robust extents' subsample: the points along the PCA axes (rows 0..2) and the
+  /// world axes (rows 3..5).
+  float quantile_sample[6][capacity::kQuantileSamples];
+  float scale_weight[capacity::kMaxVoxels];  ///< the scale set's weights (point counts, mean 1)
+  float eval_weight[capacity::kMaxVoxels];   ///< the evaluation set's weights
+  bool eval_weighted = false;                ///< ...when the errors weigh its centroids
   std::uint32_t density[capacity::kMaxVoxels];  ///< neighbourhood counts (density_filter)
   SilhouetteField silhouette;      ///< the cloud's silhouette (MultiscaleOptions::silhouette)
+
+  // The set-up's scratch, in buffers that only a later step fills (in order: the cloud,
+  // the starts, the plane check, the evaluation set, the scales).
+  /// The start's sample (at most kPcaSamples points): the scale set's coordinates.
+  CoordinateArrays start_sample() { return {scale_set.x, scale_set.y, scale_set.z}; }
+  /// The density filter's grid of the start's sample: the evaluation set's grid.
+  VoxelGrid& density_grid() { return fine; }
+  /// The density filter's neighbourhood count of each sample point: the scale weights.
+  float* sample_counts() { return scale_weight; }
+  /// The density filter's copy of those counts, for their median: the evaluation set's x.
+  float* sample_counts_copy() { return eval.x; }
+  /// The plane check's heights of the cloud's subsample: the first quantile sample row.
+  float* plane_heights() { return quantile_sample[0]; }
 };
 
 static_assert(sizeof(FitWorkspace) < 8u * 1024u * 1024u, "FitWorkspace grew: update the docs");
