@@ -21,12 +21,8 @@ constexpr unsigned kSlotBits = [] {
 // The voxels of one row along x (a depth camera's scan line) hash to consecutive slots:
 // Fibonacci hashing of the row's (y, z) plus x. Scan-ordered clouds then touch a few
 // cache lines per row, and the next image rows revisit them, where hashing the whole key
-// scattered every voxel over the 512 KB table. Measured once on 2026-12-20 with a
-// throwaway harness timing builds of both hashes (not a project benchmark; the fit and
-// scene benchmarks time the fits that use it): 15k-point objects 50 -> 35 us, a full
-// 128 x 128 plane at the capacity 2.0 -> 0.6 ms, 25^3 voxels in random order 1.27 ->
-// 1.33 ms. The voxels' order, hence every result, is the same (the slot only decides
-// where a key is looked up).
+// scattered every voxel over the 512 KB table. The voxels' order, hence every result, is
+// the same (the slot only decides where a key is looked up).
 inline std::size_t slot_of(std::uint64_t key) noexcept {
   constexpr std::uint64_t kX = static_cast<std::uint64_t>(kAxisCells - 1);
   const std::uint64_t row = key >> 21;  // (y, z)

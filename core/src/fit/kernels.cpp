@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// The per-point kernels (kernels.hpp): every pass over the points of a fit is here, in one
-// translation unit, so the always-inline kernels inline into each pass.
+// The per-point kernels (kernels.hpp) and every pass that runs them, in one translation
+// unit so that the always-inline kernels inline into each pass; and algebraic_error.
 #include "kernels.hpp"
 
 #include <algorithm>

@@ -22,7 +22,7 @@ struct PlaneTerm {
 };
 
 /// The LM problem: Solina's algebraic residuals or the radial ones over a point set under
-/// the loss of block_loss, with box bounds and optionally the support-plane residual.
+/// a Loss, with box bounds, and optionally the support-plane and the silhouette residuals.
 class SolinaProblem {
  public:
   static constexpr int kParams = fit::kParams;

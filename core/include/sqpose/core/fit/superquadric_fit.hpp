@@ -62,7 +62,8 @@ struct ClassicOptions {
 /// pulled to rest on it by one more residual, the plane gap (support_gap), weighted so
 /// that a gap of delta costs `weight` times what every point lying delta off the surface
 /// would; and it never ends below it (a result that passes below is lifted onto the
-/// plane, its FitResult::error measured again for the lifted solid). Pass it only for objects that do stand on the plane.
+/// plane, its FitResult::error measured again for the lifted solid). Pass it only for
+/// objects that do stand on the plane.
 struct PlanePrior {
   bool enabled = false;
   SupportPlane plane{};  ///< cloud units; the normal points to the object's side
@@ -105,9 +106,8 @@ struct MultiscaleOptions {
   /// Not in the paper (1 turns it off): those short start solves run on voxels this many
   /// times the first scale's edge, when that still leaves kMinStartVoxels of them (else on
   /// the first scale's own). They only bring each start into its basin, and a 1.5 times
-  /// coarser set holds less than half the voxels (the scene's fits: docs/scene.md). The
-  /// start score that ranks them (with keep_starts < 3 it picks who goes on) is then
-  /// taken on the coarser set too.
+  /// coarser set holds less than half the voxels. The start score that ranks them (with
+  /// keep_starts < 3 it picks who goes on) is then taken on the coarser set too.
   double start_leaf_factor = 1.0;
   static constexpr std::size_t kMinStartVoxels = 40;
   /// How many of the three starts go on through the scales after those short solves (not
@@ -124,9 +124,9 @@ struct MultiscaleOptions {
   bool count_weights = true;
   /// With count_weights (not in the paper): the evaluation set's centroids weigh their
   /// points too, so eq. 4 (the stopping test) and the scores that rank the candidates are
-  /// per point of the cloud. Unweighted, every s_min voxel counts alike, and with stray
-  /// returns a fifth of them hold one outlier each (5 % of the points): they then decide
-  /// when the scales stop and which candidate wins.
+  /// per point of the cloud. Unweighted, every s_min voxel counts alike, and the voxels
+  /// that hold one stray return each decide, as much as dense ones, when the scales stop
+  /// and which candidate wins.
   bool eval_weights = false;
   /// Not in the paper (0 turns it off): a radius-outlier filter for the start. Of the
   /// start's sample (an even subsample of at most kPcaSamples points), a point whose
@@ -167,8 +167,7 @@ struct MultiscaleOptions {
   /// arrays must outlive the fit.
   OccludedDirections occluded{};
   /// Per scale. Each scale only needs to bring the next one close: looser tolerances
-  /// than a single full fit (measured: 1e-3 costs no accuracy on the rendered set and
-  /// halves the iterations; docs/fitting.md).
+  /// than a single full fit, for fewer iterations at the same accuracy.
   lm::Options lm{.max_iterations = 20, .step_tolerance = 1e-3, .cost_tolerance = 1e-3};
 };
 
@@ -187,8 +186,8 @@ inline MultiscaleOptions view_options() {
   return o;
 }
 
-/// The radial residual under the outlier mixture, with the visual hull (measured against
-/// view_options() in docs/fitting.md; not a default).
+/// The radial residual under the outlier mixture, with the visual hull (an alternative to
+/// view_options(), compared with it in docs/fitting.md; not a default).
 inline MultiscaleOptions geometric_options() {
   MultiscaleOptions o;
   o.residual = Residual::radial;
@@ -277,19 +276,22 @@ inline bool is_finite(const FitResult& r) {
 }
 
 /// The full-cloud (Solina) fit: the baseline.
-/// \return Errc::too_few_points when fewer than 11 finite points remain,
+/// \return Errc::invalid_argument for invalid FitBounds (checked first),
+///   Errc::too_few_points when fewer than 11 finite points remain,
 ///   Errc::capacity_exceeded above capacity::kMaxCloudPoints, Errc::degenerate for
 ///   coincident or collinear points, Errc::numerical_failure if no start could be solved.
 ///   A planar cloud gives a valid thin solid. The result never contains NaN.
 Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, FitWorkspace& ws);
 
 /// The multi-scale fit of Duncan et al. Same errors as fit_classic, plus
-/// Errc::invalid_argument for s_min <= 0, s_max < s_min, scales < 1 or > kMaxScales, a
-/// start_leaf_factor below 1 or not finite, or
-/// a negative or non-finite silhouette weight, an outlier prior outside [0, 1), or an
-/// enabled support prior with a zero or non-finite normal, non-finite d or a negative
-/// weight, or whose plane is not under the cloud (its lowest points, the 2 % quantile of
-/// the heights, more than a quarter of the object's largest extent below the plane or
+/// Errc::invalid_argument for s_min <= 0, s_max < s_min, scales < 1 or > kMaxScales,
+/// tau < 0, a density_filter outside [0, 1], a start_leaf_factor below 1 or not finite, a
+/// size_exponent (sized_radial) or outlier prior (radial) out of its range, a negative or
+/// non-finite silhouette weight or free-space margin, or an enabled support prior with a
+/// zero or non-finite normal, non-finite d or a negative weight: the options are checked
+/// before any work, so these come before the cloud's errors. Also Errc::invalid_argument
+/// for a support plane that is not under the cloud (its lowest points, the 2 % quantile
+/// of the heights, more than a quarter of the object's largest extent below the plane or
 /// more than one extent above it).
 Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& options, FitWorkspace& ws);
 

@@ -83,10 +83,10 @@ struct Summary {
 
 /// Solves a x = b for a symmetric positive definite `a` (only its lower triangle is read)
 /// by a Cholesky factorisation a = L L^T and two triangular solves, written out for the
-/// small fixed N of the fits and unrolled (N = 11: Eigen's LLT and its triangular solves
-/// took about 5,600 instructions a solve through its general kernels, these loops about
-/// 2,000; the same fits, docs/scene.md). False, and x untouched, when `a` is not positive
-/// definite (a pivot not > 0: NaN fails too) or the factor or the solution is not finite.
+/// small fixed N of the fits and unrolled (a fraction of the instructions of Eigen's LLT
+/// and triangular solves, which go through their general kernels). False, and x
+/// untouched, when `a` is not positive definite (a pivot not > 0: NaN fails too) or the
+/// factor or the solution is not finite.
 template <int N>
 bool cholesky_solve(const Eigen::Matrix<double, N, N>& a, const Eigen::Matrix<double, N, 1>& b,
                     Eigen::Matrix<double, N, 1>& x) {
