@@ -25,20 +25,11 @@ inline double lane_total(const float* v) {
          ((static_cast<double>(v[4]) + v[5]) + (static_cast<double>(v[6]) + v[7]));
 }
 
-}  // namespace
+// The passes are always inlined: each runs in compute_pca's clone of its target.
 
-SQPOSE_KERNEL_CLONES
-Result<Pca> compute_pca(std::span<const float> xs, std::span<const float> ys, std::span<const float> zs) {
-  SQPOSE_ASSERT(xs.size() == ys.size() && xs.size() == zs.size());
-  const std::size_t n = xs.size();
-  if (n < 3) return unexpected(Errc::too_few_points, "PCA needs at least 3 points");
-  const float* __restrict x = xs.data();
-  const float* __restrict y = ys.data();
-  const float* __restrict z = zs.data();
-  Pca pca;
-  pca.points = n;
-
-  // Pass 1: the mean of p - p0.
+/// Pass 1: the mean of p - p0, p0 the first point.
+[[gnu::always_inline]] inline Vec3d mean_from_first(const float* __restrict x, const float* __restrict y,
+                                                     const float* __restrict z, std::size_t n) {
   const float x0 = x[0], y0 = y[0], z0 = z[0];
   double sx = 0.0, sy = 0.0, sz = 0.0;
   std::size_t i = 0;
@@ -60,10 +51,13 @@ Result<Pca> compute_pca(std::span<const float> xs, std::span<const float> ys, st
     sz += static_cast<double>(z[i] - z0);
   }
   const double inv_n = 1.0 / static_cast<double>(n);
-  const Vec3d shift(sx * inv_n, sy * inv_n, sz * inv_n);  // mean - p0
-  pca.centroid = Vec3d(x0, y0, z0) + shift;
+  return Vec3d(sx * inv_n, sy * inv_n, sz * inv_n);
+}
 
-  // Pass 2: centred second moments, p - mean = (p - p0) - shift.
+/// Pass 2: the covariance from the centred second moments, p - mean = (p - p0) - shift.
+[[gnu::always_inline]] inline Mat3d covariance(const float* __restrict x, const float* __restrict y,
+                                               const float* __restrict z, std::size_t n, const Vec3d& shift) {
+  const float x0 = x[0], y0 = y[0], z0 = z[0];
   const float mx = static_cast<float>(shift.x()), my = static_cast<float>(shift.y()),
               mz = static_cast<float>(shift.z());
   double mom[6] = {};  // xx xy xz yy yz zz
@@ -75,7 +69,8 @@ Result<Pca> compute_pca(std::span<const float> xs, std::span<const float> ys, st
     m[4] += static_cast<double>(dy) * dz;
     m[5] += static_cast<double>(dz) * dz;
   };
-  for (i = 0; i + kChunk <= n; i += kChunk) {
+  std::size_t i = 0;
+  for (; i + kChunk <= n; i += kChunk) {
     float c[6][L] = {};
     for (std::size_t j = i; j < i + kChunk; j += L)
       for (int l = 0; l < L; ++l) {
@@ -92,24 +87,18 @@ Result<Pca> compute_pca(std::span<const float> xs, std::span<const float> ys, st
   for (; i < n; ++i) add_moments((x[i] - x0) - mx, (y[i] - y0) - my, (z[i] - z0) - mz, mom);
   Mat3d cov;
   cov << mom[0], mom[1], mom[2], mom[1], mom[3], mom[4], mom[2], mom[4], mom[5];
-  cov *= inv_n;
-  if (!cov.allFinite()) return unexpected(Errc::numerical_failure, "covariance not finite");
+  cov *= 1.0 / static_cast<double>(n);
+  return cov;
+}
 
-  Eigen::SelfAdjointEigenSolver<Mat3d> solver(cov);
-  if (solver.info() != Eigen::Success) return unexpected(Errc::numerical_failure, "eigen-decomposition failed");
-  // Eigen orders eigenvalues increasing; we want decreasing.
-  const Vec3d ev = solver.eigenvalues();
-  const Mat3d V = solver.eigenvectors();
-  pca.variances = Vec3d(ev[2], ev[1], ev[0]).cwiseMax(0.0);
-  pca.axes.col(0) = V.col(2);
-  pca.axes.col(1) = V.col(1);
-  pca.axes.col(2) = pca.axes.col(0).cross(pca.axes.col(1));  // right-handed
-  if (!(pca.variances[0] > 0.0)) return unexpected(Errc::degenerate, "all points coincide");
-  // Collinear: the second spread is below 1e-6 of the first (in standard deviations:
-  // 1e-3). A planar cloud is fine: the fit gets a thin solid.
-  if (pca.variances[1] <= 1e-6 * pca.variances[0]) return unexpected(Errc::degenerate, "points are collinear");
-
-  // Pass 3: the extent along each axis (float: this is an initial guess and a bound).
+/// Pass 3: the extent of p - mean along each of pca's axes (float: this is an initial
+/// guess and a bound), into pca.min_proj and pca.max_proj.
+[[gnu::always_inline]] inline void axis_extents(const float* __restrict x, const float* __restrict y,
+                                                const float* __restrict z, std::size_t n, const Vec3d& shift,
+                                                Pca& pca) {
+  const float x0 = x[0], y0 = y[0], z0 = z[0];
+  const float mx = static_cast<float>(shift.x()), my = static_cast<float>(shift.y()),
+              mz = static_cast<float>(shift.z());
   float A[3][3];
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) A[r][c] = static_cast<float>(pca.axes(c, r));  // rows: axes
@@ -131,13 +120,47 @@ Result<Pca> compute_pca(std::span<const float> xs, std::span<const float> ys, st
     hi[1][l] = std::max(hi[1][l], p1);
     hi[2][l] = std::max(hi[2][l], p2);
   };
-  for (i = 0; i + L <= n; i += L)
+  std::size_t i = 0;
+  for (; i + L <= n; i += L)
     for (int l = 0; l < L; ++l) extent(i + l, l);
   for (; i < n; ++i) extent(i, 0);
   for (int k = 0; k < 3; ++k) {
     pca.min_proj[k] = *std::min_element(lo[k], lo[k] + L);
     pca.max_proj[k] = *std::max_element(hi[k], hi[k] + L);
   }
+}
+
+}  // namespace
+
+SQPOSE_KERNEL_CLONES
+Result<Pca> compute_pca(std::span<const float> xs, std::span<const float> ys, std::span<const float> zs) {
+  SQPOSE_ASSERT(xs.size() == ys.size() && xs.size() == zs.size());
+  const std::size_t n = xs.size();
+  if (n < 3) return unexpected(Errc::too_few_points, "PCA needs at least 3 points");
+  const float* __restrict x = xs.data();
+  const float* __restrict y = ys.data();
+  const float* __restrict z = zs.data();
+  Pca pca;
+  pca.points = n;
+  const Vec3d shift = mean_from_first(x, y, z, n);  // mean - p0
+  pca.centroid = Vec3d(x[0], y[0], z[0]) + shift;
+  const Mat3d cov = covariance(x, y, z, n, shift);
+  if (!cov.allFinite()) return unexpected(Errc::numerical_failure, "covariance not finite");
+
+  Eigen::SelfAdjointEigenSolver<Mat3d> solver(cov);
+  if (solver.info() != Eigen::Success) return unexpected(Errc::numerical_failure, "eigen-decomposition failed");
+  // Eigen orders eigenvalues increasing; we want decreasing.
+  const Vec3d ev = solver.eigenvalues();
+  const Mat3d V = solver.eigenvectors();
+  pca.variances = Vec3d(ev[2], ev[1], ev[0]).cwiseMax(0.0);
+  pca.axes.col(0) = V.col(2);
+  pca.axes.col(1) = V.col(1);
+  pca.axes.col(2) = pca.axes.col(0).cross(pca.axes.col(1));  // right-handed
+  if (!(pca.variances[0] > 0.0)) return unexpected(Errc::degenerate, "all points coincide");
+  // Collinear: the second spread is below 1e-6 of the first (in standard deviations:
+  // 1e-3). A planar cloud is fine: the fit gets a thin solid.
+  if (pca.variances[1] <= 1e-6 * pca.variances[0]) return unexpected(Errc::degenerate, "points are collinear");
+  axis_extents(x, y, z, n, shift, pca);
   return pca;
 }
 

@@ -184,18 +184,18 @@ void window_min_field(float* field, float* scratch, int r) {
 
 void SilhouetteField::window_min(int r) { internal::window_min_field(near_, dist_, r); }
 
-bool SilhouetteField::build(const float* x, const float* y, const float* z, std::size_t n, const Vec3d& offset,
-                            double scale, const OccludedDirections& occluded, bool front_depths) {
-  valid_ = near_valid_ = false;
-  if (n < 32 || !(scale > 0.0)) return false;
-  // Directions of the points and their box (float: a cell is far coarser than its
-  // rounding).
-  // An even subsample of at most kSilhouettePoints points draws it: the window below
-  // adapts to their spacing.
-  const std::size_t m = std::min(n, capacity::kSilhouettePoints);
-  const float ox = static_cast<float>(offset.x()), oy = static_cast<float>(offset.y()),
-              oz = static_cast<float>(offset.z()), sc = static_cast<float>(scale);
-  // The box in 8 independent lanes (vectorises), then across them.
+namespace {
+
+/// The box of the points' directions (u, v) = (x/z, y/z) in the cloud frame and their
+/// least depth (float: a cell is far coarser than its rounding).
+struct DirectionBox {
+  float ulo, uhi, vlo, vhi, zmin;
+};
+
+/// DirectionBox of an even subsample of m of the n points (cloud frame: o + sc * p): on
+/// the whole cloud in 8 independent lanes (vectorises), then across them.
+DirectionBox direction_box(const float* x, const float* y, const float* z, std::size_t n, std::size_t m, float ox,
+                           float oy, float oz, float sc) {
   constexpr int L = 8;
   float lulo[L], luhi[L], lvlo[L], lvhi[L], lzmin[L];
   for (int l = 0; l < L; ++l) {
@@ -218,15 +218,67 @@ bool SilhouetteField::build(const float* x, const float* y, const float* z, std:
       for (int l = 0; l < L; ++l) visit(first + l, l);
   EvenSubsample rest(n, m, first);
   for (std::size_t j = first; j < m; ++j, rest.next()) visit(rest.index(), 0);
-  float ulo = lulo[0], uhi = luhi[0], vlo = lvlo[0], vhi = lvhi[0], zmin = lzmin[0];
+  DirectionBox b{lulo[0], luhi[0], lvlo[0], lvhi[0], lzmin[0]};
   for (int l = 1; l < L; ++l) {
-    ulo = std::min(ulo, lulo[l]);
-    uhi = std::max(uhi, luhi[l]);
-    vlo = std::min(vlo, lvlo[l]);
-    vhi = std::max(vhi, lvhi[l]);
-    zmin = std::min(zmin, lzmin[l]);
+    b.ulo = std::min(b.ulo, lulo[l]);
+    b.uhi = std::max(b.uhi, luhi[l]);
+    b.vlo = std::min(b.vlo, lvlo[l]);
+    b.vhi = std::max(b.vhi, lvhi[l]);
+    b.zmin = std::min(b.zmin, lzmin[l]);
   }
-  if (!(zmin > 1e-6f * std::abs(oz) && zmin > 0.0f)) return false;
+  return b;
+}
+
+/// The median depth (cloud units) of an even subsample of the n points.
+double median_depth(const float* z, std::size_t n, const Vec3d& offset, double scale) {
+  constexpr std::size_t kSamples = 255;
+  float zs[kSamples];
+  const std::size_t k = std::min(n, kSamples);
+  for (std::size_t j = 0; j < k; ++j) zs[j] = static_cast<float>(offset.z() + scale * z[j * n / k]);
+  std::nth_element(zs, zs + k / 2, zs + k);
+  return zs[k / 2];
+}
+
+}  // namespace
+
+void SilhouetteField::join_occluded(const OccludedDirections& occluded, float cu0, float cv0, float inv_h) {
+  // The cells are marked on a grid with a one-cell border, then dilated into the mask row
+  // by row (a loop that vectorises, not 9 writes a direction).
+  constexpr int kB = kSide + 2;
+  std::fill(hit_, hit_ + kB * kB, std::uint8_t{0});
+  for (std::size_t j = 0; j < occluded.n; ++j) {
+    const float fu = (occluded.u[j] - cu0) * inv_h, fv = (occluded.v[j] - cv0) * inv_h;
+    if (!(fu >= -1.0f && fu < kSide + 1.0f && fv >= -1.0f && fv < kSide + 1.0f)) continue;  // NaN too
+    const int cu = static_cast<int>(std::floor(fu)), cv = static_cast<int>(std::floor(fv));  // -1 .. kSide
+    hit_[(cv + 1) * kB + (cu + 1)] = 1;
+  }
+  for (int v = 0; v < kSide; ++v) {
+    // Mask cell (u, v) is hit cell (u + 1, v + 1); its 3 x 3 window: rows v .. v + 2,
+    // columns u .. u + 2 of the bordered grid.
+    const std::uint8_t* r0 = hit_ + v * kB;
+    const std::uint8_t* r1 = r0 + kB;
+    const std::uint8_t* r2 = r1 + kB;
+    std::uint8_t* row = mask_ + v * kSide;
+    for (int u = 0; u < kSide; ++u) {
+      const std::uint8_t any = static_cast<std::uint8_t>((r0[u] | r0[u + 1] | r0[u + 2]) | (r1[u] | r1[u + 1] | r1[u + 2]) |
+                                                         (r2[u] | r2[u + 1] | r2[u + 2]));
+      row[u] = static_cast<std::uint8_t>(row[u] | any);
+    }
+  }
+}
+
+bool SilhouetteField::build(const float* x, const float* y, const float* z, std::size_t n, const Vec3d& offset,
+                            double scale, const OccludedDirections& occluded, bool front_depths) {
+  valid_ = near_valid_ = false;
+  if (n < 32 || !(scale > 0.0)) return false;
+  // An even subsample of at most kSilhouettePoints points draws it: the window below
+  // adapts to their spacing.
+  const std::size_t m = std::min(n, capacity::kSilhouettePoints);
+  const float ox = static_cast<float>(offset.x()), oy = static_cast<float>(offset.y()),
+              oz = static_cast<float>(offset.z()), sc = static_cast<float>(scale);
+  const DirectionBox box = direction_box(x, y, z, n, m, ox, oy, oz, sc);
+  const float ulo = box.ulo, uhi = box.uhi, vlo = box.vlo, vhi = box.vhi;
+  if (!(box.zmin > 1e-6f * std::abs(oz) && box.zmin > 0.0f)) return false;
   const double span = std::max(uhi - ulo, vhi - vlo);
   if (!(span > 0.0) || span > 2.0) return false;
   // The grid: the box and a quarter of its span around it, square cells.
@@ -266,39 +318,10 @@ bool SilhouetteField::build(const float* x, const float* y, const float* z, std:
   if (front_depths) window_min(r);  // the nearest depth over the same window
   // Where something stood in front, the camera could not see whether the object is there:
   // the cells of those directions (one cell beyond the grid too) and their 8 neighbours
-  // join the silhouette. The cells are marked on a grid with a one-cell border, then
-  // dilated into the mask row by row (a loop that vectorises, not 9 writes a direction).
-  if (occluded.n > 0) {
-    constexpr int kB = kSide + 2;
-    std::fill(hit_, hit_ + kB * kB, std::uint8_t{0});
-    for (std::size_t j = 0; j < occluded.n; ++j) {
-      const float fu = (occluded.u[j] - cu0) * inv_h, fv = (occluded.v[j] - cv0) * inv_h;
-      if (!(fu >= -1.0f && fu < kSide + 1.0f && fv >= -1.0f && fv < kSide + 1.0f)) continue;  // NaN too
-      const int cu = static_cast<int>(std::floor(fu)), cv = static_cast<int>(std::floor(fv));  // -1 .. kSide
-      hit_[(cv + 1) * kB + (cu + 1)] = 1;
-    }
-    for (int v = 0; v < kSide; ++v) {
-      // Mask cell (u, v) is hit cell (u + 1, v + 1); its 3 x 3 window: rows v .. v + 2,
-      // columns u .. u + 2 of the bordered grid.
-      const std::uint8_t* r0 = hit_ + v * kB;
-      const std::uint8_t* r1 = r0 + kB;
-      const std::uint8_t* r2 = r1 + kB;
-      std::uint8_t* row = mask_ + v * kSide;
-      for (int u = 0; u < kSide; ++u) {
-        const std::uint8_t any = static_cast<std::uint8_t>((r0[u] | r0[u + 1] | r0[u + 2]) | (r1[u] | r1[u + 1] | r1[u + 2]) |
-                                                           (r2[u] | r2[u + 1] | r2[u + 2]));
-        row[u] = static_cast<std::uint8_t>(row[u] | any);
-      }
-    }
-  }
+  // join the silhouette.
+  if (occluded.n > 0) join_occluded(occluded, cu0, cv0, inv_h);
   chamfer();
-  // The median depth, from an even subsample.
-  constexpr std::size_t kSamples = 255;
-  float zs[kSamples];
-  const std::size_t k = std::min(n, kSamples);
-  for (std::size_t j = 0; j < k; ++j) zs[j] = static_cast<float>(offset.z() + scale * z[j * n / k]);
-  std::nth_element(zs, zs + k / 2, zs + k);
-  depth_ = zs[k / 2];
+  depth_ = median_depth(z, n, offset, scale);
   valid_ = true;
   near_valid_ = front_depths;
   return true;

@@ -34,12 +34,13 @@ class SilhouetteField {
  public:
   static constexpr int kSide = static_cast<int>(capacity::kSilhouetteSide);
 
-  /// Rasterises (an even subsample of at most capacity::kSilhouettePoints of) the n points (cloud frame: p = offset + scale * (x, y, z)[i]). False (and
-  /// valid() false) when the view does not apply: fewer than 32 points, a point at or
-  /// behind the camera plane (z <= 0), or a silhouette spanning more than 90 degrees.
-  /// With `occluded`, the cells of those directions and their 8 neighbours join the
-  /// silhouette after its dilation (a distance of 0 there: no evidence of free space).
-  /// With `front_depths`, also the nearest depths of nearest_depth() (else it answers +inf).
+  /// Rasterises (an even subsample of at most capacity::kSilhouettePoints of) the n
+  /// points (cloud frame: p = offset + scale * (x, y, z)[i]). False (and valid() false)
+  /// when the view does not apply: fewer than 32 points, a point at or behind the camera
+  /// plane (z <= 0), or a silhouette spanning more than 90 degrees. With `occluded`, the
+  /// cells of those directions and their 8 neighbours join the silhouette after its
+  /// dilation (a distance of 0 there: no evidence of free space). With `front_depths`,
+  /// also the nearest depths of nearest_depth() (else it answers +inf).
   bool build(const float* x, const float* y, const float* z, std::size_t n, const Vec3d& offset, double scale,
              const OccludedDirections& occluded = {}, bool front_depths = false);
 
@@ -67,6 +68,9 @@ class SilhouetteField {
   void box_threshold(int r, int at_least);
   void chamfer();
   void window_min(int r);
+  /// The cells of the occluded directions and their 8 neighbours join mask_ (cell (0, 0)
+  /// starts at (cu0, cv0); inv_h the inverse cell size).
+  void join_occluded(const OccludedDirections& occluded, float cu0, float cv0, float inv_h);
 
   float dist_[kSide * kSide];          ///< cells to the silhouette (0 inside)
   float near_[kSide * kSide];          ///< nearest_depth() of each cell (+inf: none)

@@ -125,6 +125,42 @@ bool cholesky_solve(const Eigen::Matrix<double, N, N>& a, const Eigen::Matrix<do
   return true;
 }
 
+/// The active set at x: free[i] false for a parameter pinned at a bound by a gradient
+/// pointing out of the box. Returns the largest |gradient| of the free ones.
+template <int N>
+double free_parameters(const Eigen::Matrix<double, N, 1>& x, const Eigen::Matrix<double, N, 1>& jtr,
+                       const Eigen::Matrix<double, N, 1>& lo, const Eigen::Matrix<double, N, 1>& hi,
+                       Eigen::Matrix<bool, N, 1>& free) {
+  double gmax = 0.0;
+  for (int i = 0; i < N; ++i) {
+    const bool pinned = (x[i] <= lo[i] && jtr[i] > 0.0) || (x[i] >= hi[i] && jtr[i] < 0.0);
+    free[i] = !pinned;
+    if (!pinned) gmax = std::max(gmax, std::abs(jtr[i]));
+  }
+  return gmax;
+}
+
+/// The damped system a dx = rhs of one step: a = jtj + mu diag(jtj) (the diagonal clamped
+/// to [1e-12, 1e32]), rhs = -jtr, on the free parameters; a fixed one gets an identity row
+/// and column and a zero right-hand side.
+template <int N>
+void damped_system(const Eigen::Matrix<double, N, N>& jtj, const Eigen::Matrix<double, N, 1>& jtr, double mu,
+                   const Eigen::Matrix<bool, N, 1>& free, Eigen::Matrix<double, N, N>& a,
+                   Eigen::Matrix<double, N, 1>& rhs) {
+  a = jtj;
+  rhs = -jtr;
+  for (int i = 0; i < N; ++i) {
+    const double d = std::clamp(jtj(i, i), 1e-12, 1e32);
+    a(i, i) += mu * d;
+    if (!free[i]) {
+      a.row(i).setZero();
+      a.col(i).setZero();
+      a(i, i) = 1.0;
+      rhs[i] = 0.0;
+    }
+  }
+}
+
 /// Solves min 0.5 * sum r_i(x)^2 over the box [problem.lower(), problem.upper()].
 ///
 /// Problem must provide:
@@ -165,32 +201,16 @@ Summary solve(const Problem& problem, typename Problem::Vector& x, const Options
       summary.termination = Termination::deadline;
       return summary;
     }
-    // Active set: parameters pinned at a bound by a gradient pointing out of the box.
     Eigen::Matrix<bool, N, 1> free;
-    double gmax = 0.0;
-    for (int i = 0; i < N; ++i) {
-      const bool pinned = (x[i] <= lo[i] && jtr[i] > 0.0) || (x[i] >= hi[i] && jtr[i] < 0.0);
-      free[i] = !pinned;
-      if (!pinned) gmax = std::max(gmax, std::abs(jtr[i]));
-    }
+    const double gmax = free_parameters<N>(x, jtr, lo, hi, free);
     if (gmax <= options.gradient_tolerance) {
       summary.termination = Termination::gradient_small;
       return summary;
     }
 
-    // Damped system on the free parameters (fixed ones get an identity row, zero rhs).
-    Matrix a = jtj;
-    Vector rhs = -jtr;
-    for (int i = 0; i < N; ++i) {
-      const double d = std::clamp(jtj(i, i), 1e-12, 1e32);
-      a(i, i) += mu * d;
-      if (!free[i]) {
-        a.row(i).setZero();
-        a.col(i).setZero();
-        a(i, i) = 1.0;
-        rhs[i] = 0.0;
-      }
-    }
+    Matrix a;
+    Vector rhs;
+    damped_system<N>(jtj, jtr, mu, free, a, rhs);
     // Positive definite unless jtj is broken: mu > 0 lifts every free diagonal entry.
     Vector dx;
     const bool solved = cholesky_solve<N>(a, rhs, dx);
