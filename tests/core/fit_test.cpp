@@ -319,6 +319,22 @@ TEST_F(FitTest, RejectsBadOptionsAndOversizedClouds) {
   }
 }
 
+TEST_F(FitTest, ChecksTheOptionsBeforeTheCloud) {
+  // Every option is checked before any work, so a bad option is reported even for a
+  // cloud that is itself unusable, and the workspace keeps no evaluation set.
+  const std::vector<Vec3f> empty;
+  MultiscaleOptions o = view_options();
+  o.silhouette_weight = -1.0;
+  EXPECT_EQ(fit_multiscale(empty, o, *ws_).error().code, Errc::invalid_argument);
+  o = view_options();
+  o.bounds.e_min = 0.0;
+  EXPECT_EQ(fit_multiscale(empty, o, *ws_).error().code, Errc::invalid_argument);
+  ClassicOptions c;
+  c.bounds.e_max = 0.05;  // below e_min
+  EXPECT_EQ(fit_classic(empty, c, *ws_).error().code, Errc::invalid_argument);
+  EXPECT_TRUE(std::isnan(evaluation_error(test::example_superquadric(), *ws_)));
+}
+
 TEST_F(FitTest, SupportPriorRestsTheSolidOnThePlaneAndNeverBelowIt) {
   // The upper, camera-facing part of a box standing on the plane z = 0 (the camera looks
   // down from above): the bottom is not seen, so without the prior nothing says where

@@ -15,6 +15,7 @@ namespace sqpose::fit {
 
 constexpr int kBlock = 128;  // points per kernel block
 
+/// The points a pass runs over: (x[i], y[i], z[i]) for i in [0, n), optionally weighted.
 struct PointSet {
   const float* x;
   const float* y;
@@ -42,7 +43,8 @@ struct Loss {
 };
 
 /// 0.5 sum w rho(r) over the set is returned; acc gets [J r]^T [J r] (12 x 12, upper
-/// triangle) of the Solina residuals (volume factor on), their rows scaled by sqrt(w rho').
+/// triangle) of the algebraic residuals r = k.vol (F^e1 - 1), their rows scaled by
+/// sqrt(w rho'): the Gauss-Newton normal equations.
 double normal_equations(const KernelParams& k, const PointSet& set, const Loss& loss, double (&acc)[12][12]);
 
 /// As normal_equations(), for the radial residual (unpack_radial()).
