@@ -50,7 +50,7 @@ double score(const Vector& x, const PointSet& set, const Objective& ob) {
     }
     if (ob.silhouette.field != nullptr)
       sc += static_cast<double>(set.n) / kSilSamples * ob.silhouette_weight * ob.silhouette_weight *
-            silhouette_accumulate(x, ob.silhouette, nullptr, nullptr, nullptr);
+            silhouette_sum(x, ob.silhouette);
     return sc;
   }
   double sc = loss_sum(unpack(x, false), set, Loss{static_cast<float>(ob.c * ob.c)});
@@ -61,8 +61,7 @@ double score(const Vector& x, const PointSet& set, const Objective& ob) {
   if (ob.silhouette.field != nullptr) {
     const double abar = mean_semi_axis(x);
     const double k = 2.0 * ob.silhouette_weight / abar;  // delta -> u, as plane_u
-    sc += static_cast<double>(set.n) / kSilSamples * k * k *
-          silhouette_accumulate(x, ob.silhouette, nullptr, nullptr, nullptr);
+    sc += static_cast<double>(set.n) / kSilSamples * k * k * silhouette_sum(x, ob.silhouette);
   }
   return sc;
 }

@@ -39,9 +39,8 @@ const SilAngles& sil_angles() {
   return table;
 }
 
-}  // namespace
-
-double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix* jtj, Vector* jtr, double* cost) {
+/// silhouette_accumulate() with jtj, jtr and cost, or (all nullptr) silhouette_sum().
+double accumulate(const Vector& x, const SilhouetteTerm& term, Matrix* jtj, Vector* jtr, double* cost) {
   const SilAngles& A = sil_angles();
   const Mat3d R = rotation_of(x);
   const Vec3d a = x.segment<3>(kA), t = x.segment<3>(kT);
@@ -125,6 +124,16 @@ double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix
   return plain;
 }
 
+}  // namespace
+
+double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix& jtj, Vector& jtr, double& cost) {
+  return accumulate(x, term, &jtj, &jtr, &cost);
+}
+
+double silhouette_sum(const Vector& x, const SilhouetteTerm& term) {
+  return accumulate(x, term, nullptr, nullptr, nullptr);
+}
+
 }  // namespace sqpose::fit
 
 namespace sqpose::internal {
@@ -135,7 +144,7 @@ double silhouette_cost(const Superquadric& sq, const SilhouetteField& field, con
   fit::Matrix jtj = fit::Matrix::Zero();
   fit::Vector jtr = fit::Vector::Zero();
   double cost = 0.0;
-  fit::silhouette_accumulate(fit::pack(sq), term, &jtj, &jtr, &cost);
+  fit::silhouette_accumulate(fit::pack(sq), term, jtj, jtr, cost);
   if (gradient != nullptr) *gradient = jtr;
   return cost;
 }

@@ -25,9 +25,11 @@ struct SilhouetteTerm {
 
 constexpr int kSilEta = 6, kSilOmega = 12, kSilSamples = kSilEta * kSilOmega;
 
-/// Adds the silhouette residuals' 0.5 sum r^2 to cost and, with jtj, their normal
-/// equations (tangent-space Jacobian as the kernels'). Returns sum (D / scale)^2 without
-/// lambda (for the start score).
-double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix* jtj, Vector* jtr, double* cost);
+/// Adds the silhouette residuals' 0.5 sum r^2 to cost and their normal equations to jtj
+/// and jtr (tangent-space Jacobian as the kernels'). Returns silhouette_sum().
+double silhouette_accumulate(const Vector& x, const SilhouetteTerm& term, Matrix& jtj, Vector& jtr, double& cost);
+
+/// sum (D / scale)^2 over the silhouette residuals, without lambda (for the score).
+double silhouette_sum(const Vector& x, const SilhouetteTerm& term);
 
 }  // namespace sqpose::fit

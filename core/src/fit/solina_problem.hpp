@@ -57,7 +57,7 @@ class SolinaProblem {
       jtj.noalias() += l2 * g * g.transpose();
       jtr += (l2 * gap) * g;
     }
-    if (silhouette_ != nullptr) silhouette_accumulate(x, *silhouette_, &jtj, &jtr, &cost);
+    if (silhouette_ != nullptr) silhouette_accumulate(x, *silhouette_, jtj, jtr, cost);
     return std::isfinite(cost) && jtj.allFinite() && jtr.allFinite();
   }
 

@@ -128,9 +128,9 @@ bool cholesky_solve(const Eigen::Matrix<double, N, N>& a, const Eigen::Matrix<do
 /// The active set at x: free[i] false for a parameter pinned at a bound by a gradient
 /// pointing out of the box. Returns the largest |gradient| of the free ones.
 template <int N>
-double free_parameters(const Eigen::Matrix<double, N, 1>& x, const Eigen::Matrix<double, N, 1>& jtr,
-                       const Eigen::Matrix<double, N, 1>& lo, const Eigen::Matrix<double, N, 1>& hi,
-                       Eigen::Matrix<bool, N, 1>& free) {
+inline double free_parameters(const Eigen::Matrix<double, N, 1>& x, const Eigen::Matrix<double, N, 1>& jtr,
+                              const Eigen::Matrix<double, N, 1>& lo, const Eigen::Matrix<double, N, 1>& hi,
+                              Eigen::Matrix<bool, N, 1>& free) {
   double gmax = 0.0;
   for (int i = 0; i < N; ++i) {
     const bool pinned = (x[i] <= lo[i] && jtr[i] > 0.0) || (x[i] >= hi[i] && jtr[i] < 0.0);
@@ -144,9 +144,9 @@ double free_parameters(const Eigen::Matrix<double, N, 1>& x, const Eigen::Matrix
 /// to [1e-12, 1e32]), rhs = -jtr, on the free parameters; a fixed one gets an identity row
 /// and column and a zero right-hand side.
 template <int N>
-void damped_system(const Eigen::Matrix<double, N, N>& jtj, const Eigen::Matrix<double, N, 1>& jtr, double mu,
-                   const Eigen::Matrix<bool, N, 1>& free, Eigen::Matrix<double, N, N>& a,
-                   Eigen::Matrix<double, N, 1>& rhs) {
+inline void damped_system(const Eigen::Matrix<double, N, N>& jtj, const Eigen::Matrix<double, N, 1>& jtr,
+                          double mu, const Eigen::Matrix<bool, N, 1>& free, Eigen::Matrix<double, N, N>& a,
+                          Eigen::Matrix<double, N, 1>& rhs) {
   a = jtj;
   rhs = -jtr;
   for (int i = 0; i < N; ++i) {
