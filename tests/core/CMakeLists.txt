@@ -13,7 +13,7 @@ sqpose_add_test(sqpose_core_tests
     order_statistics_test.cpp
     fit_kernel_test.cpp
   LIBS sqpose::core)
-# fit_kernel_test.cpp checks the kernels through core's internal header (fit_internal.hpp).
+# fit_kernel_test.cpp checks the kernels through core's internal header (fit/internal.hpp).
 target_include_directories(sqpose_core_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
 
 # Allocation counting: its own executable, since it replaces the global allocator.
@@ -21,15 +21,16 @@ sqpose_add_test(sqpose_core_alloc_tests
   SOURCES alloc_test.cpp
   LIBS sqpose::core sqpose_alloc_counter)
 # The AVX2 clones of the per-point kernels are vectorised (check_vectorised.sh reads the
-# machine code). Only x86-64 g++ builds make the clones (core/src/kernel_clones.hpp); the
-# sanitizer and debug builds have none or build them at other levels, so there the check
-# compiles the kernels' files once more with the release build's flags, into a library
-# nothing links.
+# machine code). Only x86-64 g++ builds make the clones
+# (core/include/sqpose/core/detail/kernel_clones.hpp); the sanitizer and debug builds have
+# none or build them at other levels, so there the check compiles the kernels' files once
+# more with the release build's flags, into a library nothing links.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU"
    AND NOT CMAKE_CROSSCOMPILING AND CMAKE_OBJDUMP)
   if(SQPOSE_SANITIZE OR NOT CMAKE_BUILD_TYPE STREQUAL "Release")
     add_library(sqpose_vectorisation_probe STATIC
-      ${PROJECT_SOURCE_DIR}/core/src/superquadric_fit.cpp
+      ${PROJECT_SOURCE_DIR}/core/src/fit/kernels.cpp
+      ${PROJECT_SOURCE_DIR}/core/src/fit/normalised_cloud.cpp
       ${PROJECT_SOURCE_DIR}/core/src/silhouette.cpp
       ${PROJECT_SOURCE_DIR}/core/src/voxel_grid.cpp
       ${PROJECT_SOURCE_DIR}/core/src/pca.cpp

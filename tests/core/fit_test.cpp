@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // The fits on clouds sampled from known superquadrics, and on bad input. (Accuracy on
-// Kinect-like renders lives in tests/tools/fit_accuracy_test.cpp.)
+// Kinect-like renders lives in tests/accuracy/fit_accuracy_test.cpp.)
 #include "sqpose/core/fit/superquadric_fit.hpp"
 
 #include <gtest/gtest.h>
@@ -317,6 +317,22 @@ TEST_F(FitTest, RejectsBadOptionsAndOversizedClouds) {
     o.support = bad;
     EXPECT_EQ(fit_multiscale(cloud, o, *ws_).error().code, Errc::invalid_argument);
   }
+}
+
+TEST_F(FitTest, ChecksTheOptionsBeforeTheCloud) {
+  // Every option is checked before any work, so a bad option is reported even for a
+  // cloud that is itself unusable, and the workspace keeps no evaluation set.
+  const std::vector<Vec3f> empty;
+  MultiscaleOptions o = view_options();
+  o.silhouette_weight = -1.0;
+  EXPECT_EQ(fit_multiscale(empty, o, *ws_).error().code, Errc::invalid_argument);
+  o = view_options();
+  o.bounds.e_min = 0.0;
+  EXPECT_EQ(fit_multiscale(empty, o, *ws_).error().code, Errc::invalid_argument);
+  ClassicOptions c;
+  c.bounds.e_max = 0.05;  // below e_min
+  EXPECT_EQ(fit_classic(empty, c, *ws_).error().code, Errc::invalid_argument);
+  EXPECT_TRUE(std::isnan(evaluation_error(test::example_superquadric(), *ws_)));
 }
 
 TEST_F(FitTest, SupportPriorRestsTheSolidOnThePlaneAndNeverBelowIt) {

@@ -62,7 +62,8 @@ struct ClassicOptions {
 /// pulled to rest on it by one more residual, the plane gap (support_gap), weighted so
 /// that a gap of delta costs `weight` times what every point lying delta off the surface
 /// would; and it never ends below it (a result that passes below is lifted onto the
-/// plane, its FitResult::error measured again for the lifted solid). Pass it only for objects that do stand on the plane.
+/// plane, its FitResult::error measured again for the lifted solid). Pass it only for
+/// objects that do stand on the plane.
 struct PlanePrior {
   bool enabled = false;
   SupportPlane plane{};  ///< cloud units; the normal points to the object's side
@@ -105,9 +106,8 @@ struct MultiscaleOptions {
   /// Not in the paper (1 turns it off): those short start solves run on voxels this many
   /// times the first scale's edge, when that still leaves kMinStartVoxels of them (else on
   /// the first scale's own). They only bring each start into its basin, and a 1.5 times
-  /// coarser set holds less than half the voxels (the scene's fits: docs/scene.md). The
-  /// start score that ranks them (with keep_starts < 3 it picks who goes on) is then
-  /// taken on the coarser set too.
+  /// coarser set holds less than half the voxels. The start score that ranks them (with
+  /// keep_starts < 3 it picks who goes on) is then taken on the coarser set too.
   double start_leaf_factor = 1.0;
   static constexpr std::size_t kMinStartVoxels = 40;
   /// How many of the three starts go on through the scales after those short solves (not
@@ -124,9 +124,9 @@ struct MultiscaleOptions {
   bool count_weights = true;
   /// With count_weights (not in the paper): the evaluation set's centroids weigh their
   /// points too, so eq. 4 (the stopping test) and the scores that rank the candidates are
-  /// per point of the cloud. Unweighted, every s_min voxel counts alike, and with stray
-  /// returns a fifth of them hold one outlier each (5 % of the points): they then decide
-  /// when the scales stop and which candidate wins.
+  /// per point of the cloud. Unweighted, every s_min voxel counts alike, and the voxels
+  /// that hold one stray return each decide, as much as dense ones, when the scales stop
+  /// and which candidate wins.
   bool eval_weights = false;
   /// Not in the paper (0 turns it off): a radius-outlier filter for the start. Of the
   /// start's sample (an even subsample of at most kPcaSamples points), a point whose
@@ -167,8 +167,7 @@ struct MultiscaleOptions {
   /// arrays must outlive the fit.
   OccludedDirections occluded{};
   /// Per scale. Each scale only needs to bring the next one close: looser tolerances
-  /// than a single full fit (measured: 1e-3 costs no accuracy on the rendered set and
-  /// halves the iterations; docs/fitting.md).
+  /// than a single full fit, for fewer iterations at the same accuracy.
   lm::Options lm{.max_iterations = 20, .step_tolerance = 1e-3, .cost_tolerance = 1e-3};
 };
 
@@ -187,8 +186,8 @@ inline MultiscaleOptions view_options() {
   return o;
 }
 
-/// The radial residual under the outlier mixture, with the visual hull (measured against
-/// view_options() in docs/fitting.md; not a default).
+/// The radial residual under the outlier mixture, with the visual hull (an alternative to
+/// view_options(), compared with it in docs/fitting.md; not a default).
 inline MultiscaleOptions geometric_options() {
   MultiscaleOptions o;
   o.residual = Residual::radial;
@@ -215,29 +214,55 @@ struct FitResult {
   lm::Termination termination = lm::Termination::max_iterations;  ///< of the last solve
 };
 
+/// Points in structure-of-arrays form: (x[i], y[i], z[i]) for i in [0, n).
+template <std::size_t kCapacity>
+struct PointArrays {
+  float x[kCapacity];
+  float y[kCapacity];
+  float z[kCapacity];
+  std::size_t n = 0;
+};
+
+/// Three coordinate arrays of points, lent as scratch (PointArrays' without its count).
+struct CoordinateArrays {
+  float* x;
+  float* y;
+  float* z;
+};
+
 /// Scratch memory of the fits: the normalised cloud and the voxel grids (about 6 MB at
 /// the default capacities; pinned by the static_assert below).
 struct FitWorkspace {
-  float x[capacity::kMaxCloudPoints];
-  float y[capacity::kMaxCloudPoints];
-  float z[capacity::kMaxCloudPoints];
-  std::size_t n = 0;
-  VoxelGrid fine;
-  VoxelGrid coarse;
-  float ex[capacity::kMaxVoxels], ey[capacity::kMaxVoxels], ez[capacity::kMaxVoxels];
-  std::size_t ne = 0;
-  float sx[capacity::kMaxVoxels], sy[capacity::kMaxVoxels], sz[capacity::kMaxVoxels];
-  std::size_t ns = 0;
+  PointArrays<capacity::kMaxCloudPoints> cloud;  ///< the finite points, normalised
+  VoxelGrid fine;    ///< the evaluation set's voxels, which the scales' grids are built from
+  VoxelGrid coarse;  ///< the current scale's voxels
+  PointArrays<capacity::kMaxVoxels> eval;       ///< the evaluation set: s_min voxel centroids
+  PointArrays<capacity::kMaxVoxels> scale_set;  ///< the current scale's voxel centroids
   Vec3d offset = Vec3d::Zero();  ///< normalised = (p - offset) / scale
   double scale = 1.0;
   Vec3d box_lo = Vec3d::Zero();  ///< the normalised cloud's bounding box
   Vec3d box_hi = Vec3d::Zero();
-  float sample[6][capacity::kQuantileSamples];  ///< scratch for the robust extents
-  float sw[capacity::kMaxVoxels];  ///< weights of the scale set
-  float ew[capacity::kMaxVoxels];  ///< weights of the evaluation set
-  bool ew_used = false;            ///< ...when the errors weigh its centroids
+  /// The robust extents' subsample: the points along the PCA axes (rows 0..2) and the
+  /// world axes (rows 3..5).
+  float quantile_sample[6][capacity::kQuantileSamples];
+  float scale_weight[capacity::kMaxVoxels];  ///< the scale set's weights (point counts, mean 1)
+  float eval_weight[capacity::kMaxVoxels];   ///< the evaluation set's weights
+  bool eval_weighted = false;                ///< ...when the errors weigh its centroids
   std::uint32_t density[capacity::kMaxVoxels];  ///< neighbourhood counts (density_filter)
   SilhouetteField silhouette;      ///< the cloud's silhouette (MultiscaleOptions::silhouette)
+
+  // The set-up's scratch, in buffers that only a later step fills (in order: the cloud,
+  // the starts, the plane check, the evaluation set, the scales).
+  /// The start's sample (at most kPcaSamples points): the scale set's coordinates.
+  CoordinateArrays start_sample() { return {scale_set.x, scale_set.y, scale_set.z}; }
+  /// The density filter's grid of the start's sample: the evaluation set's grid.
+  VoxelGrid& density_grid() { return fine; }
+  /// The density filter's neighbourhood count of each sample point: the scale weights.
+  float* sample_counts() { return scale_weight; }
+  /// The density filter's copy of those counts, for their median: the evaluation set's x.
+  float* sample_counts_copy() { return eval.x; }
+  /// The plane check's heights of the cloud's subsample: the first quantile sample row.
+  float* plane_heights() { return quantile_sample[0]; }
 };
 
 static_assert(sizeof(FitWorkspace) < 8u * 1024u * 1024u, "FitWorkspace grew: update the docs");
@@ -251,19 +276,22 @@ inline bool is_finite(const FitResult& r) {
 }
 
 /// The full-cloud (Solina) fit: the baseline.
-/// \return Errc::too_few_points when fewer than 11 finite points remain,
+/// \return Errc::invalid_argument for invalid FitBounds (checked first),
+///   Errc::too_few_points when fewer than 11 finite points remain,
 ///   Errc::capacity_exceeded above capacity::kMaxCloudPoints, Errc::degenerate for
 ///   coincident or collinear points, Errc::numerical_failure if no start could be solved.
 ///   A planar cloud gives a valid thin solid. The result never contains NaN.
 Result<FitResult> fit_classic(PointSpan cloud, const ClassicOptions& options, FitWorkspace& ws);
 
 /// The multi-scale fit of Duncan et al. Same errors as fit_classic, plus
-/// Errc::invalid_argument for s_min <= 0, s_max < s_min, scales < 1 or > kMaxScales, a
-/// start_leaf_factor below 1 or not finite, or
-/// a negative or non-finite silhouette weight, an outlier prior outside [0, 1), or an
-/// enabled support prior with a zero or non-finite normal, non-finite d or a negative
-/// weight, or whose plane is not under the cloud (its lowest points, the 2 % quantile of
-/// the heights, more than a quarter of the object's largest extent below the plane or
+/// Errc::invalid_argument for s_min <= 0, s_max < s_min, scales < 1 or > kMaxScales,
+/// tau < 0, a density_filter outside [0, 1], a start_leaf_factor below 1 or not finite, a
+/// size_exponent (sized_radial) or outlier prior (radial) out of its range, a negative or
+/// non-finite silhouette weight or free-space margin, or an enabled support prior with a
+/// zero or non-finite normal, non-finite d or a negative weight: the options are checked
+/// before any work, so these come before the cloud's errors. Also Errc::invalid_argument
+/// for a support plane that is not under the cloud (its lowest points, the 2 % quantile
+/// of the heights, more than a quarter of the object's largest extent below the plane or
 /// more than one extent above it).
 Result<FitResult> fit_multiscale(PointSpan cloud, const MultiscaleOptions& options, FitWorkspace& ws);
 
