@@ -7,10 +7,23 @@
 #include "sqpose/core/sensor/kinect_depth.hpp"
 #include "sqpose/core/detail/kernel_clones.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 
 namespace sqpose::scene {
 namespace {
+
+/// kinect::fallback_depth_table with 0 (the frame's "no reading") for its NaNs.
+const std::array<float, kinect::kRawDepthValues>& kinect_metres_or_zero() noexcept {
+  static const std::array<float, kinect::kRawDepthValues> table = [] {
+    std::array<float, kinect::kRawDepthValues> t = kinect::fallback_depth_table();
+    for (float& z : t)
+      if (std::isnan(z)) z = 0.0f;
+    return t;
+  }();
+  return table;
+}
 
 using internal::kNaN;
 using internal::validate_view;
@@ -18,8 +31,8 @@ using internal::validate_view;
 /// One row of depth samples to points (xyz[0, 3 w)), branch-free so that it vectorises:
 /// a reading outside [zlo, zhi] (or NaN) becomes a NaN point (NaN times anything is NaN).
 template <typename Sample, typename ToZ>
-SQPOSE_KERNEL_CLONES void convert_row(const Sample* s, int w, float cx, float ifx, float yv, float zlo,
-                                      float zhi, float* xyz, ToZ to_z) {
+[[gnu::always_inline]] inline void row_to_points(const Sample* s, int w, float cx, float ifx, float yv, float zlo,
+                                                 float zhi, float* xyz, ToZ to_z) {
   for (int u = 0; u < w; ++u) {
     const float z0 = to_z(s[u]);
     const float z = (z0 >= zlo) & (z0 <= zhi) ? z0 : kNaN;
@@ -29,9 +42,24 @@ SQPOSE_KERNEL_CLONES void convert_row(const Sample* s, int w, float cx, float if
   }
 }
 
+/// row_to_points in the kernel clones, for samples that are arithmetic to convert.
+template <typename Sample, typename ToZ>
+SQPOSE_KERNEL_CLONES void convert_row(const Sample* s, int w, float cx, float ifx, float yv, float zlo,
+                                      float zhi, float* xyz, ToZ to_z) {
+  row_to_points(s, w, cx, ifx, yv, zlo, zhi, xyz, to_z);
+}
+
+/// row_to_points for samples converted through a table: a lookup per pixel, which no
+/// clone would vectorise, so none is made.
+template <typename Sample, typename ToZ>
+void convert_row_by_table(const Sample* s, int w, float cx, float ifx, float yv, float zlo, float zhi, float* xyz,
+                          ToZ to_z) {
+  row_to_points(s, w, cx, ifx, yv, zlo, zhi, xyz, to_z);
+}
+
 /// Fills ws.points from any sample type; `to_z` maps a sample to metres (<= 0 or NaN:
 /// no reading).
-template <typename Sample, typename ToZ>
+template <bool kByTable = false, typename Sample, typename ToZ>
 Result<OrganisedCloud> convert(std::span<const Sample> s, int w, int h, const Intrinsics& k,
                                const SceneOptions& o, SceneWorkspace& ws, ToZ to_z) {
   if (w <= 0 || h <= 0) return unexpected(Errc::invalid_argument, "empty depth image");
@@ -46,7 +74,10 @@ Result<OrganisedCloud> convert(std::span<const Sample> s, int w, int h, const In
   for (int v = 0; v < h; ++v) {
     const float yv = (static_cast<float>(v) - cy) * ify;
     const std::size_t row = static_cast<std::size_t>(v) * static_cast<std::size_t>(w);
-    convert_row(s.data() + row, w, cx, ifx, yv, zlo, zhi, ws.points[row].data(), to_z);
+    if constexpr (kByTable)
+      convert_row_by_table(s.data() + row, w, cx, ifx, yv, zlo, zhi, ws.points[row].data(), to_z);
+    else
+      convert_row(s.data() + row, w, cx, ifx, yv, zlo, zhi, ws.points[row].data(), to_z);
   }
   return OrganisedCloud{PointSpan(ws.points, n), w, h};
 }
@@ -72,11 +103,10 @@ Result<OrganisedCloud> depth_to_points(const DepthImage& image, const Intrinsics
     return convert(image.samples, image.width, image.height, k, options, ws,
                    [scale](std::uint16_t s) { return static_cast<float>(s) * scale; });
   }
-  // The product's one Kinect model (a file carries no unit's calibration); 0 = no reading.
-  const std::array<float, kinect::kRawDepthValues>& metres = kinect::fallback_depth_table();
-  return convert(image.samples, image.width, image.height, k, options, ws, [&metres](std::uint16_t d) {
-    const float z = d < kinect::kRawDepthValues ? metres[d] : 0.0f;
-    return std::isnan(z) ? 0.0f : z;
+  // The product's one Kinect model (a file carries no unit's calibration), 0 = no reading.
+  const std::array<float, kinect::kRawDepthValues>& metres = kinect_metres_or_zero();
+  return convert<true>(image.samples, image.width, image.height, k, options, ws, [&metres](std::uint16_t d) {
+    return metres[std::min<std::uint16_t>(d, kinect::kRawDepthInvalid)];
   });
 }
 
