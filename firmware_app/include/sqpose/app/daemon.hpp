@@ -19,8 +19,9 @@
 // the analysis (nothing of it is sent). CLEAR_FAULTS' depth restart waits for the end of
 // the analysis (the frame is still held).
 //
-// Memory: the scene workspace (about 21.5 MB, docs/scene.md) and the float depth image are allocated in the
-// constructor; step() allocates nothing (tests/firmware_app/daemon_alloc_test.cpp).
+// Memory: the scene workspace (about 21.5 MB, docs/scene.md) and the float depth image
+// are allocated in the constructor; step() allocates nothing
+// (tests/firmware_app/daemon_alloc_test.cpp).
 //
 // Parts: a RequestTracker (the running request, what the status says of the requests,
 // resends), a CameraSupervisor (the colour camera, its fault and retries) and a
