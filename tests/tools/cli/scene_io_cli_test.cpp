@@ -114,7 +114,10 @@ TEST(DepthPgm, ByteOrderFromTheDataAndRefusals) {
                        Bad{pgm(3, 2, 255, {1, 2, 3, 4, 5, 6}, true), "maxval"},
                        Bad{pgm(3, 2, 2000, raw, true), "above maxval"},
                        Bad{good.substr(0, good.size() - 1), "truncated"},
-                       Bad{"P5\n0 2\n65535\n", "size"}, Bad{"", "P5"}}) {
+                       Bad{"P5\n0 2\n65535\n", "size"}, Bad{"", "P5"},
+                       // 2^32 x 2^32 wraps to 0 in 64 bits: refused by its sides, not read.
+                       Bad{"P5 4294967296 4294967296 65535\n", "size"},
+                       Bad{"P5 4294967297 4294967295 65535\n", "size"}}) {
     write_bytes(t.file("bad.pgm"), b.bytes);
     auto e = io::read_depth_pgm(t.file("bad.pgm"));
     ASSERT_FALSE(e) << b.why;

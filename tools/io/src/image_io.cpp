@@ -165,7 +165,9 @@ Status parse_pgm_header(std::string_view s, PgmHeader& h) {
   if (h.pos >= s.size() || !std::isspace(static_cast<unsigned char>(s[h.pos])))
     return invalid("PGM header must end with one whitespace byte");
   ++h.pos;
-  if (h.width == 0 || h.height == 0 || h.width * h.height > kMaxImagePixels)
+  // Each side first: two 12-digit sides would wrap their 64-bit product (to 0 for 2^32 x 2^32).
+  if (h.width == 0 || h.height == 0 || h.width > kMaxImagePixels || h.height > kMaxImagePixels ||
+      h.width * h.height > kMaxImagePixels)
     return detail::too_large("PGM image size out of range");
   if (h.maxval < 256 || h.maxval > 65535)
     return invalid("PGM maxval " + std::to_string(h.maxval) + " is not a 16-bit depth image (needs 256..65535)");
